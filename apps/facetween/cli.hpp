@@ -1,0 +1,64 @@
+#pragma once
+// Shared pieces of the facetween command line: global options, messages, the progress bar and
+// the table of subcommands.
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "facetween/core/progress.hpp"
+
+namespace facetween::cli {
+
+/// Options every subcommand accepts.
+struct GlobalOptions {
+    bool quiet = false;
+    bool verbose = false;
+    int threads = 0;  ///< 0 = all cores
+};
+
+/// A note for the user on stderr (suppressed by --quiet). Never used for errors.
+template <typename... Args>
+void note(const GlobalOptions& global, fmt::format_string<Args...> format, Args&&... args) {
+    if (!global.quiet) fmt::print(stderr, "facetween: {}\n", fmt::format(format, std::forward<Args>(args)...));
+}
+
+/// Detail shown only with --verbose.
+template <typename... Args>
+void detail(const GlobalOptions& global, fmt::format_string<Args...> format, Args&&... args) {
+    if (global.verbose && !global.quiet)
+        fmt::print(stderr, "facetween: {}\n", fmt::format(format, std::forward<Args>(args)...));
+}
+
+/// A progress bar on stderr: stage name, percent, elapsed time and an estimate of the time left.
+/// Draws nothing when stderr is not a terminal or with --quiet.
+class TerminalProgress : public Progress {
+public:
+    explicit TerminalProgress(const GlobalOptions& global);
+    ~TerminalProgress() override;
+    void begin_stage(std::string_view name) override;
+    void update(double fraction) override;
+    void end_stage() override;
+
+private:
+    void draw(double fraction);
+    bool enabled_ = false;
+    std::string stage_;
+    std::chrono::steady_clock::time_point stage_start_;
+    std::chrono::steady_clock::time_point last_draw_;
+};
+
+/// One subcommand: its name, a one-line summary, and a function that adds its options to `app`
+/// and returns the function that runs it (returning the exit code).
+struct Command {
+    const char* name;
+    const char* summary;
+    std::function<std::function<int()>(CLI::App& app, const GlobalOptions& global)> setup;
+};
+
+}  // namespace facetween::cli

@@ -1,0 +1,19 @@
+#pragma once
+// The subcommands of facetween; each is a thin function over the library.
+
+#include <vector>
+
+#include "cli.hpp"
+
+namespace facetween::cli {
+
+std::function<int()> setup_landmarks(CLI::App& app, const GlobalOptions& global);
+
+/// The table of subcommands, in the order --help lists them.
+inline std::vector<Command> command_table() {
+    return {
+        {"landmarks", "detect faces and their 68 landmarks in a photo", setup_landmarks},
+    };
+}
+
+}  // namespace facetween::cli

@@ -1,0 +1,74 @@
+// facetween: two photos of one person -> a textured 3D face morph.
+// One binary; each subcommand is a thin function over the library (see commands.hpp).
+
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "commands.hpp"
+#include "facetween/core/error.hpp"
+#include "facetween/core/version.hpp"
+
+namespace {
+
+int print_error(const std::string& message, int code) {
+    std::string line = message;
+    for (char& c : line) {
+        if (c == '\n' || c == '\r') c = ' ';
+    }
+    fmt::print(stderr, "facetween: error: {}\n", line);
+    return code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    using namespace facetween;
+    CLI::App app{"facetween: two photos of one person, two expressions -> a textured 3D face morph"};
+    app.name("facetween");
+    app.require_subcommand(0, 1);
+    app.fallthrough();
+    app.set_version_flag("--version",
+                         fmt::format("facetween {} (git {})", version_string, git_revision));
+    cli::GlobalOptions global;
+    app.add_flag("-q,--quiet", global.quiet, "print nothing but errors");
+    app.add_flag("-v,--verbose", global.verbose, "print details of each stage");
+    app.add_option("--threads", global.threads, "worker threads (0 = all cores)")
+        ->check(CLI::Range(0, 1024));
+
+    std::vector<std::pair<CLI::App*, std::function<int()>>> runners;
+    for (const cli::Command& command : cli::command_table()) {
+        CLI::App* sub = app.add_subcommand(command.name, command.summary);
+        runners.emplace_back(sub, command.setup(*sub, global));
+    }
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        return print_error(fmt::format("{} (see 'facetween --help')", e.what()), 2);
+    }
+    if (global.threads > 0) cv::setNumThreads(global.threads);
+
+    for (auto& [sub, run] : runners) {
+        if (!sub->parsed()) continue;
+        try {
+            return run();
+        } catch (const Error& e) {
+            return print_error(e.what(), e.exit_code());
+        } catch (const std::bad_alloc&) {
+            return print_error("out of memory", 1);
+        } catch (const std::exception& e) {
+            return print_error(fmt::format("unexpected failure: {}", e.what()), 1);
+        }
+    }
+    fmt::print("{}", app.help());
+    return 0;
+}

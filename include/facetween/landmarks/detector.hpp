@@ -1,0 +1,64 @@
+#pragma once
+// Face detection and 68-point landmarks with dlib [paper: Implementation Details]:
+// dlib's HOG frontal face detector finds the faces, its ibug-68 shape predictor
+// (shape_predictor_68_face_landmarks.dat, Debian package libdlib-data) places the points.
+
+#include <filesystem>
+#include <memory>
+#include <vector>
+
+#include "facetween/core/image.hpp"
+#include "facetween/core/landmarks.hpp"
+
+namespace facetween::landmarks {
+
+/// Where the 68-point model is looked for: $FACETWEEN_DLIB_MODEL if set, else
+/// /usr/share/dlib/shape_predictor_68_face_landmarks.dat.
+std::filesystem::path default_predictor_path();
+
+struct DetectOptions {
+    /// The detector runs on a copy downscaled to at most this many pixels (boxes are mapped back
+    /// to the photo); the 68 points are always placed on the full-resolution photo. 0 = never
+    /// downscale.
+    long detect_max_pixels = 400'000;
+    /// Upsample the detection image this many times (x2 each) before detecting, to find faces
+    /// smaller than the detector's 80-pixel window (group photos).
+    int upsample = 0;
+    /// When nothing is found, retry with one more upsampling, up to this many extra times, as
+    /// long as the detection image stays within `retry_max_pixels`.
+    int retry_upsample = 2;
+    long retry_max_pixels = 4'000'000;
+    /// Detections scoring below this are dropped (dlib's default threshold is 0).
+    double min_score = 0.0;
+};
+
+/// One face found in a photo: its box, points and detector score.
+struct DetectedFace {
+    FaceLandmarks landmarks;
+    double score = 0.0;
+};
+
+/// Detects faces and places their landmarks. Loading the 99 MB predictor takes about a second:
+/// construct one LandmarkDetector per process and reuse it. detect() is safe to call from several
+/// threads at once.
+class LandmarkDetector {
+public:
+    /// Loads the predictor. Throws Error(model) when the file is missing or not a dlib shape
+    /// predictor, with a message saying how to get it.
+    explicit LandmarkDetector(const std::filesystem::path& predictor_path = default_predictor_path());
+    ~LandmarkDetector();
+    LandmarkDetector(LandmarkDetector&&) noexcept;
+    LandmarkDetector& operator=(LandmarkDetector&&) noexcept;
+
+    /// All faces in `image` (8-bit RGB), largest box first. Empty when there is none.
+    std::vector<DetectedFace> detect(const Image& image, const DetectOptions& options = {}) const;
+
+    /// The 68 points for a given face box (full-resolution pixels), without detection.
+    FaceLandmarks place_landmarks(const Image& image, const Rect& box) const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace facetween::landmarks

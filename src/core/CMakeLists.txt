@@ -1,0 +1,1 @@
+facetween_add_module(core PUBLIC Eigen3::Eigen fmt::fmt)

@@ -1,0 +1,4 @@
+facetween_add_module(landmarks
+  SOURCES detector.cpp overlay.cpp
+  PUBLIC facetween::core
+  PRIVATE facetween::io dlib::dlib opencv_imgproc Threads::Threads)

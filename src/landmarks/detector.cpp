@@ -1,0 +1,163 @@
+#include "facetween/landmarks/detector.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <mutex>
+
+#include <dlib/image_processing.h>
+#include <dlib/image_processing/frontal_face_detector.h>
+#include <dlib/image_transforms.h>
+#include <opencv2/imgproc.hpp>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
+
+namespace facetween::landmarks {
+namespace fs = std::filesystem;
+
+/// A read-only dlib "generic image" over our Image (RGB, 3 channels), so dlib can run on it
+/// without a copy. The accessors are found by argument-dependent lookup.
+struct RgbView {
+    const Image* image;
+};
+inline long num_rows(const RgbView& v) { return v.image->height; }
+inline long num_columns(const RgbView& v) { return v.image->width; }
+inline const void* image_data(const RgbView& v) { return v.image->pixels.data(); }
+inline long width_step(const RgbView& v) { return static_cast<long>(v.image->row_stride()); }
+
+}  // namespace facetween::landmarks
+
+namespace dlib {
+template <>
+struct image_traits<facetween::landmarks::RgbView> {
+    typedef rgb_pixel pixel_type;
+};
+}  // namespace dlib
+
+namespace facetween::landmarks {
+
+fs::path default_predictor_path() {
+    if (const char* env = std::getenv("FACETWEEN_DLIB_MODEL"); env && *env) return env;
+    return "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
+}
+
+struct LandmarkDetector::Impl {
+    dlib::shape_predictor predictor;
+    // dlib's object_detector keeps scratch state in operator(), so each thread gets its own copy.
+    dlib::frontal_face_detector prototype = dlib::get_frontal_face_detector();
+    mutable std::mutex pool_mutex;
+    mutable std::vector<std::unique_ptr<dlib::frontal_face_detector>> pool;
+
+    std::unique_ptr<dlib::frontal_face_detector> take() const {
+        std::lock_guard lock(pool_mutex);
+        if (pool.empty()) return std::make_unique<dlib::frontal_face_detector>(prototype);
+        auto d = std::move(pool.back());
+        pool.pop_back();
+        return d;
+    }
+    void give(std::unique_ptr<dlib::frontal_face_detector> d) const {
+        std::lock_guard lock(pool_mutex);
+        pool.push_back(std::move(d));
+    }
+};
+
+LandmarkDetector::LandmarkDetector(const fs::path& predictor_path) : impl_(std::make_unique<Impl>()) {
+    std::error_code ec;
+    if (!fs::is_regular_file(predictor_path, ec)) {
+        fail(ErrorKind::model,
+             "landmark model {} not found; install it with 'apt-get install libdlib-data' "
+             "(scripts/setup.sh does) or set FACETWEEN_DLIB_MODEL",
+             predictor_path.string());
+    }
+    try {
+        dlib::deserialize(predictor_path.string()) >> impl_->predictor;
+    } catch (const std::exception& e) {
+        fail(ErrorKind::model, "{} is not a valid dlib shape predictor ({}); reinstall libdlib-data",
+             predictor_path.string(), e.what());
+    }
+    if (impl_->predictor.num_parts() != landmark_count) {
+        fail(ErrorKind::model, "{} places {} points, expected the 68-point ibug model",
+             predictor_path.string(), impl_->predictor.num_parts());
+    }
+}
+
+LandmarkDetector::~LandmarkDetector() = default;
+LandmarkDetector::LandmarkDetector(LandmarkDetector&&) noexcept = default;
+LandmarkDetector& LandmarkDetector::operator=(LandmarkDetector&&) noexcept = default;
+
+FaceLandmarks LandmarkDetector::place_landmarks(const Image& image, const Rect& box) const {
+    if (image.channels != 3) fail(ErrorKind::internal, "place_landmarks needs an RGB image");
+    const dlib::rectangle rect(std::lround(box.left), std::lround(box.top),
+                               std::lround(box.right()) - 1, std::lround(box.bottom()) - 1);
+    const dlib::full_object_detection shape = impl_->predictor(RgbView{&image}, rect);
+    FaceLandmarks face;
+    face.box = box;
+    for (unsigned long i = 0; i < shape.num_parts(); ++i) {
+        face.points[i] = Eigen::Vector2f(static_cast<float>(shape.part(i).x()), static_cast<float>(shape.part(i).y()));
+    }
+    return face;
+}
+
+std::vector<DetectedFace> LandmarkDetector::detect(const Image& image, const DetectOptions& options) const {
+    if (image.empty() || image.channels != 3) fail(ErrorKind::internal, "detect needs a non-empty RGB image");
+    // Detection image: downscaled for speed on large photos.
+    const double pixels = double(image.width) * image.height;
+    double scale = 1.0;
+    if (options.detect_max_pixels > 0 && pixels > options.detect_max_pixels) {
+        scale = std::sqrt(options.detect_max_pixels / pixels);
+    }
+    dlib::array2d<dlib::rgb_pixel> small;
+    {
+        cv::Mat resized;
+        const cv::Mat full = io::mat_view(image);
+        if (scale < 1.0) {
+            cv::resize(full, resized, cv::Size(), scale, scale, cv::INTER_AREA);
+            scale = double(resized.cols) / image.width;  // the scale actually applied
+        } else {
+            resized = full;
+        }
+        small.set_size(resized.rows, resized.cols);
+        for (int y = 0; y < resized.rows; ++y) {
+            const auto* row = resized.ptr<std::uint8_t>(y);
+            for (int x = 0; x < resized.cols; ++x) small[y][x] = dlib::rgb_pixel(row[3 * x], row[3 * x + 1], row[3 * x + 2]);
+        }
+    }
+    auto detector = impl_->take();
+    std::vector<std::pair<double, dlib::rectangle>> found;  // score, box in full-resolution pixels
+    dlib::array2d<dlib::rgb_pixel> work;
+    dlib::assign_image(work, small);
+    double work_scale = scale;
+    for (int k = 0; k < options.upsample; ++k) {
+        dlib::pyramid_up(work);
+        work_scale *= 2.0;
+    }
+    for (int attempt = 0;; ++attempt) {
+        std::vector<dlib::rect_detection> detections;
+        (*detector)(work, detections, options.min_score);
+        for (const auto& d : detections) {
+            const dlib::rectangle& r = d.rect;
+            const auto map = [&](long v) { return std::lround(v / work_scale); };
+            found.emplace_back(d.detection_confidence,
+                               dlib::rectangle(map(r.left()), map(r.top()), map(r.right() + 1) - 1, map(r.bottom() + 1) - 1));
+        }
+        if (!found.empty() || attempt >= options.retry_upsample) break;
+        if (double(work.nr()) * work.nc() * 4.0 > options.retry_max_pixels) break;
+        dlib::pyramid_up(work);
+        work_scale *= 2.0;
+    }
+    impl_->give(std::move(detector));
+
+    std::vector<DetectedFace> faces;
+    faces.reserve(found.size());
+    for (const auto& [score, r] : found) {
+        const Rect box{float(r.left()), float(r.top()), float(r.width()), float(r.height())};
+        faces.push_back({place_landmarks(image, box), score});
+    }
+    std::stable_sort(faces.begin(), faces.end(), [](const DetectedFace& a, const DetectedFace& b) {
+        return a.landmarks.box.area() > b.landmarks.box.area();
+    });
+    return faces;
+}
+
+}  // namespace facetween::landmarks

@@ -1,0 +1,63 @@
+#pragma once
+// Helpers shared by the tests: where the shared test data lives, and running the CLI.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+namespace facetween::test {
+
+/// The shared data folder: $FACETWEEN_SHARED if set, else the one given to CMake
+/// (FACETWEEN_SHARED_DIR, default ../shared beside the source tree).
+std::filesystem::path shared_dir();
+/// shared_dir()/faces and shared_dir()/models/sfm.
+std::filesystem::path faces_dir();
+std::filesystem::path model_dir();
+
+/// True under CI=true: missing test data is then a failure, never a skip.
+bool in_ci();
+
+/// A fresh empty temporary folder, removed when the object goes.
+class TempDir {
+public:
+    TempDir();
+    ~TempDir();
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+    const std::filesystem::path& path() const { return path_; }
+    std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+private:
+    std::filesystem::path path_;
+};
+
+/// Result of running the facetween binary.
+struct CliResult {
+    int exit_code = -1;
+    std::string out;
+    std::string err;
+};
+
+/// Runs the facetween CLI ($FACETWEEN_CLI, set by CTest) with `args`, capturing both streams.
+CliResult run_cli(const std::vector<std::string>& args);
+
+/// Writes bytes to a file (test fixtures).
+void write_bytes(const std::filesystem::path& path, const std::string& bytes);
+std::string read_bytes(const std::filesystem::path& path);
+
+}  // namespace facetween::test
+
+/// Skips the test (or fails it under CI=true) when `path` does not exist.
+#define FACETWEEN_REQUIRE_DATA(path)                                                            \
+    do {                                                                                       \
+        if (!std::filesystem::exists(path)) {                                                  \
+            if (::facetween::test::in_ci()) {                                                  \
+                FAIL() << "test data missing under CI=true: " << (path);                       \
+            } else {                                                                           \
+                GTEST_SKIP() << "test data not found: " << (path)                              \
+                             << " (set FACETWEEN_SHARED to the shared data folder)";           \
+            }                                                                                  \
+        }                                                                                      \
+    } while (0)
