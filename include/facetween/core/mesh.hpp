@@ -9,8 +9,9 @@ namespace facetween {
 /// - vertices: #V x 3, model units (the SFM's are millimetre-scale), y up, z towards the viewer
 ///   of a frontal face.
 /// - triangles: #F x 3, 0-based, counter-clockwise seen from outside.
-/// - uvs: #V x 2 in [0, 1], v = 0 at the bottom of the texture (OpenGL / OBJ convention); may be
-///   empty.
+/// - uvs: #V x 2 in [0, 1], image convention: (0, 0) is the top-left corner of the texture image
+///   and v grows downwards (as in glTF, in eos and in the SFM files; texel column u * width, row
+///   v * height). OBJ stores 1 - v: the OBJ writer and reader flip it. May be empty.
 /// - normals: #V x 3 unit vectors, or empty when not computed.
 struct Mesh {
     MatrixX3f vertices;
