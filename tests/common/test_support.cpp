@@ -47,10 +47,7 @@ std::string slurp_fd(int fd) {
 CliResult run_cli(const std::vector<std::string>& args) {
     const char* cli = std::getenv("FACETWEEN_CLI");
     CliResult result;
-    if (!cli) {
-        result.err = "FACETWEEN_CLI is not set";
-        return result;
-    }
+    if (!cli || !*cli) cli = FACETWEEN_CLI_PATH;
     TempDir capture;
     const fs::path out_file = capture / "stdout", err_file = capture / "stderr";
     const pid_t pid = ::fork();

@@ -1,0 +1,1 @@
+facetween_add_test(landmarks_test SOURCES detector_test.cpp LIBS facetween::landmarks facetween::io)
