@@ -1,0 +1,5 @@
+facetween_add_test(io_obj_test SOURCES obj_test.cpp LIBS facetween::io)
+find_package(JPEG REQUIRED)
+facetween_add_test(io_test
+  SOURCES image_io_test.cpp pts_test.cpp files_test.cpp image_fixtures.cpp
+  LIBS facetween::io opencv_imgcodecs opencv_imgproc JPEG::JPEG GIF::GIF)
