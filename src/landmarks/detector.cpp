@@ -100,6 +100,13 @@ FaceLandmarks LandmarkDetector::place_landmarks(const Image& image, const Rect& 
 }
 
 std::vector<DetectedFace> LandmarkDetector::detect(const Image& image, const DetectOptions& options) const {
+    std::vector<DetectedFace> faces;
+    for (const auto& [box, score] : detect_boxes(image, options)) faces.push_back({place_landmarks(image, box), score});
+    return faces;
+}
+
+std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(const Image& image,
+                                                                    const DetectOptions& options) const {
     if (image.empty() || image.channels != 3) fail(ErrorKind::internal, "detect needs a non-empty RGB image");
     // Detection image: downscaled for speed on large photos.
     const double pixels = double(image.width) * image.height;
@@ -148,16 +155,14 @@ std::vector<DetectedFace> LandmarkDetector::detect(const Image& image, const Det
     }
     impl_->give(std::move(detector));
 
-    std::vector<DetectedFace> faces;
-    faces.reserve(found.size());
+    std::vector<std::pair<Rect, double>> boxes;
+    boxes.reserve(found.size());
     for (const auto& [score, r] : found) {
-        const Rect box{float(r.left()), float(r.top()), float(r.width()), float(r.height())};
-        faces.push_back({place_landmarks(image, box), score});
+        boxes.emplace_back(Rect{float(r.left()), float(r.top()), float(r.width()), float(r.height())}, score);
     }
-    std::stable_sort(faces.begin(), faces.end(), [](const DetectedFace& a, const DetectedFace& b) {
-        return a.landmarks.box.area() > b.landmarks.box.area();
-    });
-    return faces;
+    std::stable_sort(boxes.begin(), boxes.end(),
+                     [](const auto& a, const auto& b) { return a.first.area() > b.first.area(); });
+    return boxes;
 }
 
 }  // namespace facetween::landmarks

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "facetween/core/image.hpp"
@@ -50,8 +51,12 @@ public:
     LandmarkDetector(LandmarkDetector&&) noexcept;
     LandmarkDetector& operator=(LandmarkDetector&&) noexcept;
 
-    /// All faces in `image` (8-bit RGB), largest box first. Empty when there is none.
+    /// All faces in `image` (8-bit RGB), largest box first, with their 68 points. Empty when
+    /// there is none. Same as detect_boxes() followed by place_landmarks() for each box.
     std::vector<DetectedFace> detect(const Image& image, const DetectOptions& options = {}) const;
+
+    /// Face boxes only (full-resolution pixels) with their detector scores, largest first.
+    std::vector<std::pair<Rect, double>> detect_boxes(const Image& image, const DetectOptions& options = {}) const;
 
     /// The 68 points for a given face box (full-resolution pixels), without detection.
     FaceLandmarks place_landmarks(const Image& image, const Rect& box) const;
