@@ -1,0 +1,56 @@
+#pragma once
+// Looping GIF of the morph (OUT/morph.gif), through giflib.
+//
+// Colour: one global 256-colour palette for the whole animation, chosen by median cut over a
+// histogram of (a sample of) the pixels of all frames, so the palette does not flicker from frame
+// to frame; pixels are mapped to it with 8 x 8 ordered (Bayer) dithering, which unlike
+// error diffusion gives the same pattern wherever a frame does not change, so static parts stay
+// still and compress well. Each frame after the first stores only the rectangle that changed.
+
+#include <filesystem>
+#include <memory>
+
+#include "facetween/core/image.hpp"
+
+namespace facetween::exporter {
+
+struct GifOptions {
+    /// Ordered dithering on (recommended for smooth shading) or plain nearest colour.
+    bool dither = true;
+    /// Peak-to-peak amplitude of the dither, in 8-bit levels.
+    int dither_amplitude = 12;
+    /// At most this many pixels (spread evenly over all frames) go into the palette histogram.
+    int palette_sample_pixels = 1 << 20;
+};
+
+/// Collects frames and writes them as a GIF89a animation at `fps` frames per second (delays are
+/// in 1/100 s, rounded so that the total duration stays exact: 30 fps alternates 3 and 4).
+/// With `loop` the file carries the NETSCAPE2.0 extension with loop count 0 (forever).
+/// The palette needs every frame, so frames are kept in memory (RGB, width x height x 3 bytes
+/// each) and everything is written by finish(), atomically (temporary file + rename).
+/// Destroying the writer without finish() writes nothing.
+class GifWriter {
+public:
+    /// Throws Error(internal) for width / height outside [1, 65535] or fps outside [1, 100].
+    GifWriter(const std::filesystem::path& path, int width, int height, int fps, bool loop = true,
+              const GifOptions& options = {});
+    ~GifWriter();
+    GifWriter(const GifWriter&) = delete;
+    GifWriter& operator=(const GifWriter&) = delete;
+
+    /// Adds one frame: width x height as given to the constructor, grey, RGB or RGBA (alpha
+    /// ignored). Throws Error(internal) for another size or channel count or after finish().
+    void add(const Image& frame);
+
+    /// Builds the palette, encodes all frames and writes the file. Throws Error(output) naming
+    /// the file when it cannot be written, Error(internal) when no frame was added.
+    void finish();
+
+    int frame_count() const noexcept;
+
+private:
+    struct State;
+    std::unique_ptr<State> state_;
+};
+
+}  // namespace facetween::exporter

@@ -1,0 +1,60 @@
+#pragma once
+// H.264 video of the morph (OUT/morph.mp4), through the FFmpeg libraries (libavformat +
+// libavcodec with libx264, libswscale for RGB -> YUV 4:2:0).
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "facetween/core/image.hpp"
+
+namespace facetween::exporter {
+
+struct Mp4Options {
+    /// x264 speed preset: "ultrafast" ... "veryslow". "veryfast" keeps 60 frames at 512 x 512
+    /// well under the job's time budget (see docs/BENCHMARKS.md).
+    std::string preset = "veryfast";
+    /// x264 constant rate factor: 0 lossless, 18 visually lossless, 23 x264's default.
+    int crf = 20;
+    /// Encoder threads; 0 lets x264 choose (one per core).
+    int threads = 0;
+};
+
+/// Writes an MP4 file of H.264 video, yuv420p (BT.601, limited range, as players expect), at
+/// `fps` frames per second; frame k is shown at k / fps seconds.
+/// The video is written to a temporary file beside `path` (`.NAME.tmp-XXXX`); finish() renames
+/// it to `path`. Destroying the writer without a successful finish() removes the temporary
+/// file, so a failed job never leaves a half-written video.
+/// Odd width / height: H.264 4:2:0 needs even sizes, so the frames are padded to the next even
+/// size by repeating their last column / row.
+/// Not thread-safe: call add() and finish() from one thread.
+class Mp4Writer {
+public:
+    /// Opens the encoder and the temporary file. Throws Error(internal) for width / height
+    /// outside [1, 16384] or fps outside [1, 240]; Error(output) naming `path` when the file
+    /// cannot be created or FFmpeg has no H.264 encoder.
+    Mp4Writer(const std::filesystem::path& path, int width, int height, int fps,
+              const Mp4Options& options = {});
+    ~Mp4Writer();
+    Mp4Writer(const Mp4Writer&) = delete;
+    Mp4Writer& operator=(const Mp4Writer&) = delete;
+
+    /// Encodes one frame: width x height as given to the constructor, grey, RGB or RGBA (alpha
+    /// ignored). Throws Error(internal) for another size or channel count or after finish(),
+    /// Error(output) naming the file when encoding or writing fails.
+    void add(const Image& frame);
+
+    /// Flushes the encoder, writes the MP4 index (moov atom first, for streaming), closes the
+    /// file and renames it to `path`. Throws Error(output) naming `path` on failure (and removes
+    /// the temporary file), Error(internal) when no frame was added.
+    void finish();
+
+    /// Frames added so far.
+    int frame_count() const noexcept;
+
+private:
+    struct State;
+    std::unique_ptr<State> state_;
+};
+
+}  // namespace facetween::exporter

@@ -1,0 +1,35 @@
+#pragma once
+// The contact sheet of a morph: the in-between faces side by side, as in the paper's result
+// figures (Results: 11 models, t = 0 to 1 by 0.1, a front row and a side row).
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "facetween/core/image.hpp"
+
+namespace facetween::exporter {
+
+struct SheetOptions {
+    /// cv::putText font scale of the "t = 0.3" labels; 0 picks one from the column width
+    /// (about a quarter of the column for the label).
+    double label_scale = 0.0;
+    /// Pixels around the sheet and between cells.
+    int margin = 8;
+    /// RGB of the background (also under transparent pixels of RGBA frames) and of the labels.
+    std::array<std::uint8_t, 3> background = {255, 255, 255};
+    std::array<std::uint8_t, 3> label_colour = {40, 40, 40};
+    /// Digits after the decimal point in the labels.
+    int label_decimals = 1;
+};
+
+/// Lays out one column per t: a "t = 0.3" label on top, the front view below it and the side
+/// view below that (no side row when `side` is empty). Each column is as wide as its widest
+/// frame; frames smaller than their cell are centred in it. Frames may be grey, RGB or RGBA
+/// (alpha composited over the background); the sheet is RGB.
+/// Throws Error(internal) when t is empty, front.size() != t.size(), side is neither empty nor
+/// t.size() long, or a frame is empty or has 2 or more than 4 channels.
+Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side,
+                 const std::vector<float>& t, const SheetOptions& options = {});
+
+}  // namespace facetween::exporter

@@ -1,0 +1,98 @@
+#include "facetween/export/mesh_sequence.hpp"
+
+#include <cmath>
+#include <exception>
+#include <set>
+#include <system_error>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/image_io.hpp"
+#include "facetween/io/obj.hpp"
+#include "mesh_checks.hpp"
+
+namespace facetween::exporter {
+namespace fs = std::filesystem;
+
+std::string key_frame_stem(float t, const std::vector<float>& all) {
+    for (int decimals = 1; decimals < 4; ++decimals) {
+        std::set<std::string> names;
+        for (float u : all)
+            names.insert(fmt::format("t{:.{}f}", u, decimals));
+        if (names.size() == all.size())
+            return fmt::format("t{:.{}f}", t, decimals);
+    }
+    return fmt::format("t{:.4f}", t);
+}
+
+void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f& b_vertices,
+                         const std::vector<float>& t, const std::vector<Image>& textures) {
+    const std::string name = (folder / "meshes").string();
+    detail::check_mesh(a, name + ": mesh A");
+    if (b_vertices.rows() != a.vertex_count())
+        fail(ErrorKind::internal, "{}: mesh A has {} vertices but B has {}", name, a.vertex_count(),
+             b_vertices.rows());
+    detail::check_finite(b_vertices, name + ": mesh B vertices");
+    for (float u : t)
+        if (!(u >= 0.0f && u <= 1.0f))
+            fail(ErrorKind::internal, "{}: t = {} is outside [0, 1]", name, u);
+    if (textures.size() > 1 && textures.size() != t.size())
+        fail(ErrorKind::internal, "{}: {} textures for {} key frames", name, textures.size(),
+             t.size());
+
+    const fs::path meshes = folder / "meshes", texture_folder = meshes / "textures";
+    std::error_code ec;
+    fs::create_directories(textures.empty() ? meshes : texture_folder, ec);
+    if (ec)
+        fail(ErrorKind::output, "cannot create {}: {}",
+             (textures.empty() ? meshes : texture_folder).string(), ec.message());
+
+    std::vector<std::string> stems;
+    for (float u : t)
+        stems.push_back(key_frame_stem(u, t));
+    const auto texture_name = [&](std::size_t i) {
+        return textures.size() == 1 ? std::string("texture") : stems[i];
+    };
+
+    // The PNGs (the slow part) on a second thread, every other one; the OBJs here.
+    std::exception_ptr worker_error;
+    const auto write_textures = [&](std::size_t first, std::size_t step) {
+        for (std::size_t i = first; i < textures.size(); i += step)
+            io::save_image(texture_folder / (texture_name(i) + ".png"), textures[i]);
+    };
+    std::thread worker;
+    if (textures.size() > 1) {
+        worker = std::thread([&] {
+            try {
+                write_textures(1, 2);
+            } catch (...) {
+                worker_error = std::current_exception();
+            }
+        });
+    }
+    try {
+        write_textures(0, textures.size() > 1 ? 2 : 1);
+        Mesh frame;
+        frame.triangles = a.triangles;
+        frame.uvs = a.uvs;
+        for (std::size_t i = 0; i < t.size(); ++i) {
+            frame.vertices = (1.0f - t[i]) * a.vertices + t[i] * b_vertices;
+            detail::vertex_normals(frame.vertices, frame.triangles, frame.normals);
+            io::write_obj(
+                meshes / (stems[i] + ".obj"), frame,
+                textures.empty() ? std::string() : "textures/" + texture_name(i) + ".png");
+        }
+    } catch (...) {
+        if (worker.joinable())
+            worker.join();
+        throw;
+    }
+    if (worker.joinable())
+        worker.join();
+    if (worker_error)
+        std::rethrow_exception(worker_error);
+}
+
+}  // namespace facetween::exporter

@@ -1,0 +1,129 @@
+#include "facetween/export/sheet.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
+
+namespace facetween::exporter {
+namespace {
+
+void check_frames(const std::vector<Image>& frames, const char* row) {
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+        const Image& f = frames[i];
+        if (f.empty() || f.channels == 2 || f.channels < 1 || f.channels > 4 ||
+            f.pixels.size() != static_cast<std::size_t>(f.width) * f.height * f.channels)
+            fail(ErrorKind::internal, "make_sheet: {} frame {} is empty or not 1, 3 or 4 channels",
+                 row, i);
+    }
+}
+
+/// Copies `frame` into `sheet` with its top-left corner at (left, top), compositing alpha over
+/// `background`.
+void paste(const Image& frame, Image& sheet, int left, int top,
+           const std::array<std::uint8_t, 3>& background) {
+    for (int y = 0; y < frame.height; ++y) {
+        const std::uint8_t* src = frame.at(0, y);
+        std::uint8_t* dst = sheet.at(left, top + y);
+        for (int x = 0; x < frame.width; ++x, src += frame.channels, dst += 3) {
+            if (frame.channels == 1) {
+                dst[0] = dst[1] = dst[2] = src[0];
+            } else if (frame.channels == 3) {
+                dst[0] = src[0];
+                dst[1] = src[1];
+                dst[2] = src[2];
+            } else {
+                const int a = src[3];
+                for (int c = 0; c < 3; ++c)
+                    dst[c] = static_cast<std::uint8_t>(
+                        (src[c] * a + background[c] * (255 - a) + 127) / 255);
+            }
+        }
+    }
+}
+
+}  // namespace
+
+Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side,
+                 const std::vector<float>& t, const SheetOptions& options) {
+    if (t.empty())
+        fail(ErrorKind::internal, "make_sheet: no t values");
+    if (front.size() != t.size())
+        fail(ErrorKind::internal, "make_sheet: {} front frames for {} t values", front.size(),
+             t.size());
+    if (!side.empty() && side.size() != t.size())
+        fail(ErrorKind::internal, "make_sheet: {} side frames for {} t values", side.size(),
+             t.size());
+    check_frames(front, "front");
+    check_frames(side, "side");
+
+    const std::size_t columns = t.size();
+    const int margin = std::max(0, options.margin);
+    std::vector<int> column_width(columns, 0);
+    int front_height = 0, side_height = 0;
+    for (std::size_t i = 0; i < columns; ++i) {
+        column_width[i] = front[i].width;
+        front_height = std::max(front_height, front[i].height);
+        if (!side.empty()) {
+            column_width[i] = std::max(column_width[i], side[i].width);
+            side_height = std::max(side_height, side[i].height);
+        }
+    }
+    const int narrowest = *std::min_element(column_width.begin(), column_width.end());
+
+    const int font = cv::FONT_HERSHEY_SIMPLEX;
+    const std::string widest_label =
+        fmt::format("t = {:.{}f}", 0.0, std::max(0, options.label_decimals));
+    double scale = options.label_scale;
+    if (!(scale > 0)) {
+        // Fit the label into about 45% of the narrowest column.
+        const cv::Size unit = cv::getTextSize(widest_label, font, 1.0, 1, nullptr);
+        scale = std::clamp(0.45 * narrowest / std::max(1, unit.width), 0.3, 4.0);
+    }
+    const int thickness = std::max(1, static_cast<int>(std::lround(scale * 1.6)));
+    int baseline = 0;
+    const cv::Size label_size = cv::getTextSize(widest_label, font, scale, thickness, &baseline);
+    const int label_height = label_size.height + baseline + margin;
+
+    int width = margin;
+    for (int w : column_width)
+        width += w + margin;
+    const int height =
+        margin + label_height + front_height + margin + (side.empty() ? 0 : side_height + margin);
+    Image sheet(width, height, 3);
+    for (std::size_t i = 0; i < sheet.pixels.size(); i += 3) {
+        sheet.pixels[i] = options.background[0];
+        sheet.pixels[i + 1] = options.background[1];
+        sheet.pixels[i + 2] = options.background[2];
+    }
+
+    cv::Mat canvas = io::mat_view(sheet);
+    const cv::Scalar ink(options.label_colour[0], options.label_colour[1], options.label_colour[2]);
+    int left = margin;
+    for (std::size_t i = 0; i < columns; ++i) {
+        const int cell = column_width[i];
+        const std::string label =
+            fmt::format("t = {:.{}f}", t[i], std::max(0, options.label_decimals));
+        const cv::Size size = cv::getTextSize(label, font, scale, thickness, nullptr);
+        cv::putText(canvas, label,
+                    cv::Point(left + (cell - size.width) / 2, margin + label_size.height), font,
+                    scale, ink, thickness, cv::LINE_AA);
+        const int front_top = margin + label_height;
+        paste(front[i], sheet, left + (cell - front[i].width) / 2,
+              front_top + (front_height - front[i].height) / 2, options.background);
+        if (!side.empty()) {
+            const int side_top = front_top + front_height + margin;
+            paste(side[i], sheet, left + (cell - side[i].width) / 2,
+                  side_top + (side_height - side[i].height) / 2, options.background);
+        }
+        left += cell + margin;
+    }
+    return sheet;
+}
+
+}  // namespace facetween::exporter
