@@ -8,11 +8,13 @@
 namespace facetween::cli {
 
 std::function<int()> setup_landmarks(CLI::App& app, const GlobalOptions& global);
+std::function<int()> setup_morph2d(CLI::App& app, const GlobalOptions& global);
 
 /// The table of subcommands, in the order --help lists them.
 inline std::vector<Command> command_table() {
     return {
         {"landmarks", "detect faces and their 68 landmarks in a photo", setup_landmarks},
+        {"morph2d", "the 2D photo morph: Delaunay warp and blend of two photos", setup_morph2d},
     };
 }
 

@@ -1,0 +1,55 @@
+#pragma once
+// Piecewise-affine (barycentric) warp and blend of two images over one triangulation, the engine
+// of the texture morph and the 2D photo morph [paper: Morphed Texture Images; Fig. 7].
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "facetween/core/geometry.hpp"
+#include "facetween/core/image.hpp"
+
+namespace facetween::morph {
+
+/// Morphs image `a` into image `b` (same size, RGB): for t in [0, 1], each triangle of the shared
+/// triangulation is placed at the in-between position q(t) = (1 - t) points_a + t points_b; every
+/// output pixel inside it is mapped barycentrically (one affine map per triangle) to its place in
+/// `a` and in `b`, both are sampled bilinearly and blended (1 - t, t).
+/// Points are in pixels, 0-based (the centre of the top-left pixel is (0, 0)); for full coverage
+/// the triangulation must cover the whole image at every t (put points on the image border, see
+/// TextureMorph / PhotoMorph). Pixels no triangle covers at some t (a fold-over) come out black.
+/// The constructor precomputes everything that does not depend on t (padded 32-bit copies of
+/// both images); frame() allocates nothing.
+class PiecewiseAffineMorph {
+public:
+    /// Throws Error(usage) when the images are empty, differ in size, are not 3-channel, the point
+    /// lists differ in length or hold a non-finite value, or a triangle index is out of range.
+    PiecewiseAffineMorph(const Image& a, const Image& b, std::vector<Eigen::Vector2f> points_a,
+                         std::vector<Eigen::Vector2f> points_b, MatrixX3i triangles);
+
+    /// Writes the frame at `t` (clamped to [0, 1]) into `out`, which the caller allocates with
+    /// the size of `a` and 3 channels (Error(usage) otherwise). Uses all cores (cv::parallel_for_
+    /// over bands of rows). Safe to call from several threads with different `out`.
+    void frame(float t, Image& out) const;
+
+    int width() const noexcept { return width_; }
+    int height() const noexcept { return height_; }
+    const std::vector<Eigen::Vector2f>& points_a() const noexcept { return points_a_; }
+    const std::vector<Eigen::Vector2f>& points_b() const noexcept { return points_b_; }
+    const MatrixX3i& triangles() const noexcept { return triangles_; }
+
+private:
+    void render_band(float t, int y_begin, int y_end, Image& out) const;
+
+    int width_ = 0;
+    int height_ = 0;
+    int stride_ = 0;                // width + 1: one replicated column for bilinear sampling
+    std::vector<std::uint32_t> a_;  // (height + 1) x stride, RGBX per texel
+    std::vector<std::uint32_t> b_;
+    std::vector<Eigen::Vector2f> points_a_;
+    std::vector<Eigen::Vector2f> points_b_;
+    MatrixX3i triangles_;
+};
+
+}  // namespace facetween::morph

@@ -1,0 +1,4 @@
+facetween_add_module(morph
+  SOURCES delaunay.cpp warp.cpp texture_morph.cpp photo_morph.cpp
+  PUBLIC facetween::core
+  PRIVATE facetween::io opencv_core opencv_imgproc)
