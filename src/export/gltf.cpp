@@ -11,8 +11,9 @@
 
 #include "facetween/core/error.hpp"
 #include "facetween/core/version.hpp"
+#include "facetween/export/png.hpp"
 #include "facetween/io/files.hpp"
-#include "facetween/io/image_io.hpp"
+#include "facetween/model/morphable_model.hpp"
 #include "mesh_checks.hpp"
 
 namespace facetween::exporter {
@@ -123,7 +124,7 @@ void write_glb(const fs::path& path, const GlbInput& input) {
     const auto unit = [](const MatrixX3f& given, const MatrixX3f& vertices,
                          const MatrixX3i& triangles, MatrixX3f& out) {
         if (given.rows() == 0) {
-            detail::vertex_normals(vertices, triangles, out);
+            model::compute_vertex_normals(vertices, triangles, out);
             return;
         }
         out = given;
@@ -164,7 +165,7 @@ void write_glb(const fs::path& path, const GlbInput& input) {
     material.pbrMetallicRoughness.metallicFactor = 0.0;
     material.pbrMetallicRoughness.roughnessFactor = 0.8;
     if (textured) {
-        const std::vector<std::uint8_t> png = io::encode_image(input.texture, "png");
+        const std::vector<std::uint8_t> png = encode_png(input.texture);
         tinygltf::Image image;
         image.name = "face_texture";
         image.mimeType = "image/png";

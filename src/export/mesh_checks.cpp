@@ -1,9 +1,5 @@
 #include "mesh_checks.hpp"
 
-#include <cmath>
-
-#include <Eigen/Geometry>
-
 namespace facetween::exporter::detail {
 
 void check_mesh(const Mesh& mesh, const std::string& what) {
@@ -20,26 +16,6 @@ void check_mesh(const Mesh& mesh, const std::string& what) {
     check_finite(mesh.vertices, what + " vertices");
     check_finite(mesh.uvs, what + " uvs");
     check_finite(mesh.normals, what + " normals");
-}
-
-void vertex_normals(const MatrixX3f& vertices, const MatrixX3i& triangles, MatrixX3f& normals) {
-    normals.setZero(vertices.rows(), 3);
-    for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
-        const int i = triangles(f, 0), j = triangles(f, 1), k = triangles(f, 2);
-        const Eigen::Vector3f a = vertices.row(i), b = vertices.row(j), c = vertices.row(k);
-        const Eigen::Vector3f n = (b - a).cross(c - a);  // length = twice the area
-        normals.row(i) += n;
-        normals.row(j) += n;
-        normals.row(k) += n;
-    }
-    for (Eigen::Index v = 0; v < normals.rows(); ++v) {
-        const float length = normals.row(v).norm();
-        if (length > 0 && std::isfinite(length)) {
-            normals.row(v) /= length;
-        } else {
-            normals.row(v) << 0.0f, 0.0f, 1.0f;
-        }
-    }
 }
 
 }  // namespace facetween::exporter::detail

@@ -1,5 +1,5 @@
 #pragma once
-// Checks and vertex normals shared by the export writers (private to the export module).
+// Input checks shared by the export writers (private to the export module).
 
 #include <string>
 
@@ -18,9 +18,5 @@ void check_finite(const Matrix& values, const std::string& what) {
 /// Error(internal) unless the triangles index [0, vertex_count) and uvs / normals have
 /// vertex_count rows (or none).
 void check_mesh(const Mesh& mesh, const std::string& what);
-
-/// Area-weighted unit vertex normals of `vertices` over `triangles` into `normals` (#V x 3,
-/// resized); a vertex on no triangle (or only degenerate ones) gets (0, 0, 1).
-void vertex_normals(const MatrixX3f& vertices, const MatrixX3i& triangles, MatrixX3f& normals);
 
 }  // namespace facetween::exporter::detail

@@ -15,6 +15,7 @@
 #include "facetween/export/gltf.hpp"
 #include "facetween/export/mesh_sequence.hpp"
 #include "facetween/export/mp4.hpp"
+#include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/obj.hpp"
@@ -166,6 +167,29 @@ TEST(Sheet, FrontRowOnlyAndBadInput) {
     std::vector<Image> bad = front;
     bad[1] = Image();
     EXPECT_THROW(make_sheet(bad, {}, t), Error);
+}
+
+// ---- PNG ----------------------------------------------------------------------------------
+
+TEST(Png, FastPngDecodesToTheSamePixels) {
+    TempDir dir;
+    for (int channels : {1, 3, 4}) {
+        const Image image = pattern(37, 23, 0.4f, channels);
+        const fs::path path = dir / ("p" + std::to_string(channels) + ".png");
+        write_png(path, image);
+        const std::vector<std::uint8_t> bytes = encode_png(image);
+        ASSERT_GT(bytes.size(), 8u);
+        EXPECT_EQ(bytes[1], 'P');
+        const Image back = io::load_image(path);  // decoded as RGB
+        ASSERT_EQ(back.width, 37);
+        ASSERT_EQ(back.height, 23);
+        for (int y = 0; y < 23; ++y)
+            for (int x = 0; x < 37; ++x)
+                for (int c = 0; c < 3; ++c)
+                    ASSERT_EQ(back.at(x, y)[c], image.at(x, y)[channels == 1 ? 0 : c]);
+    }
+    EXPECT_THROW(encode_png(Image()), Error);
+    EXPECT_THROW(write_png(dir / "missing" / "x.png", pattern(4, 4, 0)), Error);
 }
 
 // ---- MP4 ----------------------------------------------------------------------------------
