@@ -1,0 +1,3 @@
+facetween_add_module(animate
+  SOURCES easing.cpp interpolate.cpp normals.cpp
+  PUBLIC facetween::core)

@@ -1,0 +1,259 @@
+#include "egl_context.hpp"
+
+#include <EGL/egl.h>
+#include <EGL/eglext.h>
+
+#include <cstdlib>
+#include <mutex>
+#include <string_view>
+#include <vector>
+
+#include "facetween/core/error.hpp"
+
+namespace facetween::render::detail {
+namespace {
+
+const char* egl_error_name(EGLint code) {
+    switch (code) {
+        case EGL_SUCCESS:
+            return "EGL_SUCCESS";
+        case EGL_NOT_INITIALIZED:
+            return "EGL_NOT_INITIALIZED";
+        case EGL_BAD_ACCESS:
+            return "EGL_BAD_ACCESS";
+        case EGL_BAD_ALLOC:
+            return "EGL_BAD_ALLOC";
+        case EGL_BAD_ATTRIBUTE:
+            return "EGL_BAD_ATTRIBUTE";
+        case EGL_BAD_CONFIG:
+            return "EGL_BAD_CONFIG";
+        case EGL_BAD_CONTEXT:
+            return "EGL_BAD_CONTEXT";
+        case EGL_BAD_DISPLAY:
+            return "EGL_BAD_DISPLAY";
+        case EGL_BAD_MATCH:
+            return "EGL_BAD_MATCH";
+        case EGL_BAD_PARAMETER:
+            return "EGL_BAD_PARAMETER";
+        case EGL_BAD_SURFACE:
+            return "EGL_BAD_SURFACE";
+        default:
+            return "EGL error";
+    }
+}
+
+std::string last_error(std::string_view what) {
+    return fmt::format("{} failed ({})", what, egl_error_name(eglGetError()));
+}
+
+bool has_extension(const char* extensions, std::string_view name) {
+    if (!extensions)
+        return false;
+    std::string_view all(extensions);
+    for (std::size_t start = 0; start < all.size();) {
+        std::size_t end = all.find(' ', start);
+        if (end == std::string_view::npos)
+            end = all.size();
+        if (all.substr(start, end - start) == name)
+            return true;
+        start = end + 1;
+    }
+    return false;
+}
+
+std::vector<std::string> requested_platforms() {
+    const char* env = std::getenv("FACETWEEN_EGL_PLATFORM");
+    if (!env || !*env)
+        return {"surfaceless", "device", "default"};
+    std::vector<std::string> platforms;
+    std::string_view list(env);
+    for (std::size_t start = 0; start <= list.size();) {
+        std::size_t end = list.find(',', start);
+        if (end == std::string_view::npos)
+            end = list.size();
+        const std::string_view name = list.substr(start, end - start);
+        if (name == "surfaceless" || name == "device" || name == "default") {
+            platforms.emplace_back(name);
+        } else if (name != "none") {
+            fail(ErrorKind::usage,
+                 "FACETWEEN_EGL_PLATFORM='{}': '{}' is not one of surfaceless, device, default, "
+                 "none",
+                 env, name);
+        }
+        start = end + 1;
+    }
+    return platforms;
+}
+
+/// Candidate displays of one platform (a display may be returned more than once over calls:
+/// EGL hands out the same handle for the same native display).
+std::vector<EGLDisplay> displays_of(const std::string& platform, std::string& why) {
+    const char* client_extensions = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
+    eglGetError();  // without EGL_EXT_client_extensions the query above fails harmlessly
+    auto get_platform_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
+        eglGetProcAddress("eglGetPlatformDisplayEXT"));
+    std::vector<EGLDisplay> displays;
+    if (platform == "default") {
+        EGLDisplay display = eglGetDisplay(EGL_DEFAULT_DISPLAY);
+        if (display == EGL_NO_DISPLAY)
+            why = last_error("eglGetDisplay(EGL_DEFAULT_DISPLAY)");
+        else
+            displays.push_back(display);
+        return displays;
+    }
+    if (!get_platform_display) {
+        why = "eglGetPlatformDisplayEXT is not available";
+        return displays;
+    }
+    if (platform == "surfaceless") {
+        if (!has_extension(client_extensions, "EGL_MESA_platform_surfaceless")) {
+            why = "EGL_MESA_platform_surfaceless is not supported";
+            return displays;
+        }
+        EGLDisplay display =
+            get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr);
+        if (display == EGL_NO_DISPLAY)
+            why = last_error("eglGetPlatformDisplayEXT(surfaceless)");
+        else
+            displays.push_back(display);
+        return displays;
+    }
+    // device
+    auto query_devices =
+        reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
+    if (!has_extension(client_extensions, "EGL_EXT_platform_device") || !query_devices) {
+        why = "EGL_EXT_platform_device is not supported";
+        return displays;
+    }
+    EGLDeviceEXT devices[16];
+    EGLint device_count = 0;
+    if (!query_devices(16, devices, &device_count) || device_count <= 0) {
+        why = "eglQueryDevicesEXT found no EGL device";
+        return displays;
+    }
+    for (EGLint i = 0; i < device_count; ++i) {
+        EGLDisplay display = get_platform_display(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr);
+        if (display != EGL_NO_DISPLAY)
+            displays.push_back(display);
+    }
+    if (displays.empty())
+        why = last_error("eglGetPlatformDisplayEXT(device)");
+    return displays;
+}
+
+/// eglInitialize once per display per process: EGL displays are shared by every context, and
+/// terminating one would pull the rug from under the others.
+bool initialize_once(EGLDisplay display, std::string& why) {
+    static std::mutex mutex;
+    static std::vector<EGLDisplay> initialized;
+    std::lock_guard lock(mutex);
+    for (EGLDisplay d : initialized) {
+        if (d == display)
+            return true;
+    }
+    EGLint major = 0, minor = 0;
+    if (!eglInitialize(display, &major, &minor)) {
+        why = last_error("eglInitialize");
+        return false;
+    }
+    initialized.push_back(display);
+    return true;
+}
+
+}  // namespace
+
+EglContext::EglContext() {
+    std::vector<std::string> attempts;
+    for (const std::string& platform : requested_platforms()) {
+        std::string why;
+        const std::vector<EGLDisplay> displays = displays_of(platform, why);
+        for (EGLDisplay display : displays) {
+            if (!initialize_once(display, why))
+                continue;
+            if (!eglBindAPI(EGL_OPENGL_API)) {
+                why = last_error("eglBindAPI(EGL_OPENGL_API)");
+                continue;
+            }
+            // Surface type 0: any config, since frames go to framebuffer objects, not surfaces.
+            const EGLint config_attributes[] = {EGL_RENDERABLE_TYPE,
+                                                EGL_OPENGL_BIT,
+                                                EGL_SURFACE_TYPE,
+                                                0,
+                                                EGL_RED_SIZE,
+                                                8,
+                                                EGL_GREEN_SIZE,
+                                                8,
+                                                EGL_BLUE_SIZE,
+                                                8,
+                                                EGL_NONE};
+            EGLConfig config = nullptr;
+            EGLint config_count = 0;
+            if (!eglChooseConfig(display, config_attributes, &config, 1, &config_count) ||
+                config_count < 1) {
+                why = "no EGL config supports desktop OpenGL";
+                continue;
+            }
+            const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                                 3,
+                                                 EGL_CONTEXT_MINOR_VERSION,
+                                                 3,
+                                                 EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                                 EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+                                                 EGL_NONE};
+            EGLContext context =
+                eglCreateContext(display, config, EGL_NO_CONTEXT, context_attributes);
+            if (context == EGL_NO_CONTEXT) {
+                why = last_error("eglCreateContext(OpenGL 3.3 core)");
+                continue;
+            }
+            EGLSurface surface = EGL_NO_SURFACE;
+            if (!eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context)) {
+                // Without EGL_KHR_surfaceless_context a context needs some surface current.
+                const EGLint pbuffer_attributes[] = {EGL_WIDTH, 16, EGL_HEIGHT, 16, EGL_NONE};
+                surface = eglCreatePbufferSurface(display, config, pbuffer_attributes);
+                if (surface == EGL_NO_SURFACE ||
+                    !eglMakeCurrent(display, surface, surface, context)) {
+                    why = last_error("eglMakeCurrent");
+                    if (surface != EGL_NO_SURFACE)
+                        eglDestroySurface(display, surface);
+                    eglDestroyContext(display, context);
+                    continue;
+                }
+            }
+            display_ = display;
+            context_ = context;
+            surface_ = surface;
+            platform_ = platform;
+            return;
+        }
+        attempts.push_back(fmt::format("{}: {}", platform, why.empty() ? "no display" : why));
+    }
+    std::string tried;
+    for (const std::string& attempt : attempts)
+        tried += (tried.empty() ? "" : "; ") + attempt;
+    fail(ErrorKind::internal,
+         "cannot create an OpenGL 3.3 context for rendering through EGL ({}); install Mesa's EGL "
+         "and GL drivers (libegl-mesa0, libgl1-mesa-dri) or a GPU driver with EGL",
+         tried.empty() ? "FACETWEEN_EGL_PLATFORM=none: no platform tried" : tried);
+}
+
+EglContext::~EglContext() {
+    if (eglGetCurrentContext() == context_) {
+        eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    }
+    if (surface_)
+        eglDestroySurface(display_, surface_);
+    if (context_)
+        eglDestroyContext(display_, context_);
+}
+
+void EglContext::make_current() const {
+    if (eglGetCurrentContext() == context_)
+        return;
+    EGLSurface surface = surface_ ? surface_ : EGL_NO_SURFACE;
+    if (!eglMakeCurrent(display_, surface, surface, context_)) {
+        fail(ErrorKind::internal, "rendering: {}", last_error("eglMakeCurrent"));
+    }
+}
+
+}  // namespace facetween::render::detail

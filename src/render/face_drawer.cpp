@@ -1,0 +1,258 @@
+#include "facetween/render/face_drawer.hpp"
+
+#include <string>
+#include <vector>
+
+#include "gl.hpp"
+
+namespace facetween::render {
+namespace {
+
+using detail::check_gl;
+
+constexpr const char* vertex_shader_source = R"(#version 330 core
+layout(location = 0) in vec3 position;
+layout(location = 1) in vec3 normal;
+layout(location = 2) in vec2 uv;
+uniform mat4 clip_from_model;
+uniform mat4 view_from_model;
+out vec3 view_normal;
+out vec2 texture_uv;
+void main() {
+    // view_from_model is a rotation plus a translation, so it also transforms normals.
+    view_normal = mat3(view_from_model) * normal;
+    texture_uv = uv;
+    gl_Position = clip_from_model * vec4(position, 1.0);
+}
+)";
+
+// Phong per fragment (paper: Results). The camera is orthographic, so the direction to the eye
+// is +z everywhere in view space. Back faces (inside the open face mesh) are lit as if turned
+// towards the camera.
+constexpr const char* fragment_shader_source = R"(#version 330 core
+in vec3 view_normal;
+in vec2 texture_uv;
+uniform sampler2D diffuse_texture;
+uniform vec3 light_direction;
+uniform vec4 material;  // ambient, diffuse, specular, shininess
+out vec4 colour;
+void main() {
+    vec3 n = normalize(view_normal);
+    if (!gl_FrontFacing) n = -n;
+    vec3 base = texture(diffuse_texture, texture_uv).rgb;
+    float lambert = max(dot(n, light_direction), 0.0);
+    vec3 r = reflect(-light_direction, n);
+    float highlight = lambert > 0.0 ? pow(max(r.z, 0.0), material.w) : 0.0;
+    colour = vec4(base * (material.x + material.y * lambert) + vec3(material.z * highlight), 1.0);
+}
+)";
+
+GLuint compile(GLenum type, const char* source) {
+    const GLuint shader = glCreateShader(type);
+    glShaderSource(shader, 1, &source, nullptr);
+    glCompileShader(shader);
+    GLint ok = GL_FALSE;
+    glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
+    if (ok != GL_TRUE) {
+        char log[1024] = {};
+        glGetShaderInfoLog(shader, sizeof log, nullptr, log);
+        glDeleteShader(shader);
+        fail(ErrorKind::internal, "the {} shader does not compile: {}",
+             type == GL_VERTEX_SHADER ? "vertex" : "fragment", log);
+    }
+    return shader;
+}
+
+GLuint link_program() {
+    const GLuint vertex = compile(GL_VERTEX_SHADER, vertex_shader_source);
+    GLuint fragment = 0;
+    try {
+        fragment = compile(GL_FRAGMENT_SHADER, fragment_shader_source);
+    } catch (...) {
+        glDeleteShader(vertex);
+        throw;
+    }
+    const GLuint program = glCreateProgram();
+    glAttachShader(program, vertex);
+    glAttachShader(program, fragment);
+    glLinkProgram(program);
+    glDeleteShader(vertex);
+    glDeleteShader(fragment);
+    GLint ok = GL_FALSE;
+    glGetProgramiv(program, GL_LINK_STATUS, &ok);
+    if (ok != GL_TRUE) {
+        char log[1024] = {};
+        glGetProgramInfoLog(program, sizeof log, nullptr, log);
+        glDeleteProgram(program);
+        fail(ErrorKind::internal, "the Phong shader program does not link: {}", log);
+    }
+    return program;
+}
+
+GLenum format_of(int channels) {
+    switch (channels) {
+        case 1:
+            return GL_RED;
+        case 3:
+            return GL_RGB;
+        default:
+            return GL_RGBA;
+    }
+}
+
+}  // namespace
+
+FaceDrawer::FaceDrawer() {
+    program_ = link_program();
+    uniform_clip_from_model_ = glGetUniformLocation(program_, "clip_from_model");
+    uniform_view_from_model_ = glGetUniformLocation(program_, "view_from_model");
+    uniform_light_ = glGetUniformLocation(program_, "light_direction");
+    uniform_material_ = glGetUniformLocation(program_, "material");
+    uniform_texture_ = glGetUniformLocation(program_, "diffuse_texture");
+
+    glGenVertexArrays(1, &vertex_array_);
+    glGenBuffers(1, &dynamic_buffer_);
+    glGenBuffers(1, &uv_buffer_);
+    glGenBuffers(1, &index_buffer_);
+    glGenTextures(1, &texture_);
+
+    Image white(1, 1, 3, 255);
+    set_texture(white, false);
+    check_gl("creating the face drawer");
+}
+
+FaceDrawer::~FaceDrawer() {
+    glDeleteTextures(1, &texture_);
+    glDeleteBuffers(1, &index_buffer_);
+    glDeleteBuffers(1, &uv_buffer_);
+    glDeleteBuffers(1, &dynamic_buffer_);
+    glDeleteVertexArrays(1, &vertex_array_);
+    glDeleteProgram(program_);
+}
+
+void FaceDrawer::set_topology(const MatrixX3i& triangles, const MatrixX2f& uvs) {
+    Eigen::Index vertex_count = uvs.rows();
+    if (uvs.rows() == 0) {
+        vertex_count = triangles.size() > 0 ? triangles.maxCoeff() + 1 : 0;
+    }
+    const int* index = triangles.data();
+    for (Eigen::Index i = 0; i < triangles.size(); ++i) {
+        if (index[i] < 0 || index[i] >= vertex_count) {
+            fail(ErrorKind::internal,
+                 "set_topology: triangle {} uses vertex {} but there are {} uvs", i / 3, index[i],
+                 vertex_count);
+        }
+    }
+    if (!uvs.allFinite())
+        fail(ErrorKind::internal, "set_topology: a uv is not finite");
+
+    glBindVertexArray(vertex_array_);
+    glBindBuffer(GL_ARRAY_BUFFER, dynamic_buffer_);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertex_count * 6 * sizeof(float)),
+                 nullptr, GL_DYNAMIC_DRAW);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float), nullptr);
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 3 * sizeof(float),
+                          reinterpret_cast<const void*>(vertex_count * 3 * sizeof(float)));
+    glEnableVertexAttribArray(0);
+    glEnableVertexAttribArray(1);
+
+    if (uvs.rows() > 0) {
+        glBindBuffer(GL_ARRAY_BUFFER, uv_buffer_);
+        glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(uvs.size() * sizeof(float)),
+                     uvs.data(), GL_STATIC_DRAW);
+        glVertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
+        glEnableVertexAttribArray(2);
+    } else {
+        glDisableVertexAttribArray(2);
+        glVertexAttrib2f(2, 0.5f, 0.5f);
+    }
+    glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, index_buffer_);
+    glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(triangles.size() * sizeof(int)),
+                 triangles.data(), GL_STATIC_DRAW);
+    glBindVertexArray(0);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    check_gl("set_topology");
+    vertex_count_ = vertex_count;
+    index_count_ = triangles.size();
+}
+
+void FaceDrawer::set_texture(const Image& texture, bool mipmaps) {
+    if (texture.empty() ||
+        (texture.channels != 1 && texture.channels != 3 && texture.channels != 4) ||
+        texture.pixels.size() != static_cast<std::size_t>(texture.width) * texture.height *
+                                     static_cast<std::size_t>(texture.channels)) {
+        fail(ErrorKind::internal, "set_texture: {} x {} x {} is not a valid texture image",
+             texture.width, texture.height, texture.channels);
+    }
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, texture_);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    const GLenum format = format_of(texture.channels);
+    // Rows go up top first: GL's t = 0 is then the image's top row, which is what uvs in the
+    // image convention (v = 0 at the top) sample with texture(uv) directly.
+    if (texture.width == texture_width_ && texture.height == texture_height_ &&
+        texture.channels == texture_channels_) {
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, texture.width, texture.height, format,
+                        GL_UNSIGNED_BYTE, texture.pixels.data());
+    } else {
+        glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, texture.width, texture.height, 0, format,
+                     GL_UNSIGNED_BYTE, texture.pixels.data());
+        if (texture.channels == 1) {
+            const GLint grey[] = {GL_RED, GL_RED, GL_RED, GL_ONE};
+            glTexParameteriv(GL_TEXTURE_2D, GL_TEXTURE_SWIZZLE_RGBA, grey);
+        } else {
+            const GLint identity[] = {GL_RED, GL_GREEN, GL_BLUE, GL_ALPHA};
+            glTexParameteriv(GL_TEXTURE_2D, GL_TEXTURE_SWIZZLE_RGBA, identity);
+        }
+        texture_width_ = texture.width;
+        texture_height_ = texture.height;
+        texture_channels_ = texture.channels;
+    }
+    if (mipmaps)
+        glGenerateMipmap(GL_TEXTURE_2D);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER,
+                    mipmaps ? GL_LINEAR_MIPMAP_LINEAR : GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    check_gl("set_texture");
+}
+
+void FaceDrawer::draw(const MatrixX3f& vertices, const MatrixX3f& normals,
+                      const Eigen::Matrix4f& view_from_model, const Eigen::Matrix4f& clip_from_view,
+                      const RenderOptions& shading, bool flipped_y) {
+    if (vertices.rows() != vertex_count_ || normals.rows() != vertex_count_) {
+        fail(ErrorKind::internal, "draw: {} vertices and {} normals for a topology of {} vertices",
+             vertices.rows(), normals.rows(), vertex_count_);
+    }
+    if (index_count_ == 0)
+        return;
+    const GLsizeiptr bytes = static_cast<GLsizeiptr>(vertex_count_ * 3 * sizeof(float));
+    glBindBuffer(GL_ARRAY_BUFFER, dynamic_buffer_);
+    glBufferSubData(GL_ARRAY_BUFFER, 0, bytes, vertices.data());
+    glBufferSubData(GL_ARRAY_BUFFER, bytes, bytes, normals.data());
+
+    const Eigen::Matrix4f clip_from_model = clip_from_view * view_from_model;
+    const Eigen::Vector3f light = shading.light_direction.normalized();
+    glUseProgram(program_);
+    // Eigen matrices are column-major, as GL expects.
+    glUniformMatrix4fv(uniform_clip_from_model_, 1, GL_FALSE, clip_from_model.data());
+    glUniformMatrix4fv(uniform_view_from_model_, 1, GL_FALSE, view_from_model.data());
+    glUniform3f(uniform_light_, light.x(), light.y(), light.z());
+    glUniform4f(uniform_material_, shading.ambient, shading.diffuse, shading.specular,
+                shading.shininess);
+    glUniform1i(uniform_texture_, 0);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, texture_);
+
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LESS);
+    glDisable(GL_CULL_FACE);
+    glFrontFace(flipped_y ? GL_CW : GL_CCW);
+    glBindVertexArray(vertex_array_);
+    glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(index_count_), GL_UNSIGNED_INT, nullptr);
+    glBindVertexArray(0);
+    check_gl("draw");
+}
+
+}  // namespace facetween::render
