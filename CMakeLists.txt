@@ -25,6 +25,13 @@ if(FACETWEEN_SANITIZE)
   add_compile_options(-fsanitize=${FACETWEEN_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${FACETWEEN_SANITIZE})
 endif()
+option(FACETWEEN_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; see scripts/fuzz.sh)" OFF)
+if(FACETWEEN_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FACETWEEN_BUILD_FUZZERS needs clang (CXX=clang++)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Project version and git revision, for --version and report.json.
 execute_process(COMMAND git rev-parse --short=12 HEAD
@@ -64,6 +71,9 @@ endif()
 if(FACETWEEN_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+if(FACETWEEN_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
 
 # Exported CMake package: find_package(facetween) -> facetween::facetween.

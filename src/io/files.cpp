@@ -1,11 +1,12 @@
 #include "facetween/io/files.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <random>
 #include <system_error>
 
@@ -22,92 +23,208 @@ std::string random_suffix() {
     return fmt::format("{:012x}", rng() & 0xffffffffffffULL);
 }
 
+/// Closes a file descriptor when it goes out of scope.
+struct FileDescriptor {
+    int fd = -1;
+    explicit FileDescriptor(int fd) : fd(fd) {}
+    ~FileDescriptor() {
+        if (fd >= 0)
+            ::close(fd);
+    }
+    FileDescriptor(const FileDescriptor&) = delete;
+    FileDescriptor& operator=(const FileDescriptor&) = delete;
+    /// Closes now and reports the result (close can report a delayed write error).
+    bool close() {
+        const int result = ::close(fd);
+        fd = -1;
+        return result == 0;
+    }
+};
+
+[[noreturn]] void fail_open(const fs::path& path, int error) {
+    switch (error) {
+        case ENOENT:
+            fail(ErrorKind::input, "{}: no such file", path.string());
+        case ENOTDIR:
+            fail(ErrorKind::input, "cannot open {}: a folder in the path is a file", path.string());
+        case ELOOP:
+            fail(ErrorKind::input, "cannot open {}: too many levels of symbolic links (a loop?)",
+                 path.string());
+        case EACCES:
+        case EPERM:
+            fail(ErrorKind::input, "cannot open {}: permission denied", path.string());
+        default:
+            fail(ErrorKind::input, "cannot open {}: {}", path.string(), std::strerror(error));
+    }
+}
+
+/// Removes a file when it goes out of scope, unless released.
+struct RemoveOnExit {
+    fs::path path;
+    ~RemoveOnExit() {
+        if (!path.empty())
+            ::unlink(path.c_str());
+    }
+};
+
+bool write_all(int fd, std::span<const std::uint8_t> bytes) {
+    std::size_t done = 0;
+    while (done < bytes.size()) {
+        const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+        if (n < 0) {
+            if (errno == EINTR)
+                continue;
+            return false;
+        }
+        done += static_cast<std::size_t>(n);
+    }
+    return true;
+}
+
+bool rename_unsupported(int error) {
+    return error == EINVAL || error == ENOSYS || error == ENOTSUP || error == EOPNOTSUPP;
+}
+
+/// A hidden sibling of `path`: ".NAME<tag>XXXXXXXXXXXX" in the same folder (same file system,
+/// so a rename into place is atomic).
+fs::path hidden_sibling(const fs::path& path, const char* tag) {
+    std::string name = ".";  // appended piecewise: GCC 12 misreports "." + string (-Wrestrict)
+    name += path.filename().string();
+    name += tag;
+    name += random_suffix();
+    return path.parent_path() / name;
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> read_file(const fs::path& path, std::uintmax_t max_bytes) {
-    std::error_code ec;
-    const fs::file_status status = fs::status(path, ec);
-    if (ec || !fs::exists(status)) {
-        if (ec && ec != std::errc::no_such_file_or_directory) {
-            fail(ErrorKind::input, "cannot open {}: {}", path.string(), ec.message());
-        }
-        fail(ErrorKind::input, "{}: no such file", path.string());
-    }
-    if (fs::is_directory(status)) {
+    // O_NONBLOCK: opening a FIFO must not wait for a writer; it is then refused as not regular.
+    FileDescriptor file(::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC));
+    if (file.fd < 0)
+        fail_open(path, errno);
+    struct stat st {};
+    if (::fstat(file.fd, &st) != 0)
+        fail_open(path, errno);
+    if (S_ISDIR(st.st_mode))
         fail(ErrorKind::input, "{} is a directory, not a file", path.string());
-    }
-    std::FILE* file = std::fopen(path.c_str(), "rb");
-    if (!file) {
-        fail(ErrorKind::input, "cannot open {}: {}", path.string(), std::strerror(errno));
-    }
-    std::vector<std::uint8_t> bytes;
-    std::uint8_t buffer[1 << 16];
+    if (!S_ISREG(st.st_mode))
+        fail(ErrorKind::input, "{} is not a regular file (a FIFO, device or socket)",
+             path.string());
+    const auto size = static_cast<std::uintmax_t>(st.st_size);
+    if (size > max_bytes)
+        fail(ErrorKind::input, "{} is larger than {} bytes ({} bytes)", path.string(), max_bytes,
+             size);
+    std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
     std::size_t got = 0;
-    while ((got = std::fread(buffer, 1, sizeof buffer, file)) > 0) {
-        if (bytes.size() + got > max_bytes) {
-            std::fclose(file);
-            fail(ErrorKind::input, "{} is larger than {} bytes", path.string(), max_bytes);
+    for (;;) {
+        if (got == bytes.size()) {
+            // The file may have grown since fstat: keep reading, within the limit.
+            if (bytes.size() >= max_bytes) {
+                std::uint8_t probe = 0;
+                const ssize_t n = ::read(file.fd, &probe, 1);
+                if (n > 0)
+                    fail(ErrorKind::input, "{} is larger than {} bytes", path.string(), max_bytes);
+                if (n < 0 && errno == EINTR)
+                    continue;
+                if (n < 0)
+                    fail(ErrorKind::input, "cannot read {}: {}", path.string(),
+                         std::strerror(errno));
+                break;
+            }
+            bytes.resize(std::min<std::uintmax_t>(max_bytes, bytes.size() + (1 << 16)));
         }
-        bytes.insert(bytes.end(), buffer, buffer + got);
+        const ssize_t n = ::read(file.fd, bytes.data() + got, bytes.size() - got);
+        if (n < 0) {
+            if (errno == EINTR || errno == EAGAIN)
+                continue;
+            fail(ErrorKind::input, "cannot read {}: {}", path.string(), std::strerror(errno));
+        }
+        if (n == 0)
+            break;
+        got += static_cast<std::size_t>(n);
     }
-    const bool failed = std::ferror(file) != 0;
-    std::fclose(file);
-    if (failed) {
-        fail(ErrorKind::input, "cannot read {}: {}", path.string(), std::strerror(errno));
-    }
+    bytes.resize(got);
     return bytes;
 }
 
-void write_file_atomic(const fs::path& path, std::span<const std::uint8_t> bytes) {
-    const fs::path temp = path.parent_path() / (path.filename().string() + ".tmp-" + random_suffix());
-    std::FILE* file = std::fopen(temp.c_str(), "wb");
-    if (!file) {
-        fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
-    }
-    const bool wrote = bytes.empty() || std::fwrite(bytes.data(), 1, bytes.size(), file) == bytes.size();
-    const int saved_errno = errno;
-    const bool closed = std::fclose(file) == 0;
-    if (!wrote || !closed) {
-        std::remove(temp.c_str());
-        fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(saved_errno));
-    }
+void write_file_atomic(const fs::path& path, std::span<const std::uint8_t> bytes,
+                       const WriteOptions& options) {
+    if (path.filename().empty() || path.filename() == "." || path.filename() == "..")
+        fail(ErrorKind::output, "cannot write {}: not a file name", path.string());
     std::error_code ec;
-    fs::rename(temp, path, ec);
-    if (ec) {
-        std::remove(temp.c_str());
-        fail(ErrorKind::output, "cannot write {}: {}", path.string(), ec.message());
+    const fs::file_status existing = fs::status(path, ec);
+    if (fs::is_directory(existing))
+        fail(ErrorKind::output, "cannot write {}: it is a folder", path.string());
+    // Renaming over a FIFO or device node would replace the node itself: refuse.
+    if (fs::exists(existing) && !fs::is_regular_file(existing))
+        fail(ErrorKind::output, "cannot write {}: it exists and is not a regular file",
+             path.string());
+    if (!options.overwrite && fs::exists(fs::symlink_status(path, ec)))
+        fail(ErrorKind::output, "{} already exists; it is kept", path.string());
+    const fs::path temp = hidden_sibling(path, ".tmp-");
+    FileDescriptor file(::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666));
+    if (file.fd < 0)
+        fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
+    RemoveOnExit cleanup{temp};
+    if (!write_all(file.fd, bytes) || ::fsync(file.fd) != 0 || !file.close())
+        fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
+    if (options.overwrite) {
+        if (::rename(temp.c_str(), path.c_str()) != 0)
+            fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
+        cleanup.path.clear();
+        return;
+    }
+    // No overwrite: the rename itself must refuse a target that appeared meanwhile.
+    if (::renameat2(AT_FDCWD, temp.c_str(), AT_FDCWD, path.c_str(), RENAME_NOREPLACE) == 0) {
+        cleanup.path.clear();
+        return;
+    }
+    const int error = errno;
+    if (error == EEXIST)
+        fail(ErrorKind::output, "{} already exists; it is kept", path.string());
+    if (!rename_unsupported(error))
+        fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(error));
+    if (::link(temp.c_str(), path.c_str()) != 0) {  // atomic no-replace where hard links work
+        if (errno == EEXIST)
+            fail(ErrorKind::output, "{} already exists; it is kept", path.string());
+        fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
     }
 }
 
-void write_text_atomic(const fs::path& path, const std::string& text) {
-    write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+void write_text_atomic(const fs::path& path, const std::string& text, const WriteOptions& options) {
+    write_file_atomic(
+        path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), options);
 }
 
 StagedDirectory::StagedDirectory(fs::path target, bool overwrite)
     : target_(std::move(target)), overwrite_(overwrite) {
-    std::error_code ec;
-    if (target_.filename().empty()) {
-        target_ = target_.parent_path();
-    }
-    if (fs::exists(target_, ec) && !overwrite_) {
-        fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
+    if (target_.filename().empty())
+        target_ = target_.parent_path();  // "out/" -> "out"
+    // "." or ".." would replace (and with overwrite, delete) a folder the user is standing in.
+    if (target_.empty() || target_.filename().empty() || target_.filename() == "." ||
+        target_.filename() == ".." || target_ == target_.root_path())
+        fail(ErrorKind::output, "'{}' cannot be an output folder: name a new folder",
              target_.string());
+    std::error_code ec;
+    const fs::file_status status = fs::symlink_status(target_, ec);
+    if (fs::exists(status)) {
+        if (!overwrite_)
+            fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
+                 target_.string());
+        if (!fs::is_directory(fs::status(target_, ec)))
+            fail(ErrorKind::output, "{} exists and is not a folder; it is kept", target_.string());
     }
     fs::path parent = target_.parent_path();
-    if (parent.empty()) {
+    if (parent.empty())
         parent = ".";
-    }
     if (!fs::is_directory(parent, ec)) {
         fs::create_directories(parent, ec);
-        if (ec) {
+        if (ec)
             fail(ErrorKind::output, "cannot create {}: {}", parent.string(), ec.message());
-        }
     }
-    staging_ = parent / ("." + target_.filename().string() + ".partial-" + random_suffix());
-    if (!fs::create_directory(staging_, ec) || ec) {
-        fail(ErrorKind::output, "cannot write into {}: {}", parent.string(),
-             ec ? ec.message() : std::string("folder exists"));
-    }
+    staging_ = hidden_sibling(parent / target_.filename(), ".partial-");
+    if (::mkdir(staging_.c_str(), 0777) != 0)
+        fail(ErrorKind::output, "cannot write into {}: {}", parent.string(), std::strerror(errno));
 }
 
 StagedDirectory::~StagedDirectory() {
@@ -118,32 +235,58 @@ StagedDirectory::~StagedDirectory() {
 }
 
 void StagedDirectory::commit() {
+    if (committed_)
+        fail(ErrorKind::internal, "{} was already committed", target_.string());
     std::error_code ec;
-    fs::path old;
-    if (fs::exists(target_, ec)) {
-        if (!overwrite_) {
-            fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
-                 target_.string());
+    const bool exists = fs::exists(fs::symlink_status(target_, ec));
+    if (exists && !overwrite_)
+        fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
+             target_.string());
+    if (exists) {
+        if (!fs::is_directory(fs::status(target_, ec)))
+            fail(ErrorKind::output, "{} exists and is not a folder; it is kept", target_.string());
+        // One atomic swap: readers see the old folder or the new one, never neither.
+        if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, target_.c_str(), RENAME_EXCHANGE) ==
+            0) {
+            committed_ = true;
+            fs::remove_all(staging_, ec);  // now holds the earlier result
+            return;
         }
-        // Keep the earlier result until the new one is in place.
-        old = target_.parent_path() / ("." + target_.filename().string() + ".old-" + random_suffix());
+        const int error = errno;
+        if (!rename_unsupported(error))
+            fail(ErrorKind::output, "cannot replace {}: {}", target_.string(),
+                 std::strerror(error));
+        // No RENAME_EXCHANGE here: move the old folder aside, then the new one in.
+        const fs::path old = hidden_sibling(target_, ".old-");
         fs::rename(target_, old, ec);
-        if (ec) {
+        if (ec)
             fail(ErrorKind::output, "cannot replace {}: {}", target_.string(), ec.message());
-        }
-    }
-    fs::rename(staging_, target_, ec);
-    if (ec) {
-        if (!old.empty()) {
+        fs::rename(staging_, target_, ec);
+        if (ec) {
             std::error_code restore_ec;
             fs::rename(old, target_, restore_ec);
+            fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(),
+                 ec.message());
         }
-        fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(), ec.message());
-    }
-    committed_ = true;
-    if (!old.empty()) {
+        committed_ = true;
         fs::remove_all(old, ec);
+        return;
     }
+    // rename(2) would silently replace an empty folder created meanwhile: refuse that.
+    if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, target_.c_str(), RENAME_NOREPLACE) == 0) {
+        committed_ = true;
+        return;
+    }
+    const int error = errno;
+    if (error == EEXIST || error == ENOTEMPTY)
+        fail(ErrorKind::output, "{} appeared while writing; it is kept", target_.string());
+    if (!rename_unsupported(error))
+        fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(),
+             std::strerror(error));
+    fs::rename(staging_, target_, ec);
+    if (ec)
+        fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(), ec.message());
+    committed_ = true;
 }
 
 }  // namespace facetween::io

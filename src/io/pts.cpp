@@ -2,7 +2,6 @@
 
 #include <charconv>
 #include <cmath>
-#include <sstream>
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/files.hpp"
@@ -12,8 +11,10 @@ namespace {
 
 std::string_view trim(std::string_view s) {
     const auto is_space = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
-    while (!s.empty() && is_space(s.front())) s.remove_prefix(1);
-    while (!s.empty() && is_space(s.back())) s.remove_suffix(1);
+    while (!s.empty() && is_space(s.front()))
+        s.remove_prefix(1);
+    while (!s.empty() && is_space(s.back()))
+        s.remove_suffix(1);
     return s;
 }
 
@@ -37,7 +38,8 @@ std::vector<Eigen::Vector2f> parse_pts(const std::string& text, const std::strin
             lines.push_back(line);
             numbers.push_back(line_number);
         }
-        if (end == std::string_view::npos) break;
+        if (end == std::string_view::npos)
+            break;
         rest.remove_prefix(end + 1);
     }
     const auto error = [&](std::size_t index, const char* what) {
@@ -45,10 +47,13 @@ std::vector<Eigen::Vector2f> parse_pts(const std::string& text, const std::strin
         fail(ErrorKind::input, "{}:{}: {}", name, line, what);
     };
     std::size_t i = 0;
-    if (i >= lines.size() || lines[i].substr(0, 8) != "version:") error(i, "expected 'version: 1'");
-    if (trim(lines[i].substr(8)) != "1") error(i, "unsupported version (expected 'version: 1')");
+    if (i >= lines.size() || lines[i].substr(0, 8) != "version:")
+        error(i, "expected 'version: 1'");
+    if (trim(lines[i].substr(8)) != "1")
+        error(i, "unsupported version (expected 'version: 1')");
     ++i;
-    if (i >= lines.size() || lines[i].substr(0, 9) != "n_points:") error(i, "expected 'n_points: N'");
+    if (i >= lines.size() || lines[i].substr(0, 9) != "n_points:")
+        error(i, "expected 'n_points: N'");
     int count = -1;
     {
         const std::string_view value = trim(lines[i].substr(9));
@@ -57,23 +62,29 @@ std::vector<Eigen::Vector2f> parse_pts(const std::string& text, const std::strin
             error(i, "bad point count");
     }
     ++i;
-    if (i >= lines.size() || lines[i] != "{") error(i, "expected '{'");
+    if (i >= lines.size() || lines[i] != "{")
+        error(i, "expected '{'");
     ++i;
     std::vector<Eigen::Vector2f> points;
     points.reserve(static_cast<std::size_t>(count));
     for (int k = 0; k < count; ++k, ++i) {
-        if (i >= lines.size() || lines[i] == "}") error(i, "fewer points than n_points says");
+        if (i >= lines.size() || lines[i] == "}")
+            error(i, "fewer points than n_points says");
         const std::string_view line = lines[i];
         const std::size_t space = line.find_first_of(" \t");
-        if (space == std::string_view::npos) error(i, "expected two coordinates 'x y'");
+        if (space == std::string_view::npos)
+            error(i, "expected two coordinates 'x y'");
         const std::string_view xs = trim(line.substr(0, space)), ys = trim(line.substr(space));
         float x = 0, y = 0;
-        if (!parse_float(xs, x) || !parse_float(ys, y)) error(i, "expected two finite numbers 'x y'");
+        if (!parse_float(xs, x) || !parse_float(ys, y))
+            error(i, "expected two finite numbers 'x y'");
         points.emplace_back(x - 1.0f, y - 1.0f);
     }
-    if (i >= lines.size() || lines[i] != "}") error(i, "expected '}' after the points");
+    if (i >= lines.size() || lines[i] != "}")
+        error(i, "expected '}' after the points");
     ++i;
-    if (i < lines.size()) error(i, "unexpected content after '}'");
+    if (i < lines.size())
+        error(i, "unexpected content after '}'");
     return points;
 }
 
@@ -84,7 +95,11 @@ std::vector<Eigen::Vector2f> read_pts(const std::filesystem::path& path) {
 
 std::string format_pts(const std::vector<Eigen::Vector2f>& points) {
     std::string out = fmt::format("version: 1\nn_points: {}\n{{\n", points.size());
-    for (const auto& p : points) out += fmt::format("{:.3f} {:.3f}\n", p.x() + 1.0f, p.y() + 1.0f);
+    for (const auto& p : points) {
+        if (!std::isfinite(p.x()) || !std::isfinite(p.y()))
+            fail(ErrorKind::internal, "cannot write a non-finite landmark ({}, {})", p.x(), p.y());
+        out += fmt::format("{:.3f} {:.3f}\n", p.x() + 1.0f, p.y() + 1.0f);
+    }
     out += "}\n";
     return out;
 }

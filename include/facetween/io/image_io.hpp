@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "facetween/core/image.hpp"
 
@@ -21,35 +22,46 @@ const char* format_name(ImageFormat format) noexcept;
 /// What the header says, read without decoding the pixels.
 struct ImageInfo {
     ImageFormat format = ImageFormat::unknown;
-    int width = 0;        ///< as stored, before the EXIF orientation is applied
+    int width = 0;  ///< as stored, before the EXIF orientation is applied
     int height = 0;
     int orientation = 1;  ///< EXIF orientation 1..8 (1 = upright), 1 when there is none
 };
 
 struct LoadImageOptions {
-    /// Images with more pixels than this are refused before decoding (Error(input)).
+    /// Images with more pixels than this (as declared by the header) are refused before
+    /// decoding (Error(input) naming the file and the declared size).
     std::int64_t max_pixels = 100'000'000;
+    /// load_image refuses files larger than this before reading them (Error(input)).
+    std::uintmax_t max_file_bytes = std::uintmax_t(1) << 30;
     /// Rotate / flip into the upright frame given by the EXIF orientation tag.
     bool apply_orientation = true;
 };
 
-/// Reads the header of an encoded image. `name` is used in error messages only.
-/// Throws Error(input) for an empty buffer, an unknown format or a header that cannot be parsed.
+/// Reads the header of an encoded image, without decoding pixels, and checks the container:
+/// the format is sniffed from the first bytes; JPEG must reach its end-of-image marker, PNG its
+/// IEND chunk with every chunk CRC correct, GIF its trailer, uncompressed BMP
+/// all its rows, WebP its RIFF size. `name` is used in error messages only.
+/// Throws Error(input) naming `name` for an empty buffer, an unknown format, a truncated file
+/// or a header that cannot be parsed.
 ImageInfo read_image_info(std::span<const std::uint8_t> bytes, const std::string& name);
 
 /// Decodes JPEG, PNG, BMP, TIFF, WebP (OpenCV) or GIF (first frame, stb_image) into an 8-bit RGB
-/// image (3 channels): grey is expanded, alpha is composited over white, 16-bit and float
-/// samples are scaled to 8 bits, and the EXIF orientation is applied.
+/// image (3 channels) [pipeline step 1, Load]: grey is expanded, alpha is composited over white,
+/// 16-bit samples are scaled to 8 bits (v * 255 / 65535), CMYK JPEG is converted to RGB, and the
+/// EXIF orientation is applied (the result is the upright picture).
 /// Throws Error(input) naming `name` when the data is empty, not an image, truncated, corrupt,
 /// or larger than options.max_pixels.
 Image decode_image(std::span<const std::uint8_t> bytes, const std::string& name,
                    const LoadImageOptions& options = {});
 
-/// Reads and decodes the file at `path` (see decode_image). A missing file, a directory or an
-/// unreadable file is Error(input) naming it.
+/// Reads and decodes the file at `path` (see decode_image). A missing file, a directory, a
+/// FIFO or device, a symlink loop, an unreadable file or one larger than
+/// options.max_file_bytes is Error(input) naming it.
 Image load_image(const std::filesystem::path& path, const LoadImageOptions& options = {});
 
-/// Encodes an RGB or RGBA (or grey) image as PNG ("png") or JPEG ("jpg"/"jpeg").
+/// Encodes an RGB, RGBA or grey image as PNG ("png") or JPEG ("jpg"/"jpeg"; RGB or grey only;
+/// quality 1..100). Throws Error(usage) for another extension, Error(internal) for an empty
+/// image or an unsupported channel count.
 std::vector<std::uint8_t> encode_image(const Image& image, const std::string& extension,
                                        int jpeg_quality = 92);
 
@@ -57,7 +69,9 @@ std::vector<std::uint8_t> encode_image(const Image& image, const std::string& ex
 /// Throws Error(output) when the file cannot be written, Error(usage) for another extension.
 void save_image(const std::filesystem::path& path, const Image& image);
 
-/// Applies EXIF orientation `orientation` (1..8) to `image` and returns the upright image.
+/// Applies EXIF orientation `orientation` (1..8, as stored in tag 0x0112) to the stored
+/// `image` and returns the upright image (width and height swap for 5..8). Values outside 2..8
+/// return the image unchanged.
 Image apply_exif_orientation(const Image& image, int orientation);
 
 }  // namespace facetween::io

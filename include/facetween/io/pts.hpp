@@ -16,15 +16,17 @@
 
 namespace facetween::io {
 
-/// Parses .pts text. `name` is used in messages. Throws Error(input) naming the line on any
-/// malformed content (bad header, wrong count, a non-number or non-finite coordinate, missing
-/// braces, extra lines).
+/// Parses .pts text into 0-based points (1 is subtracted from each coordinate). Blank lines and
+/// CR LF endings are accepted. `name` is used in messages. Throws Error(input) "name:line: what"
+/// on any malformed content (bad header, wrong count, a non-number or non-finite coordinate,
+/// missing braces, content after '}').
 std::vector<Eigen::Vector2f> parse_pts(const std::string& text, const std::string& name);
 
-/// Reads a .pts file (Error(input) when missing or malformed).
+/// Reads a .pts file of at most 16 MiB (Error(input) when missing, unreadable or malformed).
 std::vector<Eigen::Vector2f> read_pts(const std::filesystem::path& path);
 
-/// Formats points (0-based) as .pts text (1-based).
+/// Formats points (0-based) as .pts text (1-based, 3 decimals). Throws Error(internal) for a
+/// non-finite point (it could not be read back).
 std::string format_pts(const std::vector<Eigen::Vector2f>& points);
 
 /// Writes a .pts file atomically (Error(output) on failure).

@@ -1,0 +1,511 @@
+// The image loader on a generated corpus of good and bad input (nothing is copied from
+// anywhere): every bad file must be Error(input) naming it, never a crash and never a silently
+// grey picture; every good one must decode to the right pixels in the upright frame.
+
+#include "facetween/io/image_io.hpp"
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "facetween/core/error.hpp"
+#include "image_fixtures.hpp"
+#include "test_support.hpp"
+
+namespace facetween::io {
+namespace {
+namespace fs = std::filesystem;
+using test::Bytes;
+
+/// Runs `f`, which must throw Error(input) whose message contains `name`; returns the message.
+std::string input_error(const std::function<void()>& f, const std::string& name) {
+    try {
+        f();
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::input) << e.what();
+        EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+        return e.what();
+    } catch (const std::exception& e) {
+        ADD_FAILURE() << name << ": not a facetween::Error: " << e.what();
+        return {};
+    }
+    ADD_FAILURE() << name << ": no error";
+    return {};
+}
+
+std::string decode_error(const Bytes& bytes, const std::string& name,
+                         const LoadImageOptions& options = {}) {
+    return input_error([&] { decode_image(bytes, name, options); }, name);
+}
+
+/// A textured BGR image (smooth gradients plus noise), so that encoded files are not tiny.
+cv::Mat textured(int width, int height, unsigned seed) {
+    cv::Mat bgr(height, width, CV_8UC3);
+    std::mt19937 rng(seed);
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x)
+            bgr.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<std::uint8_t>(x * 255 / width),
+                                                static_cast<std::uint8_t>(y * 255 / height),
+                                                static_cast<std::uint8_t>(rng() & 0xFF));
+    return bgr;
+}
+
+/// RGB of `image` at (x, y).
+cv::Vec3i rgb_at(const Image& image, int x, int y) {
+    const std::uint8_t* p = image.at(x, y);
+    return {p[0], p[1], p[2]};
+}
+
+double max_abs_diff(const Image& image, const cv::Mat& bgr) {
+    cv::Mat rgb;
+    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+    const cv::Mat view(image.height, image.width, CV_8UC3,
+                       const_cast<std::uint8_t*>(image.pixels.data()));
+    return cv::norm(view, rgb, cv::NORM_INF);
+}
+
+void write(const fs::path& path, const Bytes& bytes) {
+    test::write_bytes(path, std::string(bytes.begin(), bytes.end()));
+}
+
+// ---- garbage ---------------------------------------------------------------------------------
+
+TEST(ImageLoad, EmptyFileIsRefused) {
+    test::TempDir dir;
+    write(dir / "empty.jpg", {});
+    const std::string message = input_error([&] { load_image(dir / "empty.jpg"); }, "empty.jpg");
+    EXPECT_NE(message.find("empty"), std::string::npos) << message;
+}
+
+TEST(ImageLoad, RandomBytesAreRefused) {
+    std::mt19937 rng(7);
+    for (std::size_t size : {1u, 2u, 3u, 7u, 16u, 100u, 1000u, 65536u}) {
+        Bytes bytes(size);
+        for (auto& b : bytes)
+            b = static_cast<std::uint8_t>(rng());
+        decode_error(bytes, "random-" + std::to_string(size));
+    }
+    // Random bytes behind each valid signature: the container checks must refuse them.
+    const std::vector<std::string> magics = {
+        "\xFF\xD8\xFF", "\x89PNG\r\n\x1A\n",     "GIF89a",
+        "BM",           std::string("II*\0", 4), std::string("MM\0*", 4)};
+    for (std::size_t m = 0; m < magics.size(); ++m) {
+        for (int trial = 0; trial < 20; ++trial) {
+            Bytes bytes(magics[m].begin(), magics[m].end());
+            const std::size_t extra = 1 + rng() % 2000;
+            for (std::size_t i = 0; i < extra; ++i)
+                bytes.push_back(static_cast<std::uint8_t>(rng()));
+            decode_error(bytes, fmt::format("magic{}-trial{}", m, trial));
+        }
+    }
+}
+
+TEST(ImageLoad, TextNamedJpgIsRefusedAsNotAnImage) {
+    test::TempDir dir;
+    test::write_bytes(dir / "photo.jpg", "<html><body>404 not found</body></html>\n");
+    const std::string message = input_error([&] { load_image(dir / "photo.jpg"); }, "photo.jpg");
+    EXPECT_NE(message.find("not an image"), std::string::npos) << message;
+}
+
+// ---- truncation ------------------------------------------------------------------------------
+
+struct Encoded {
+    std::string name;
+    Bytes bytes;
+};
+
+std::vector<Encoded> small_files() {
+    const cv::Mat bgr = test::quadrant_pattern(10, 6);
+    return {
+        {"small.jpg", test::encode_cv(bgr, ".jpg")},
+        {"small-progressive.jpg", test::encode_cv(bgr, ".jpg", {cv::IMWRITE_JPEG_PROGRESSIVE, 1})},
+        {"small.png", test::encode_cv(bgr, ".png")},
+        {"small.gif",
+         test::animated_gif(5, 3, {{255, 0, 0}, {0, 0, 255}}, {Bytes(15, 0), Bytes(15, 1)})},
+        {"small.bmp", test::encode_cv(bgr, ".bmp")},
+        {"small.webp", test::encode_cv(bgr, ".webp", {cv::IMWRITE_WEBP_QUALITY, 101})},
+        {"small.tiff", test::encode_cv(bgr, ".tiff")},
+    };
+}
+
+TEST(ImageLoad, EveryPrefixOfASmallFileIsRefused) {
+    for (const Encoded& file : small_files()) {
+        SCOPED_TRACE(file.name);
+        ASSERT_NO_THROW(decode_image(file.bytes, file.name)) << "the complete file must decode";
+        for (std::size_t length = 0; length < file.bytes.size(); ++length) {
+            const Bytes prefix(file.bytes.begin(), file.bytes.begin() + static_cast<long>(length));
+            decode_error(prefix, fmt::format("{}[:{}]", file.name, length));
+        }
+    }
+}
+
+TEST(ImageLoad, ASpreadOfPrefixesOfALargeFileIsRefused) {
+    const cv::Mat bgr = textured(320, 240, 3);
+    const std::vector<Encoded> files = {
+        {"large.jpg", test::encode_cv(bgr, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90})},
+        {"large.png", test::encode_cv(bgr, ".png")},
+    };
+    for (const Encoded& file : files) {
+        SCOPED_TRACE(file.name);
+        ASSERT_GT(file.bytes.size(), 50000u);
+        const Image whole = decode_image(file.bytes, file.name);
+        EXPECT_EQ(whole.width, 320);
+        std::vector<std::size_t> lengths;
+        for (int k = 1; k < 64; ++k)
+            lengths.push_back(file.bytes.size() * k / 64);
+        for (std::size_t back : {1u, 2u, 3u, 4u, 11u, 12u, 13u, 100u})
+            lengths.push_back(file.bytes.size() - back);
+        for (const std::size_t length : lengths) {
+            const Bytes prefix(file.bytes.begin(), file.bytes.begin() + static_cast<long>(length));
+            decode_error(prefix, fmt::format("{}[:{}]", file.name, length));
+        }
+    }
+}
+
+TEST(ImageLoad, TruncatedFileOnDiskNamesTheFile) {
+    test::TempDir dir;
+    const Bytes jpeg = test::encode_cv(textured(64, 48, 1), ".jpg");
+    write(dir / "cut.jpg", Bytes(jpeg.begin(), jpeg.begin() + static_cast<long>(jpeg.size() / 2)));
+    const std::string message =
+        input_error([&] { load_image(dir / "cut.jpg"); }, (dir / "cut.jpg").string());
+    EXPECT_NE(message.find("truncated"), std::string::npos) << message;
+}
+
+TEST(ImageLoad, PngWithABadCrcIsRefused) {
+    const Bytes png = test::encode_cv(textured(32, 24, 5), ".png");
+    // Find the IDAT chunk and damage one data byte (its CRC no longer matches).
+    const std::string text(png.begin(), png.end());
+    const std::size_t idat = text.find("IDAT");
+    ASSERT_NE(idat, std::string::npos);
+    Bytes damaged = png;
+    damaged[idat + 10] ^= 0x01;
+    EXPECT_NE(decode_error(damaged, "bad-crc.png").find("CRC"), std::string::npos);
+    // Damage the stored CRC of IHDR instead.
+    Bytes bad_ihdr = png;
+    bad_ihdr[29] ^= 0x80;
+    EXPECT_NE(decode_error(bad_ihdr, "bad-ihdr-crc.png").find("IHDR"), std::string::npos);
+}
+
+TEST(ImageLoad, HugeDeclaredDimensionsAreRefusedBeforeDecoding) {
+    const Bytes png = test::png_declaring(200000, 200000);
+    const std::string message = decode_error(png, "huge.png");
+    EXPECT_NE(message.find("200000 x 200000"), std::string::npos) << message;
+    EXPECT_NE(message.find("megapixels"), std::string::npos) << message;
+    // The limit is an option; a 100 x 100 image is refused at 5000 pixels and loaded at 10000.
+    const Bytes small = test::encode_cv(textured(100, 100, 2), ".png");
+    LoadImageOptions options;
+    options.max_pixels = 5000;
+    EXPECT_NE(decode_error(small, "limited.png", options).find("100 x 100"), std::string::npos);
+    options.max_pixels = 10000;
+    EXPECT_EQ(decode_image(small, "limited.png", options).width, 100);
+    // Huge declared sizes in the other containers too.
+    Bytes gif = test::animated_gif(4, 4, {{0, 0, 0}, {255, 255, 255}}, {Bytes(16, 1)});
+    gif[6] = gif[7] = gif[8] = gif[9] = 0xFF;  // 65535 x 65535 logical screen
+    EXPECT_NE(decode_error(gif, "huge.gif").find("65535 x 65535"), std::string::npos);
+    Bytes jpeg = test::encode_cv(textured(16, 16, 2), ".jpg");
+    const std::string jtext(jpeg.begin(), jpeg.end());
+    const std::size_t sof = jtext.find("\xFF\xC0");
+    ASSERT_NE(sof, std::string::npos);
+    jpeg[sof + 5] = jpeg[sof + 6] = jpeg[sof + 7] = jpeg[sof + 8] = 0xFF;
+    EXPECT_NE(decode_error(jpeg, "huge.jpg").find("65535 x 65535"), std::string::npos);
+}
+
+// ---- good images -----------------------------------------------------------------------------
+
+TEST(ImageLoad, OneByOnePixel) {
+    cv::Mat bgr(1, 1, CV_8UC3, cv::Scalar(30, 60, 200));  // RGB (200, 60, 30)
+    for (const std::string ext : {".png", ".bmp", ".tiff", ".webp"}) {
+        const Bytes bytes = test::encode_cv(
+            bgr, ext,
+            ext == ".webp" ? std::vector<int>{cv::IMWRITE_WEBP_QUALITY, 101} : std::vector<int>{});
+        const Image image = decode_image(bytes, "one" + ext);
+        ASSERT_EQ(image.width, 1);
+        ASSERT_EQ(image.height, 1);
+        EXPECT_EQ(rgb_at(image, 0, 0), cv::Vec3i(200, 60, 30)) << ext;
+    }
+    const Image jpeg =
+        decode_image(test::encode_cv(bgr, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 100}), "one.jpg");
+    ASSERT_EQ(jpeg.width * jpeg.height, 1);
+    EXPECT_LE(cv::norm(rgb_at(jpeg, 0, 0) - cv::Vec3i(200, 60, 30), cv::NORM_INF), 6);
+    const Image gif =
+        decode_image(test::animated_gif(1, 1, {{9, 8, 7}, {0, 0, 0}}, {Bytes{0}}), "one.gif");
+    ASSERT_EQ(gif.width * gif.height, 1);
+    EXPECT_EQ(rgb_at(gif, 0, 0), cv::Vec3i(9, 8, 7));
+}
+
+TEST(ImageLoad, SixteenBitPngIsScaledToEightBits) {
+    cv::Mat bgr16(4, 64, CV_16UC3), grey16(4, 64, CV_16UC1);
+    std::mt19937 rng(11);
+    for (int y = 0; y < 4; ++y) {
+        for (int x = 0; x < 64; ++x) {
+            const auto v = static_cast<std::uint16_t>(x == 63  ? 65535
+                                                      : x == 0 ? 0
+                                                               : rng() & 0xFFFF);
+            bgr16.at<cv::Vec3w>(y, x) = cv::Vec3w(v, static_cast<std::uint16_t>(65535 - v),
+                                                  static_cast<std::uint16_t>(v / 2));
+            grey16.at<std::uint16_t>(y, x) = v;
+        }
+    }
+    const auto to8 = [](int v) { return static_cast<int>(std::lround(v * 255.0 / 65535.0)); };
+    const Image rgb = decode_image(test::encode_cv(bgr16, ".png"), "deep.png");
+    const Image grey = decode_image(test::encode_cv(grey16, ".png"), "deep-grey.png");
+    for (int y = 0; y < 4; ++y) {
+        for (int x = 0; x < 64; ++x) {
+            const cv::Vec3w v = bgr16.at<cv::Vec3w>(y, x);
+            ASSERT_EQ(rgb_at(rgb, x, y), cv::Vec3i(to8(v[2]), to8(v[1]), to8(v[0])))
+                << x << "," << y;
+            const int g = to8(grey16.at<std::uint16_t>(y, x));
+            ASSERT_EQ(rgb_at(grey, x, y), cv::Vec3i(g, g, g));
+        }
+    }
+    EXPECT_EQ(rgb_at(grey, 63, 0), cv::Vec3i(255, 255, 255));
+}
+
+TEST(ImageLoad, CmykJpegIsConvertedToRgb) {
+    // Four quadrants of ink: cyan, magenta + yellow (red), key (black), no ink (white).
+    const int w = 32, h = 32;
+    std::vector<std::uint8_t> cmyk(static_cast<std::size_t>(w) * h * 4);
+    for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+            const int q = (y >= h / 2) * 2 + (x >= w / 2);
+            static const std::uint8_t inks[4][4] = {
+                {255, 0, 0, 0}, {0, 255, 255, 0}, {0, 0, 0, 255}, {0, 0, 0, 0}};
+            std::copy(inks[q], inks[q] + 4, cmyk.begin() + (static_cast<long>(y) * w + x) * 4);
+        }
+    }
+    const Image image = decode_image(test::cmyk_jpeg(w, h, cmyk), "cmyk.jpg");
+    ASSERT_EQ(image.width, w);
+    const std::vector<std::pair<cv::Point, cv::Vec3i>> expected = {{{8, 8}, {0, 255, 255}},
+                                                                   {{24, 8}, {255, 0, 0}},
+                                                                   {{8, 24}, {0, 0, 0}},
+                                                                   {{24, 24}, {255, 255, 255}}};
+    for (const auto& [at, rgb] : expected)
+        EXPECT_LE(cv::norm(rgb_at(image, at.x, at.y) - rgb, cv::NORM_INF), 12)
+            << at << " got " << rgb_at(image, at.x, at.y);
+}
+
+TEST(ImageLoad, AnimatedGifGivesTheFirstFrame) {
+    const int w = 7, h = 5;
+    Bytes first(w * h), second(w * h, 2);
+    for (int i = 0; i < w * h; ++i)
+        first[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(i % 2);
+    const Bytes gif =
+        test::animated_gif(w, h, {{250, 10, 10}, {10, 250, 10}, {10, 10, 250}}, {first, second});
+    const Image image = decode_image(gif, "anim.gif");
+    ASSERT_EQ(image.width, w);
+    ASSERT_EQ(image.height, h);
+    for (int i = 0; i < w * h; ++i) {
+        const cv::Vec3i expected = i % 2 ? cv::Vec3i(10, 250, 10) : cv::Vec3i(250, 10, 10);
+        ASSERT_EQ(rgb_at(image, i % w, i / w), expected) << i;
+    }
+}
+
+TEST(ImageLoad, GreyIsExpandedAndAlphaIsCompositedOverWhite) {
+    cv::Mat grey(3, 4, CV_8UC1);
+    for (int i = 0; i < 12; ++i)
+        grey.at<std::uint8_t>(i / 4, i % 4) = static_cast<std::uint8_t>(i * 20);
+    const Image g = decode_image(test::encode_cv(grey, ".png"), "grey.png");
+    ASSERT_EQ(g.channels, 3);
+    for (int i = 0; i < 12; ++i)
+        EXPECT_EQ(rgb_at(g, i % 4, i / 4), cv::Vec3i(i * 20, i * 20, i * 20));
+
+    cv::Mat bgra(1, 3, CV_8UC4);
+    bgra.at<cv::Vec4b>(0, 0) = {0, 0, 200, 255};  // opaque red
+    bgra.at<cv::Vec4b>(0, 1) = {0, 0, 200, 0};    // transparent: white
+    bgra.at<cv::Vec4b>(0, 2) = {0, 0, 0, 128};    // half-transparent black: mid grey
+    const Image a = decode_image(test::encode_cv(bgra, ".png"), "rgba.png");
+    ASSERT_EQ(a.channels, 3);
+    EXPECT_EQ(rgb_at(a, 0, 0), cv::Vec3i(200, 0, 0));
+    EXPECT_EQ(rgb_at(a, 1, 0), cv::Vec3i(255, 255, 255));
+    EXPECT_EQ(rgb_at(a, 2, 0), cv::Vec3i(127, 127, 127));
+}
+
+TEST(ImageLoad, LosslessFormatsRoundTripExactly) {
+    const cv::Mat bgr = textured(37, 23, 9);  // odd sizes: BMP row padding
+    const std::vector<std::pair<std::string, std::vector<int>>> formats = {
+        {".png", {}}, {".bmp", {}}, {".tiff", {}}, {".webp", {cv::IMWRITE_WEBP_QUALITY, 101}}};
+    for (const auto& [ext, params] : formats) {
+        const Image image = decode_image(test::encode_cv(bgr, ext, params), "rt" + ext);
+        ASSERT_EQ(image.width, 37);
+        ASSERT_EQ(image.height, 23);
+        EXPECT_EQ(max_abs_diff(image, bgr), 0.0) << ext;
+    }
+    const Image webp =
+        decode_image(test::encode_cv(bgr, ".webp", {cv::IMWRITE_WEBP_QUALITY, 90}), "lossy.webp");
+    EXPECT_EQ(webp.width, 37);
+}
+
+TEST(ImageLoad, SaveAndLoadRoundTrip) {
+    test::TempDir dir;
+    Image image(21, 13, 3);
+    for (std::size_t i = 0; i < image.pixels.size(); ++i)
+        image.pixels[i] = static_cast<std::uint8_t>(i * 7);
+    save_image(dir / "a.png", image);
+    const Image back = load_image(dir / "a.png");
+    EXPECT_EQ(back.pixels, image.pixels);
+    Image smooth(40, 30, 3, 128);
+    save_image(dir / "b.JPG", smooth);
+    const Image jpeg = load_image(dir / "b.JPG");
+    EXPECT_EQ(jpeg.width, 40);
+    EXPECT_LE(cv::norm(rgb_at(jpeg, 20, 15) - cv::Vec3i(128, 128, 128), cv::NORM_INF), 2);
+    EXPECT_THROW(save_image(dir / "c.gif", image), Error);
+    EXPECT_EQ(fs::exists(dir / "c.gif"), false);
+    Image inconsistent(4, 4, 3);
+    inconsistent.pixels.resize(5);
+    EXPECT_THROW(encode_image(inconsistent, "png"), Error);
+}
+
+// ---- EXIF orientation ------------------------------------------------------------------------
+
+/// The stored (as-encoded) picture for EXIF orientation `o` of the `upright` picture (W x H): by
+/// the definitions of the tag, stored row 0 / column 0 are the upright picture's
+/// 1: top/left 2: top/right 3: bottom/right 4: bottom/left 5: left/top 6: right/top
+/// 7: right/bottom 8: left/bottom.
+cv::Mat stored_for(const cv::Mat& upright, int o) {
+    const int W = upright.cols, H = upright.rows;
+    const bool swap = o >= 5;
+    cv::Mat stored(swap ? W : H, swap ? H : W, upright.type());
+    for (int ys = 0; ys < stored.rows; ++ys) {
+        for (int xs = 0; xs < stored.cols; ++xs) {
+            int x = 0, y = 0;
+            switch (o) {
+                case 1:
+                    x = xs;
+                    y = ys;
+                    break;
+                case 2:
+                    x = W - 1 - xs;
+                    y = ys;
+                    break;
+                case 3:
+                    x = W - 1 - xs;
+                    y = H - 1 - ys;
+                    break;
+                case 4:
+                    x = xs;
+                    y = H - 1 - ys;
+                    break;
+                case 5:
+                    x = ys;
+                    y = xs;
+                    break;
+                case 6:
+                    x = W - 1 - ys;
+                    y = xs;
+                    break;
+                case 7:
+                    x = W - 1 - ys;
+                    y = H - 1 - xs;
+                    break;
+                default:
+                    x = ys;
+                    y = H - 1 - xs;
+                    break;
+            }
+            stored.at<cv::Vec3b>(ys, xs) = upright.at<cv::Vec3b>(y, x);
+        }
+    }
+    return stored;
+}
+
+TEST(ImageLoad, ExifOrientationGivesTheUprightPicture) {
+    const cv::Mat upright = test::quadrant_pattern(64, 48);  // landscape, 4 distinct quadrants
+    for (const bool big_endian : {false, true}) {
+        for (int o = 1; o <= 8; ++o) {
+            SCOPED_TRACE(fmt::format("orientation {} {}", o, big_endian ? "MM" : "II"));
+            const Bytes jpeg = test::with_exif_orientation(
+                test::encode_cv(stored_for(upright, o), ".jpg", {cv::IMWRITE_JPEG_QUALITY, 95}), o,
+                big_endian);
+            EXPECT_EQ(read_image_info(jpeg, "o.jpg").orientation, o);
+            const Image image = decode_image(jpeg, "o.jpg");
+            ASSERT_EQ(image.width, 64);
+            ASSERT_EQ(image.height, 48);
+            for (const cv::Point at :
+                 {cv::Point(16, 12), cv::Point(48, 12), cv::Point(16, 36), cv::Point(48, 36)}) {
+                const cv::Vec3b bgr = upright.at<cv::Vec3b>(at);
+                const cv::Vec3i want(bgr[2], bgr[1], bgr[0]);
+                EXPECT_LE(cv::norm(rgb_at(image, at.x, at.y) - want, cv::NORM_INF), 12) << at;
+            }
+            LoadImageOptions raw;
+            raw.apply_orientation = false;
+            EXPECT_EQ(decode_image(jpeg, "o.jpg", raw).width, o >= 5 ? 48 : 64);
+        }
+    }
+}
+
+TEST(ImageLoad, ApplyExifOrientationIsExact) {
+    cv::Mat upright(2, 3, CV_8UC3);
+    for (int i = 0; i < 6; ++i)
+        upright.at<cv::Vec3b>(i / 3, i % 3) = cv::Vec3b(static_cast<std::uint8_t>(i), 0, 0);
+    for (int o = 1; o <= 8; ++o) {
+        const cv::Mat stored = stored_for(upright, o);
+        Image image(stored.cols, stored.rows, 3);
+        std::copy(stored.datastart, stored.dataend, image.pixels.begin());
+        const Image out = apply_exif_orientation(image, o);
+        ASSERT_EQ(out.width, 3) << o;
+        ASSERT_EQ(out.height, 2) << o;
+        for (int i = 0; i < 6; ++i)
+            EXPECT_EQ(out.at(i % 3, i / 3)[0], i) << "orientation " << o;
+    }
+}
+
+// ---- files that are not images ---------------------------------------------------------------
+
+TEST(ImageLoad, MissingFileDirectoryAndNonRegularFilesAreRefused) {
+    test::TempDir dir;
+    EXPECT_NE(
+        input_error([&] { load_image(dir / "missing.jpg"); }, "missing.jpg").find("no such file"),
+        std::string::npos);
+    fs::create_directory(dir / "folder.jpg");
+    EXPECT_NE(input_error([&] { load_image(dir / "folder.jpg"); }, "folder.jpg").find("directory"),
+              std::string::npos);
+    // A path through a regular file (ENOTDIR): unreadable for any user, root included.
+    write(dir / "plain", {1, 2, 3});
+    input_error([&] { load_image(dir / "plain" / "x.jpg"); }, "x.jpg");
+    // A FIFO with no writer: refused at once instead of blocking.
+    ASSERT_EQ(::mkfifo((dir / "pipe.jpg").c_str(), 0600), 0);
+    EXPECT_NE(
+        input_error([&] { load_image(dir / "pipe.jpg"); }, "pipe.jpg").find("not a regular file"),
+        std::string::npos);
+    // A symlink loop.
+    fs::create_symlink(dir / "loop-b.jpg", dir / "loop-a.jpg");
+    fs::create_symlink(dir / "loop-a.jpg", dir / "loop-b.jpg");
+    EXPECT_NE(
+        input_error([&] { load_image(dir / "loop-a.jpg"); }, "loop-a.jpg").find("symbolic links"),
+        std::string::npos);
+    // A device is not a regular file either.
+    input_error([&] { load_image("/dev/zero"); }, "/dev/zero");
+}
+
+TEST(ImageLoad, FileWithoutReadPermissionIsRefused) {
+    if (::geteuid() == 0)
+        GTEST_SKIP() << "running as root: permission bits do not stop root from reading";
+    test::TempDir dir;
+    write(dir / "secret.png", test::encode_cv(textured(8, 8, 1), ".png"));
+    fs::permissions(dir / "secret.png", fs::perms::none);
+    EXPECT_NE(input_error([&] { load_image(dir / "secret.png"); }, "secret.png")
+                  .find("permission denied"),
+              std::string::npos);
+}
+
+TEST(ImageLoad, FileLargerThanTheLimitIsRefusedBeforeReading) {
+    test::TempDir dir;
+    write(dir / "big.png", test::encode_cv(textured(64, 64, 1), ".png"));
+    LoadImageOptions options;
+    options.max_file_bytes = 100;
+    EXPECT_NE(
+        input_error([&] { load_image(dir / "big.png", options); }, "big.png").find("larger than"),
+        std::string::npos);
+}
+
+}  // namespace
+}  // namespace facetween::io
