@@ -19,6 +19,7 @@
 #include "facetween/export/sheet.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/obj.hpp"
+#include "facetween/model/morphable_model.hpp"
 #include "test_support.hpp"
 
 namespace facetween::exporter {
@@ -508,6 +509,40 @@ TEST(Glb, SfmReferenceMeshPassesTheValidator) {
     EXPECT_EQ(report["info"]["totalVertexCount"], 845);
 }
 
+/// The SFM mean face (A) and a smiling, surprised variant (B), 3448 vertices with the model's uvs.
+struct SfmPair {
+    Mesh a;
+    MatrixX3f b;
+};
+SfmPair sfm_pair() {
+    const fs::path dir = test::model_dir();
+    model::MorphableModel m = model::load_morphable_model(dir / "sfm_shape_3448.bin");
+    m.blendshapes = model::load_blendshapes(dir / "expression_blendshapes_3448.bin").deformations;
+    SfmPair pair;
+    pair.a = m.instance({}, {});
+    Eigen::VectorXf psi = Eigen::VectorXf::Zero(m.blendshapes.cols());
+    psi.head(std::min<Eigen::Index>(psi.size(), 3)).setConstant(0.7f);
+    pair.b = m.instance({}, psi).vertices;
+    return pair;
+}
+
+TEST(Glb, SfmModelFaceWithItsUvsPassesTheValidator) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    REQUIRE_VALIDATOR();
+    const SfmPair pair = sfm_pair();
+    ASSERT_EQ(pair.a.vertex_count(), 3448);
+    GlbInput input;
+    input.a = pair.a;
+    input.b_vertices = pair.b;
+    input.texture = pattern(256, 256, 0.2f);
+    TempDir dir;
+    write_glb(dir / "sfm.glb", input);
+    const nlohmann::json report = validate(dir / "sfm.glb");
+    EXPECT_EQ(report["issues"]["numErrors"], 0) << report["issues"].dump(2);
+    EXPECT_EQ(report["issues"]["numWarnings"], 0) << report["issues"].dump(2);
+    EXPECT_EQ(report["info"]["totalVertexCount"], 3448);
+}
+
 // ---- OBJ sequence -------------------------------------------------------------------------
 
 TEST(MeshSequence, ElevenKeyFramesReloadInterpolated) {
@@ -540,6 +575,24 @@ TEST(MeshSequence, ElevenKeyFramesReloadInterpolated) {
         EXPECT_NE(mtl.find("map_Kd textures/" + stem + ".png"), std::string::npos) << mtl;
         const Image texture = io::load_image(dir / "meshes" / "textures" / (stem + ".png"));
         EXPECT_EQ(texture.pixels, textures[i].pixels);
+    }
+}
+
+TEST(MeshSequence, SfmKeyFramesReloadWithTheModelsVertexCount) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    const SfmPair pair = sfm_pair();
+    TempDir dir;
+    const std::vector<float> t = {0.0f, 0.5f, 1.0f};
+    write_mesh_sequence(dir.path(), pair.a, pair.b, t,
+                        {pattern(64, 64, 0), pattern(64, 64, 0.5f), pattern(64, 64, 1)});
+    for (std::size_t i = 0; i < t.size(); ++i) {
+        const Mesh mesh = io::read_obj(dir / "meshes" / (key_frame_stem(t[i], t) + ".obj"));
+        EXPECT_EQ(mesh.vertex_count(), 3448);
+        EXPECT_EQ(mesh.triangles, pair.a.triangles);
+        EXPECT_LT((mesh.uvs - pair.a.uvs).cwiseAbs().maxCoeff(), 1e-6f);
+        EXPECT_LT(
+            (mesh.vertices - ((1 - t[i]) * pair.a.vertices + t[i] * pair.b)).cwiseAbs().maxCoeff(),
+            1e-3f);
     }
 }
 
