@@ -2,17 +2,19 @@
 // 11 key frames at 3448 vertices, and the contact sheet (docs/BENCHMARKS.md, "Export and the
 // whole job").
 //   build/bench/facetween_export_bench [--benchmark_repetitions=5]
-// Frames are synthetic (a shaded, textured ellipsoid whose features move with t), so the
-// encoders see smooth shading and detail as in a rendered face. With FACETWEEN_EXPORT_BENCH_OUT
+// Frames are made from a London photo pair (cross-faded, turned), so the encoders see real
+// image content. With FACETWEEN_EXPORT_BENCH_OUT
 // set, the outputs of the last iteration are kept in that folder (for looking at them).
 
 #include <benchmark/benchmark.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,7 @@
 #include "facetween/export/mp4.hpp"
 #include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
+#include "facetween/io/cv_image.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/model/morphable_model.hpp"
 
@@ -43,51 +46,37 @@ fs::path output_dir() {
     return dir;
 }
 
-/// A face-like frame: a Lambert-shaded ellipsoid seen at `yaw_deg`, skin-coloured with fine
-/// noise, with eyes and a mouth that open as t goes from 0 to 1, on a grey background.
+fs::path shared_dir() {
+    if (const char* env = std::getenv("FACETWEEN_SHARED"); env && *env)
+        return env;
+    return FACETWEEN_SHARED_DIR;
+}
+
+/// A face-like frame of the morph at t: the two photos of London pair 001 (neutral, smile)
+/// cross-faded, scaled to `size` and turned by squeezing horizontally as the yaw grows, so the
+/// encoders see real skin, hair and background detail that changes from frame to frame.
 Image face_frame(int size, float t, float yaw_deg) {
-    static const std::vector<float> noise = [] {
-        std::mt19937 rng(7);
-        std::uniform_real_distribution<float> u(-1, 1);
-        std::vector<float> n(1024 * 1024);
-        for (float& v : n)
-            v = u(rng);
-        return n;
-    }();
-    Image image(size, size, 3, 60);
-    const float yaw = yaw_deg * 3.14159265f / 180.0f;
-    const Eigen::Vector3f light = Eigen::Vector3f(0.2f, 0.3f, 1.0f).normalized();
-    for (int y = 0; y < size; ++y) {
-        for (int x = 0; x < size; ++x) {
-            const float px = (x - size / 2.0f) / (0.36f * size),
-                        py = (y - size / 2.0f) / (0.46f * size);
-            const float rr = px * px + py * py;
-            if (rr >= 1)
-                continue;
-            const Eigen::Vector3f n(px, py, std::sqrt(1 - rr));
-            // Surface point in face coordinates (undo the yaw) for the features.
-            const float fx = std::cos(yaw) * n.x() - std::sin(yaw) * n.z();
-            const float fy = n.y();
-            float albedo = 1.0f;
-            const float eye_open = 0.02f + 0.06f * t, mouth_open = 0.01f + 0.12f * t;
-            for (float ex : {-0.38f, 0.38f}) {
-                const float dx = (fx - ex) / 0.16f, dy = (fy + 0.2f) / eye_open;
-                if (dx * dx + dy * dy < 1)
-                    albedo = 0.25f;
-            }
-            const float mx = fx / (0.3f + 0.1f * t), my = (fy - 0.45f) / mouth_open;
-            if (mx * mx + my * my < 1)
-                albedo = 0.35f;
-            const float shade = std::max(0.0f, n.dot(light)) * 0.8f + 0.2f;
-            const float grain = 1.0f + 0.06f * noise[(y % 1024) * 1024 + (x % 1024)];
-            std::uint8_t* p = image.at(x, y);
-            const float skin[3] = {224, 172, 150};
-            for (int c = 0; c < 3; ++c)
-                p[c] = static_cast<std::uint8_t>(
-                    std::clamp(skin[c] * albedo * shade * grain, 0.0f, 255.0f));
+    static const std::array<cv::Mat, 2> photos = [] {
+        std::array<cv::Mat, 2> p;
+        const char* names[2] = {"london_001_neutral.jpg", "london_001_smile.jpg"};
+        for (int i = 0; i < 2; ++i) {
+            Image image = io::load_image(shared_dir() / "faces" / "pairs" / names[i]);
+            io::mat_view(image).copyTo(p[i]);
         }
-    }
-    return image;
+        return p;
+    }();
+    cv::Mat a, b, blend;
+    cv::resize(photos[0], a, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+    cv::resize(photos[1], b, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+    cv::addWeighted(a, 1.0 - t, b, t, 0.0, blend);
+    const double squeeze = std::cos(yaw_deg * 3.14159265 / 180.0);
+    const cv::Mat turn = (cv::Mat_<double>(2, 3) << squeeze, 0,
+                          (1 - squeeze) * size * 0.5 + 0.02 * size * t, 0, 1, 0);
+    Image frame(size, size, 3);
+    cv::Mat out = io::mat_view(frame);
+    cv::warpAffine(blend, out, turn, out.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                   cv::Scalar(40, 40, 40));
+    return frame;
 }
 
 const std::vector<Image>& animation_frames() {
@@ -109,7 +98,7 @@ struct Faces {
 };
 const Faces& sfm_faces() {
     static const Faces faces = [] {
-        const fs::path dir = fs::path(FACETWEEN_SHARED_DIR) / "models" / "sfm";
+        const fs::path dir = shared_dir() / "models" / "sfm";
         model::MorphableModel m = model::load_morphable_model(dir / "sfm_shape_3448.bin");
         const model::Blendshapes blend =
             model::load_blendshapes(dir / "expression_blendshapes_3448.bin");
@@ -143,10 +132,12 @@ void BM_Mp4_60x512(benchmark::State& state, const char* preset) {
 }
 BENCHMARK_CAPTURE(BM_Mp4_60x512, veryfast, "veryfast")
     ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 BENCHMARK_CAPTURE(BM_Mp4_60x512, superfast, "superfast")
     ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 
 void BM_Gif_60x512(benchmark::State& state) {
     const auto& frames = animation_frames();
@@ -158,7 +149,7 @@ void BM_Gif_60x512(benchmark::State& state) {
     }
     state.counters["kB"] = fs::file_size(output_dir() / "morph.gif") / 1e3;
 }
-BENCHMARK(BM_Gif_60x512)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Gif_60x512)->Unit(benchmark::kMillisecond)->UseRealTime()->MeasureProcessCPUTime();
 
 void BM_Glb_3448(benchmark::State& state) {
     exporter::GlbInput input;
@@ -169,7 +160,12 @@ void BM_Glb_3448(benchmark::State& state) {
         exporter::write_glb(output_dir() / "morph.glb", input);
     state.counters["kB"] = fs::file_size(output_dir() / "morph.glb") / 1e3;
 }
-BENCHMARK(BM_Glb_3448)->Arg(512)->Arg(1024)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Glb_3448)
+    ->Arg(512)
+    ->Arg(1024)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 
 void BM_ObjSequence_11x3448(benchmark::State& state) {
     std::vector<float> t;
@@ -185,26 +181,64 @@ BENCHMARK(BM_ObjSequence_11x3448)
     ->Arg(512)
     ->Arg(1024)
     ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 
-void BM_Sheet_11x2x512(benchmark::State& state) {
+struct SheetFrames {
     std::vector<Image> front, side;
     std::vector<float> t;
-    for (int i = 0; i <= 10; ++i) {
-        t.push_back(i / 10.0f);
-        front.push_back(face_frame(512, i / 10.0f, 0.0f));
-        side.push_back(face_frame(512, i / 10.0f, 60.0f));
-    }
+};
+const SheetFrames& sheet_frames() {
+    static const SheetFrames frames = [] {
+        SheetFrames f;
+        for (int i = 0; i <= 10; ++i) {
+            f.t.push_back(i / 10.0f);
+            f.front.push_back(face_frame(512, i / 10.0f, 0.0f));
+            f.side.push_back(face_frame(512, i / 10.0f, 60.0f));
+        }
+        return f;
+    }();
+    return frames;
+}
+
+// Layout and labels of the 11 x 2 sheet of 512 x 512 frames (5728 x 1117 pixels).
+void BM_Sheet_11x2x512(benchmark::State& state) {
+    const SheetFrames& f = sheet_frames();
     for (auto _ : state)
-        io::save_image(output_dir() / "sheet.png", exporter::make_sheet(front, side, t));
-    state.counters["kB"] = fs::file_size(output_dir() / "sheet.png") / 1e3;
+        benchmark::DoNotOptimize(exporter::make_sheet(f.front, f.side, f.t));
 }
 BENCHMARK(BM_Sheet_11x2x512)
-    ->ArgName("fast_png")
+    ->ArgName("cell_height")
     ->Arg(0)
-    ->Arg(1)
+    ->Arg(256)
     ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
+
+// Writing that sheet: io::save_image (zlib level 3) against exporter::write_png (level 1, RLE).
+void BM_SheetPng(benchmark::State& state) {
+    const SheetFrames& f = sheet_frames();
+    exporter::SheetOptions options;
+    options.cell_height = static_cast<int>(state.range(1));
+    const Image sheet = exporter::make_sheet(f.front, f.side, f.t, options);
+    const fs::path path = output_dir() / (state.range(0) ? "sheet.png" : "sheet_level3.png");
+    for (auto _ : state) {
+        if (state.range(0))
+            exporter::write_png(path, sheet);
+        else
+            io::save_image(path, sheet);
+    }
+    state.counters["kB"] = fs::file_size(path) / 1e3;
+}
+BENCHMARK(BM_SheetPng)
+    ->ArgNames({"fast", "cell_height"})
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({0, 256})
+    ->Args({1, 256})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 
 }  // namespace
 

@@ -47,31 +47,52 @@ void paste(const Image& frame, Image& sheet, int left, int top,
     }
 }
 
+/// `frame` scaled to `height` pixels (aspect kept), or `frame` itself when height <= 0 or equal.
+const Image& scaled(const Image& frame, int height, Image& storage) {
+    if (height <= 0 || height == frame.height)
+        return frame;
+    const int width =
+        std::max(1, static_cast<int>(std::lround(double(frame.width) * height / frame.height)));
+    storage = Image(width, height, frame.channels);
+    cv::Mat out = io::mat_view(storage);
+    cv::resize(io::mat_view(frame), out, out.size(), 0, 0,
+               height < frame.height ? cv::INTER_AREA : cv::INTER_LINEAR);
+    return storage;
+}
+
 }  // namespace
 
-Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side,
+Image make_sheet(const std::vector<Image>& front_frames, const std::vector<Image>& side_frames,
                  const std::vector<float>& t, const SheetOptions& options) {
     if (t.empty())
         fail(ErrorKind::internal, "make_sheet: no t values");
-    if (front.size() != t.size())
-        fail(ErrorKind::internal, "make_sheet: {} front frames for {} t values", front.size(),
+    if (front_frames.size() != t.size())
+        fail(ErrorKind::internal, "make_sheet: {} front frames for {} t values",
+             front_frames.size(), t.size());
+    if (!side_frames.empty() && side_frames.size() != t.size())
+        fail(ErrorKind::internal, "make_sheet: {} side frames for {} t values", side_frames.size(),
              t.size());
-    if (!side.empty() && side.size() != t.size())
-        fail(ErrorKind::internal, "make_sheet: {} side frames for {} t values", side.size(),
-             t.size());
-    check_frames(front, "front");
-    check_frames(side, "side");
+    check_frames(front_frames, "front");
+    check_frames(side_frames, "side");
+
+    // Frames scaled to the cell height, when asked (pointers into the originals otherwise).
+    std::vector<Image> storage(front_frames.size() + side_frames.size());
+    std::vector<const Image*> front, side;
+    for (std::size_t i = 0; i < front_frames.size(); ++i)
+        front.push_back(&scaled(front_frames[i], options.cell_height, storage[i]));
+    for (std::size_t i = 0; i < side_frames.size(); ++i)
+        side.push_back(&scaled(side_frames[i], options.cell_height, storage[front.size() + i]));
 
     const std::size_t columns = t.size();
     const int margin = std::max(0, options.margin);
     std::vector<int> column_width(columns, 0);
     int front_height = 0, side_height = 0;
     for (std::size_t i = 0; i < columns; ++i) {
-        column_width[i] = front[i].width;
-        front_height = std::max(front_height, front[i].height);
+        column_width[i] = front[i]->width;
+        front_height = std::max(front_height, front[i]->height);
         if (!side.empty()) {
-            column_width[i] = std::max(column_width[i], side[i].width);
-            side_height = std::max(side_height, side[i].height);
+            column_width[i] = std::max(column_width[i], side[i]->width);
+            side_height = std::max(side_height, side[i]->height);
         }
     }
     const int narrowest = *std::min_element(column_width.begin(), column_width.end());
@@ -114,12 +135,12 @@ Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side
                     cv::Point(left + (cell - size.width) / 2, margin + label_size.height), font,
                     scale, ink, thickness, cv::LINE_AA);
         const int front_top = margin + label_height;
-        paste(front[i], sheet, left + (cell - front[i].width) / 2,
-              front_top + (front_height - front[i].height) / 2, options.background);
+        paste(*front[i], sheet, left + (cell - front[i]->width) / 2,
+              front_top + (front_height - front[i]->height) / 2, options.background);
         if (!side.empty()) {
             const int side_top = front_top + front_height + margin;
-            paste(side[i], sheet, left + (cell - side[i].width) / 2,
-                  side_top + (side_height - side[i].height) / 2, options.background);
+            paste(*side[i], sheet, left + (cell - side[i]->width) / 2,
+                  side_top + (side_height - side[i]->height) / 2, options.background);
         }
         left += cell + margin;
     }

@@ -162,6 +162,16 @@ TEST(Sheet, FrontRowOnlyAndBadInput) {
     const std::vector<Image> front(3, pattern(40, 30, 0.5f));
     const Image sheet = make_sheet(front, {}, t);
     EXPECT_EQ(sheet.width, 8 + 3 * 48);
+    // Scaled cells: 40 x 30 frames at cell height 15 are 20 wide; with the same label size the
+    // sheet grows by the side row (15 + margin) and shrinks by 15 in the front row.
+    SheetOptions fixed;
+    fixed.label_scale = 0.5;
+    const Image big = make_sheet(front, {}, t, fixed);
+    SheetOptions half = fixed;
+    half.cell_height = 15;
+    const Image small = make_sheet(front, std::vector<Image>(3, pattern(40, 30, 0.5f, 4)), t, half);
+    EXPECT_EQ(small.width, 8 + 3 * (20 + 8));
+    EXPECT_EQ(small.height - big.height, 15 + 8 - 15);
     EXPECT_THROW(make_sheet(front, {}, {0.0f, 1.0f}), Error);
     EXPECT_THROW(make_sheet(front, std::vector<Image>(2, pattern(40, 30, 0)), t), Error);
     EXPECT_THROW(make_sheet({}, {}, {}), Error);

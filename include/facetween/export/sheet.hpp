@@ -21,6 +21,10 @@ struct SheetOptions {
     std::array<std::uint8_t, 3> label_colour = {40, 40, 40};
     /// Digits after the decimal point in the labels.
     int label_decimals = 1;
+    /// When > 0, every frame is scaled (area averaging, aspect kept) to this height first: a
+    /// sheet of 11 x 2 frames at 512 x 512 is 5728 x 1117 pixels and costs about as much to
+    /// write as the whole GIF; at 256 it is a quarter of that.
+    int cell_height = 0;
 };
 
 /// Lays out one column per t: a "t = 0.3" label on top, the front view below it and the side
