@@ -18,7 +18,8 @@ namespace fs = std::filesystem;
 using namespace facetween;
 
 fs::path faces_dir() {
-    if (const char* env = std::getenv("FACETWEEN_SHARED"); env && *env) return fs::path(env) / "faces";
+    if (const char* env = std::getenv("FACETWEEN_SHARED"); env && *env)
+        return fs::path(env) / "faces";
     return fs::path(FACETWEEN_SHARED_DIR) / "faces";
 }
 
@@ -30,7 +31,8 @@ const landmarks::LandmarkDetector& detector() {
 const Image& photo(const char* relative) {
     static std::map<std::string, Image> cache;
     auto it = cache.find(relative);
-    if (it == cache.end()) it = cache.emplace(relative, io::load_image(faces_dir() / relative)).first;
+    if (it == cache.end())
+        it = cache.emplace(relative, io::load_image(faces_dir() / relative)).first;
     return it->second;
 }
 
@@ -39,7 +41,8 @@ void BM_DetectAndLandmarks(benchmark::State& state, const char* relative) {
     const Image& image = photo(relative);
     for (auto _ : state) {
         auto faces = detector().detect(image);
-        if (faces.empty()) state.SkipWithError("no face");
+        if (faces.empty())
+            state.SkipWithError("no face");
         benchmark::DoNotOptimize(faces);
     }
     state.counters["megapixels"] = image.width * image.height / 1e6;
@@ -54,25 +57,33 @@ void BM_LandmarksOnly(benchmark::State& state, const char* relative) {
         return;
     }
     const Rect box = faces[0].landmarks.box;
-    for (auto _ : state) benchmark::DoNotOptimize(detector().place_landmarks(image, box));
+    for (auto _ : state)
+        benchmark::DoNotOptimize(detector().place_landmarks(image, box));
 }
 
 // Loading the 99 MB predictor (done once per process by the tool).
 void BM_LoadPredictor(benchmark::State& state) {
-    for (auto _ : state) benchmark::DoNotOptimize(landmarks::LandmarkDetector());
+    for (auto _ : state)
+        benchmark::DoNotOptimize(landmarks::LandmarkDetector());
 }
 
 // Decoding the photo (part of the load stage).
 void BM_LoadImage(benchmark::State& state, const char* relative) {
-    for (auto _ : state) benchmark::DoNotOptimize(io::load_image(faces_dir() / relative));
+    for (auto _ : state)
+        benchmark::DoNotOptimize(io::load_image(faces_dir() / relative));
 }
 
-BENCHMARK_CAPTURE(BM_DetectAndLandmarks, london_1350x1350, "pairs/london_001_neutral.jpg")->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_DetectAndLandmarks, webcam_1280x720, "pairs/webcam_B_neutral.jpg")->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_DetectAndLandmarks, tom_cruise_565x800, "dlib/Tom_Cruise_avp_2014_4.jpg")->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_LandmarksOnly, london_1350x1350, "pairs/london_001_neutral.jpg")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_DetectAndLandmarks, london_1350x1350, "pairs/london_001_neutral.jpg")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_DetectAndLandmarks, webcam_1280x720, "pairs/webcam_B_neutral.jpg")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_DetectAndLandmarks, tom_cruise_565x800, "dlib/Tom_Cruise_avp_2014_4.jpg")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_LandmarksOnly, london_1350x1350, "pairs/london_001_neutral.jpg")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LoadPredictor)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK_CAPTURE(BM_LoadImage, london_1350x1350, "pairs/london_001_neutral.jpg")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_LoadImage, london_1350x1350, "pairs/london_001_neutral.jpg")
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -8,8 +8,8 @@
 #include <string>
 #include <string_view>
 
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <CLI/CLI.hpp>
 
 #include "facetween/core/progress.hpp"
 
@@ -25,7 +25,8 @@ struct GlobalOptions {
 /// A note for the user on stderr (suppressed by --quiet). Never used for errors.
 template <typename... Args>
 void note(const GlobalOptions& global, fmt::format_string<Args...> format, Args&&... args) {
-    if (!global.quiet) fmt::print(stderr, "facetween: {}\n", fmt::format(format, std::forward<Args>(args)...));
+    if (!global.quiet)
+        fmt::print(stderr, "facetween: {}\n", fmt::format(format, std::forward<Args>(args)...));
 }
 
 /// Detail shown only with --verbose.

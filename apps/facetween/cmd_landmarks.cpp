@@ -34,14 +34,16 @@ std::vector<Eigen::Vector2f> as_vector(const FaceLandmarks& face) {
 
 /// FILE.pts for the first face, FILE.2.pts, FILE.3.pts ... for the others.
 fs::path numbered(const fs::path& path, std::size_t index) {
-    if (index == 0) return path;
+    if (index == 0)
+        return path;
     fs::path out = path;
     out.replace_extension(fmt::format(".{}{}", index + 1, path.extension().string()));
     return out;
 }
 
 int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
-    if (args.all_faces && args.face > 0) fail(ErrorKind::usage, "--all-faces and --face cannot be combined");
+    if (args.all_faces && args.face > 0)
+        fail(ErrorKind::usage, "--all-faces and --face cannot be combined");
     if (!args.output.empty() && fs::path(args.output).extension() != ".pts")
         fail(ErrorKind::usage, "-o {}: the landmarks file must end in .pts", args.output);
     if (!args.overlay.empty() && fs::path(args.overlay).extension() != ".png")
@@ -52,27 +54,34 @@ int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
     landmarks::DetectOptions options;
     options.upsample = args.upsample;
     const std::vector<landmarks::DetectedFace> found = detector.detect(photo, options);
-    if (found.empty()) fail(ErrorKind::no_face, "no face found in {}", args.image);
+    if (found.empty())
+        fail(ErrorKind::no_face, "no face found in {}", args.image);
 
     std::vector<std::size_t> chosen;
     if (args.all_faces) {
-        for (std::size_t i = 0; i < found.size(); ++i) chosen.push_back(i);
+        for (std::size_t i = 0; i < found.size(); ++i)
+            chosen.push_back(i);
     } else if (args.face > 0) {
         if (static_cast<std::size_t>(args.face) > found.size())
-            fail(ErrorKind::no_face, "face {} requested but {} has only {}", args.face, args.image, found.size());
+            fail(ErrorKind::no_face, "face {} requested but {} has only {}", args.face, args.image,
+                 found.size());
         chosen.push_back(static_cast<std::size_t>(args.face - 1));
     } else {
         chosen.push_back(0);
         if (found.size() > 1)
-            note(global, "found {} faces in {}; using the largest (see --face N, --all-faces)", found.size(), args.image);
+            note(global, "found {} faces in {}; using the largest (see --face N, --all-faces)",
+                 found.size(), args.image);
     }
 
     std::vector<FaceLandmarks> faces;
-    for (std::size_t i : chosen) faces.push_back(found[i].landmarks);
+    for (std::size_t i : chosen)
+        faces.push_back(found[i].landmarks);
 
-    if (!args.overlay.empty()) io::save_image(args.overlay, landmarks::draw_landmarks(photo, faces));
+    if (!args.overlay.empty())
+        io::save_image(args.overlay, landmarks::draw_landmarks(photo, faces));
     if (!args.output.empty()) {
-        for (std::size_t k = 0; k < faces.size(); ++k) io::write_pts(numbered(args.output, k), as_vector(faces[k]));
+        for (std::size_t k = 0; k < faces.size(); ++k)
+            io::write_pts(numbered(args.output, k), as_vector(faces[k]));
     }
     if (args.json) {
         nlohmann::json doc;
@@ -85,17 +94,22 @@ int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
             nlohmann::json face;
             face["index"] = chosen[k] + 1;
             face["score"] = found[chosen[k]].score;
-            face["box"] = {{"left", faces[k].box.left}, {"top", faces[k].box.top},
-                           {"width", faces[k].box.width}, {"height", faces[k].box.height}};
+            face["box"] = {{"left", faces[k].box.left},
+                           {"top", faces[k].box.top},
+                           {"width", faces[k].box.width},
+                           {"height", faces[k].box.height}};
             face["landmarks"] = nlohmann::json::array();
-            for (const auto& p : faces[k].points) face["landmarks"].push_back({p.x(), p.y()});
+            for (const auto& p : faces[k].points)
+                face["landmarks"].push_back({p.x(), p.y()});
             doc["faces"].push_back(face);
         }
         fmt::print("{}\n", doc.dump(2));
     } else if (args.output.empty()) {
-        for (const FaceLandmarks& face : faces) fmt::print("{}", io::format_pts(as_vector(face)));
+        for (const FaceLandmarks& face : faces)
+            fmt::print("{}", io::format_pts(as_vector(face)));
     }
-    detail(global, "{}: {} x {}, {} face(s) found", args.image, photo.width, photo.height, found.size());
+    detail(global, "{}: {} x {}, {} face(s) found", args.image, photo.width, photo.height,
+           found.size());
     return 0;
 }
 
@@ -107,14 +121,17 @@ std::function<int()> setup_landmarks(CLI::App& app, const GlobalOptions& global)
     app.add_option("-o,--output", args->output,
                    "write the 68 points as an ibug .pts file (1-based pixels); with --all-faces "
                    "the second face goes to FILE.2.pts and so on (default: print to stdout)");
-    app.add_option("--overlay", args->overlay, "write a PNG of the photo with the points and box drawn");
+    app.add_option("--overlay", args->overlay,
+                   "write a PNG of the photo with the points and box drawn");
     app.add_flag("--all-faces", args->all_faces, "output every face found, largest first");
     app.add_option("--face", args->face, "output face N (1 = largest)")->check(CLI::PositiveNumber);
     app.add_flag("--json", args->json, "print the faces as JSON on stdout (0-based pixels)");
-    app.add_option("--upsample", args->upsample, "upsample the photo N times (x2) before detection, for small faces")
+    app.add_option("--upsample", args->upsample,
+                   "upsample the photo N times (x2) before detection, for small faces")
         ->check(CLI::Range(0, 3));
     app.footer(
-        "Exit codes: 0 ok, 2 usage, 3 bad input file, 4 no face (or no face N), 5 landmark model missing, "
+        "Exit codes: 0 ok, 2 usage, 3 bad input file, 4 no face (or no face N), 5 landmark model "
+        "missing, "
         "6 output not writable.");
     return [args, &global] { return run_landmarks(*args, global); };
 }

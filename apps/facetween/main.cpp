@@ -16,7 +16,8 @@ namespace {
 int print_error(const std::string& message, int code) {
     std::string line = message;
     for (char& c : line) {
-        if (c == '\n' || c == '\r') c = ' ';
+        if (c == '\n' || c == '\r')
+            c = ' ';
     }
     fmt::print(stderr, "facetween: error: {}\n", line);
     return code;
@@ -26,7 +27,8 @@ int print_error(const std::string& message, int code) {
 
 int main(int argc, char** argv) {
     using namespace facetween;
-    CLI::App app{"facetween: two photos of one person, two expressions -> a textured 3D face morph"};
+    CLI::App app{
+        "facetween: two photos of one person, two expressions -> a textured 3D face morph"};
     app.name("facetween");
     app.require_subcommand(0, 1);
     app.fallthrough();
@@ -55,10 +57,12 @@ int main(int argc, char** argv) {
     } catch (const CLI::ParseError& e) {
         return print_error(fmt::format("{} (see 'facetween --help')", e.what()), 2);
     }
-    if (global.threads > 0) cv::setNumThreads(global.threads);
+    if (global.threads > 0)
+        cv::setNumThreads(global.threads);
 
     for (auto& [sub, run] : runners) {
-        if (!sub->parsed()) continue;
+        if (!sub->parsed())
+            continue;
         try {
             return run();
         } catch (const Error& e) {

@@ -10,7 +10,8 @@ TerminalProgress::TerminalProgress(const GlobalOptions& global)
     : enabled_(!global.quiet && ::isatty(STDERR_FILENO) == 1) {}
 
 TerminalProgress::~TerminalProgress() {
-    if (enabled_ && !stage_.empty()) std::fputs("\n", stderr);
+    if (enabled_ && !stage_.empty())
+        std::fputs("\n", stderr);
 }
 
 void TerminalProgress::begin_stage(std::string_view name) {
@@ -22,18 +23,21 @@ void TerminalProgress::begin_stage(std::string_view name) {
 
 void TerminalProgress::update(double fraction) {
     const auto now = std::chrono::steady_clock::now();
-    if (now - last_draw_ < std::chrono::milliseconds(100) && fraction < 1.0) return;
+    if (now - last_draw_ < std::chrono::milliseconds(100) && fraction < 1.0)
+        return;
     draw(fraction);
 }
 
 void TerminalProgress::end_stage() {
     draw(1.0);
-    if (enabled_) std::fputs("\n", stderr);
+    if (enabled_)
+        std::fputs("\n", stderr);
     stage_.clear();
 }
 
 void TerminalProgress::draw(double fraction) {
-    if (!enabled_) return;
+    if (!enabled_)
+        return;
     last_draw_ = std::chrono::steady_clock::now();
     fraction = fraction < 0 ? 0 : (fraction > 1 ? 1 : fraction);
     const double elapsed = std::chrono::duration<double>(last_draw_ - stage_start_).count();
@@ -42,8 +46,10 @@ void TerminalProgress::draw(double fraction) {
     std::string bar(static_cast<std::size_t>(filled), '#');
     bar.resize(width, '.');
     std::string eta = "";
-    if (fraction > 0.02 && fraction < 1.0) eta = fmt::format("  ETA {:.1f}s", elapsed * (1.0 - fraction) / fraction);
-    fmt::print(stderr, "\r\033[K{:<10} [{}] {:3.0f}%  {:.1f}s{}", stage_, bar, fraction * 100.0, elapsed, eta);
+    if (fraction > 0.02 && fraction < 1.0)
+        eta = fmt::format("  ETA {:.1f}s", elapsed * (1.0 - fraction) / fraction);
+    fmt::print(stderr, "\r\033[K{:<10} [{}] {:3.0f}%  {:.1f}s{}", stage_, bar, fraction * 100.0,
+               elapsed, eta);
     std::fflush(stderr);
 }
 

@@ -21,10 +21,18 @@ namespace fs = std::filesystem;
 struct RgbView {
     const Image* image;
 };
-inline long num_rows(const RgbView& v) { return v.image->height; }
-inline long num_columns(const RgbView& v) { return v.image->width; }
-inline const void* image_data(const RgbView& v) { return v.image->pixels.data(); }
-inline long width_step(const RgbView& v) { return static_cast<long>(v.image->row_stride()); }
+inline long num_rows(const RgbView& v) {
+    return v.image->height;
+}
+inline long num_columns(const RgbView& v) {
+    return v.image->width;
+}
+inline const void* image_data(const RgbView& v) {
+    return v.image->pixels.data();
+}
+inline long width_step(const RgbView& v) {
+    return static_cast<long>(v.image->row_stride());
+}
 
 }  // namespace facetween::landmarks
 
@@ -38,7 +46,8 @@ struct image_traits<facetween::landmarks::RgbView> {
 namespace facetween::landmarks {
 
 fs::path default_predictor_path() {
-    if (const char* env = std::getenv("FACETWEEN_DLIB_MODEL"); env && *env) return env;
+    if (const char* env = std::getenv("FACETWEEN_DLIB_MODEL"); env && *env)
+        return env;
     return "/usr/share/dlib/shape_predictor_68_face_landmarks.dat";
 }
 
@@ -51,7 +60,8 @@ struct LandmarkDetector::Impl {
 
     std::unique_ptr<dlib::frontal_face_detector> take() const {
         std::lock_guard lock(pool_mutex);
-        if (pool.empty()) return std::make_unique<dlib::frontal_face_detector>(prototype);
+        if (pool.empty())
+            return std::make_unique<dlib::frontal_face_detector>(prototype);
         auto d = std::move(pool.back());
         pool.pop_back();
         return d;
@@ -62,7 +72,8 @@ struct LandmarkDetector::Impl {
     }
 };
 
-LandmarkDetector::LandmarkDetector(const fs::path& predictor_path) : impl_(std::make_unique<Impl>()) {
+LandmarkDetector::LandmarkDetector(const fs::path& predictor_path)
+    : impl_(std::make_unique<Impl>()) {
     std::error_code ec;
     if (!fs::is_regular_file(predictor_path, ec)) {
         fail(ErrorKind::model,
@@ -73,7 +84,8 @@ LandmarkDetector::LandmarkDetector(const fs::path& predictor_path) : impl_(std::
     try {
         dlib::deserialize(predictor_path.string()) >> impl_->predictor;
     } catch (const std::exception& e) {
-        fail(ErrorKind::model, "{} is not a valid dlib shape predictor ({}); reinstall libdlib-data",
+        fail(ErrorKind::model,
+             "{} is not a valid dlib shape predictor ({}); reinstall libdlib-data",
              predictor_path.string(), e.what());
     }
     if (impl_->predictor.num_parts() != landmark_count) {
@@ -87,27 +99,32 @@ LandmarkDetector::LandmarkDetector(LandmarkDetector&&) noexcept = default;
 LandmarkDetector& LandmarkDetector::operator=(LandmarkDetector&&) noexcept = default;
 
 FaceLandmarks LandmarkDetector::place_landmarks(const Image& image, const Rect& box) const {
-    if (image.channels != 3) fail(ErrorKind::internal, "place_landmarks needs an RGB image");
+    if (image.channels != 3)
+        fail(ErrorKind::internal, "place_landmarks needs an RGB image");
     const dlib::rectangle rect(std::lround(box.left), std::lround(box.top),
                                std::lround(box.right()) - 1, std::lround(box.bottom()) - 1);
     const dlib::full_object_detection shape = impl_->predictor(RgbView{&image}, rect);
     FaceLandmarks face;
     face.box = box;
     for (unsigned long i = 0; i < shape.num_parts(); ++i) {
-        face.points[i] = Eigen::Vector2f(static_cast<float>(shape.part(i).x()), static_cast<float>(shape.part(i).y()));
+        face.points[i] = Eigen::Vector2f(static_cast<float>(shape.part(i).x()),
+                                         static_cast<float>(shape.part(i).y()));
     }
     return face;
 }
 
-std::vector<DetectedFace> LandmarkDetector::detect(const Image& image, const DetectOptions& options) const {
+std::vector<DetectedFace> LandmarkDetector::detect(const Image& image,
+                                                   const DetectOptions& options) const {
     std::vector<DetectedFace> faces;
-    for (const auto& [box, score] : detect_boxes(image, options)) faces.push_back({place_landmarks(image, box), score});
+    for (const auto& [box, score] : detect_boxes(image, options))
+        faces.push_back({place_landmarks(image, box), score});
     return faces;
 }
 
-std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(const Image& image,
-                                                                    const DetectOptions& options) const {
-    if (image.empty() || image.channels != 3) fail(ErrorKind::internal, "detect needs a non-empty RGB image");
+std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(
+    const Image& image, const DetectOptions& options) const {
+    if (image.empty() || image.channels != 3)
+        fail(ErrorKind::internal, "detect needs a non-empty RGB image");
     // Detection image: downscaled for speed on large photos.
     const double pixels = double(image.width) * image.height;
     double scale = 1.0;
@@ -127,7 +144,8 @@ std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(const Image&
         small.set_size(resized.rows, resized.cols);
         for (int y = 0; y < resized.rows; ++y) {
             const auto* row = resized.ptr<std::uint8_t>(y);
-            for (int x = 0; x < resized.cols; ++x) small[y][x] = dlib::rgb_pixel(row[3 * x], row[3 * x + 1], row[3 * x + 2]);
+            for (int x = 0; x < resized.cols; ++x)
+                small[y][x] = dlib::rgb_pixel(row[3 * x], row[3 * x + 1], row[3 * x + 2]);
         }
     }
     auto detector = impl_->take();
@@ -146,10 +164,13 @@ std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(const Image&
             const dlib::rectangle& r = d.rect;
             const auto map = [&](long v) { return std::lround(v / work_scale); };
             found.emplace_back(d.detection_confidence,
-                               dlib::rectangle(map(r.left()), map(r.top()), map(r.right() + 1) - 1, map(r.bottom() + 1) - 1));
+                               dlib::rectangle(map(r.left()), map(r.top()), map(r.right() + 1) - 1,
+                                               map(r.bottom() + 1) - 1));
         }
-        if (!found.empty() || attempt >= options.retry_upsample) break;
-        if (double(work.nr()) * work.nc() * 4.0 > options.retry_max_pixels) break;
+        if (!found.empty() || attempt >= options.retry_upsample)
+            break;
+        if (double(work.nr()) * work.nc() * 4.0 > options.retry_max_pixels)
+            break;
         dlib::pyramid_up(work);
         work_scale *= 2.0;
     }
@@ -158,7 +179,8 @@ std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(const Image&
     std::vector<std::pair<Rect, double>> boxes;
     boxes.reserve(found.size());
     for (const auto& [score, r] : found) {
-        boxes.emplace_back(Rect{float(r.left()), float(r.top()), float(r.width()), float(r.height())}, score);
+        boxes.emplace_back(
+            Rect{float(r.left()), float(r.top()), float(r.width()), float(r.height())}, score);
     }
     std::stable_sort(boxes.begin(), boxes.end(),
                      [](const auto& a, const auto& b) { return a.first.area() > b.first.area(); });

@@ -29,7 +29,8 @@ std::uint32_t crc32(const std::string& bytes) {
     std::uint32_t crc = 0xffffffffu;
     for (unsigned char c : bytes) {
         crc ^= c;
-        for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+        for (int k = 0; k < 8; ++k)
+            crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
     }
     return ~crc;
 }
@@ -45,11 +46,14 @@ std::string png_chunk(const std::string& type, const std::string& data) {
 /// A well-formed PNG header declaring width x height pixels (with no real pixel data).
 std::string png_declaring(std::uint32_t width, std::uint32_t height) {
     const std::string ihdr = be32(width) + be32(height) + std::string("\x08\x02\x00\x00\x00", 5);
-    return std::string("\x89PNG\r\n\x1a\n", 8) + png_chunk("IHDR", ihdr) + png_chunk("IDAT", std::string("\x78\x9c\x03\x00\x00\x00\x00\x01", 8)) +
+    return std::string("\x89PNG\r\n\x1a\n", 8) + png_chunk("IHDR", ihdr) +
+           png_chunk("IDAT", std::string("\x78\x9c\x03\x00\x00\x00\x00\x01", 8)) +
            png_chunk("IEND", "");
 }
 
-fs::path photo(const std::string& relative) { return test::faces_dir() / relative; }
+fs::path photo(const std::string& relative) {
+    return test::faces_dir() / relative;
+}
 
 TEST(Cli, HelpListsTheSubcommands) {
     const auto r = run_cli({"--help"});
@@ -111,7 +115,8 @@ TEST(Cli, TruncatedJpegIsExitCode3) {
     test::TempDir dir;
     const std::string whole = test::read_bytes(photo("pairs/webcam_C_neutral.jpg"));
     for (const double fraction : {0.1, 0.5, 0.9, 0.999}) {
-        test::write_bytes(dir / "cut.jpg", whole.substr(0, static_cast<std::size_t>(whole.size() * fraction)));
+        test::write_bytes(dir / "cut.jpg",
+                          whole.substr(0, static_cast<std::size_t>(whole.size() * fraction)));
         const auto r = run_cli({"landmarks", (dir / "cut.jpg").string()});
         EXPECT_EQ(r.exit_code, 3) << fraction;
         expect_one_error_line(r, "cut.jpg");
@@ -136,7 +141,8 @@ TEST(Cli, DirectoryIsExitCode3) {
 }
 
 TEST(Cli, NoFaceIsExitCode4AndWritesNothing) {
-    for (const char* name : {"bad/nofaces_stim_mountains_640.jpg", "bad/nofaces_faceapi_white.png"}) {
+    for (const char* name :
+         {"bad/nofaces_stim_mountains_640.jpg", "bad/nofaces_faceapi_white.png"}) {
         FACETWEEN_REQUIRE_DATA(photo(name));
         test::TempDir dir;
         const auto r = run_cli({"landmarks", photo(name).string(), "-o", (dir / "x.pts").string(),

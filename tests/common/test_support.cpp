@@ -13,11 +13,16 @@ namespace facetween::test {
 namespace fs = std::filesystem;
 
 fs::path shared_dir() {
-    if (const char* env = std::getenv("FACETWEEN_SHARED"); env && *env) return env;
+    if (const char* env = std::getenv("FACETWEEN_SHARED"); env && *env)
+        return env;
     return FACETWEEN_SHARED_DIR;
 }
-fs::path faces_dir() { return shared_dir() / "faces"; }
-fs::path model_dir() { return shared_dir() / "models" / "sfm"; }
+fs::path faces_dir() {
+    return shared_dir() / "faces";
+}
+fs::path model_dir() {
+    return shared_dir() / "models" / "sfm";
+}
 
 bool in_ci() {
     const char* ci = std::getenv("CI");
@@ -26,7 +31,8 @@ bool in_ci() {
 
 TempDir::TempDir() {
     std::random_device rd;
-    path_ = fs::temp_directory_path() / ("facetween-test-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
+    path_ = fs::temp_directory_path() /
+            ("facetween-test-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
     fs::create_directories(path_);
 }
 TempDir::~TempDir() {
@@ -39,7 +45,8 @@ std::string slurp_fd(int fd) {
     std::string out;
     char buffer[4096];
     ssize_t n;
-    while ((n = ::read(fd, buffer, sizeof buffer)) > 0) out.append(buffer, static_cast<std::size_t>(n));
+    while ((n = ::read(fd, buffer, sizeof buffer)) > 0)
+        out.append(buffer, static_cast<std::size_t>(n));
     return out;
 }
 }  // namespace
@@ -47,7 +54,8 @@ std::string slurp_fd(int fd) {
 CliResult run_cli(const std::vector<std::string>& args) {
     const char* cli = std::getenv("FACETWEEN_CLI");
     CliResult result;
-    if (!cli || !*cli) cli = FACETWEEN_CLI_PATH;
+    if (!cli || !*cli)
+        cli = FACETWEEN_CLI_PATH;
     TempDir capture;
     const fs::path out_file = capture / "stdout", err_file = capture / "stderr";
     const pid_t pid = ::fork();
@@ -60,7 +68,8 @@ CliResult run_cli(const std::vector<std::string>& args) {
         ::dup2(null, 0);
         std::vector<char*> argv;
         argv.push_back(const_cast<char*>(cli));
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+        for (const auto& a : args)
+            argv.push_back(const_cast<char*>(a.c_str()));
         argv.push_back(nullptr);
         ::execv(cli, argv.data());
         ::_exit(127);

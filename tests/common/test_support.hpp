@@ -50,14 +50,14 @@ std::string read_bytes(const std::filesystem::path& path);
 }  // namespace facetween::test
 
 /// Skips the test (or fails it under CI=true) when `path` does not exist.
-#define FACETWEEN_REQUIRE_DATA(path)                                                            \
-    do {                                                                                       \
-        if (!std::filesystem::exists(path)) {                                                  \
-            if (::facetween::test::in_ci()) {                                                  \
-                FAIL() << "test data missing under CI=true: " << (path);                       \
-            } else {                                                                           \
-                GTEST_SKIP() << "test data not found: " << (path)                              \
-                             << " (set FACETWEEN_SHARED to the shared data folder)";           \
-            }                                                                                  \
-        }                                                                                      \
+#define FACETWEEN_REQUIRE_DATA(path)                                                 \
+    do {                                                                             \
+        if (!std::filesystem::exists(path)) {                                        \
+            if (::facetween::test::in_ci()) {                                        \
+                FAIL() << "test data missing under CI=true: " << (path);             \
+            } else {                                                                 \
+                GTEST_SKIP() << "test data not found: " << (path)                    \
+                             << " (set FACETWEEN_SHARED to the shared data folder)"; \
+            }                                                                        \
+        }                                                                            \
     } while (0)

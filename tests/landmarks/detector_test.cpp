@@ -44,7 +44,8 @@ std::vector<XmlImage> read_dlib_xml(const fs::path& path) {
             images.back().faces.push_back(face);
         } else if (std::regex_search(line, m, part_re)) {
             const int index = std::stoi(m[1]);
-            images.back().faces.back().points.at(static_cast<std::size_t>(index)) = {std::stof(m[2]), std::stof(m[3])};
+            images.back().faces.back().points.at(static_cast<std::size_t>(index)) = {
+                std::stof(m[2]), std::stof(m[3])};
         }
     }
     return images;
@@ -57,7 +58,8 @@ const landmarks::LandmarkDetector& detector() {
 
 float mean_distance(const FaceLandmarks& a, const std::array<Eigen::Vector2f, 68>& b) {
     float sum = 0;
-    for (std::size_t i = 0; i < 68; ++i) sum += (a.points[i] - b[i]).norm();
+    for (std::size_t i = 0; i < 68; ++i)
+        sum += (a.points[i] - b[i]).norm();
     return sum / 68.0f;
 }
 
@@ -65,7 +67,8 @@ TEST(Landmarks, MatchDlibReferencePointsOnEveryFace) {
     const fs::path dir = test::faces_dir() / "dlib";
     FACETWEEN_REQUIRE_DATA(dir / "testing_with_face_landmarks.xml");
     std::vector<XmlImage> images = read_dlib_xml(dir / "testing_with_face_landmarks.xml");
-    for (auto& image : read_dlib_xml(dir / "training_with_face_landmarks.xml")) images.push_back(image);
+    for (auto& image : read_dlib_xml(dir / "training_with_face_landmarks.xml"))
+        images.push_back(image);
     ASSERT_EQ(images.size(), 9u);
     int faces = 0;
     float worst = 0;
@@ -76,21 +79,28 @@ TEST(Landmarks, MatchDlibReferencePointsOnEveryFace) {
         const auto found = detector().detect(photo, options);
         for (const XmlFace& face : xml.faces) {
             // The detection whose box centre is nearest to the reference box's centre.
-            const Eigen::Vector2f centre(face.box.left + face.box.width / 2, face.box.top + face.box.height / 2);
+            const Eigen::Vector2f centre(face.box.left + face.box.width / 2,
+                                         face.box.top + face.box.height / 2);
             float best = 1e9f;
             const landmarks::DetectedFace* match = nullptr;
             for (const auto& f : found) {
                 const Rect& b = f.landmarks.box;
-                const float d = (Eigen::Vector2f(b.left + b.width / 2, b.top + b.height / 2) - centre).norm();
-                if (d < best) best = d, match = &f;
+                const float d =
+                    (Eigen::Vector2f(b.left + b.width / 2, b.top + b.height / 2) - centre).norm();
+                if (d < best)
+                    best = d, match = &f;
             }
             ASSERT_NE(match, nullptr) << xml.file << ": no face detected";
-            EXPECT_LT(best, face.box.width * 0.25f) << xml.file << ": no detection near the face at "
-                                                    << face.box.left << "," << face.box.top;
+            EXPECT_LT(best, face.box.width * 0.25f)
+                << xml.file << ": no detection near the face at " << face.box.left << ","
+                << face.box.top;
             const float error = mean_distance(match->landmarks, face.points);
-            EXPECT_LE(error, 1.5f) << xml.file << " face at " << face.box.left << "," << face.box.top;
+            EXPECT_LE(error, 1.5f)
+                << xml.file << " face at " << face.box.left << "," << face.box.top;
             worst = std::max(worst, error);
-            if (std::getenv("FACETWEEN_TEST_VERBOSE")) std::printf("%s %.0f,%.0f w%.0f: %.3f px\n", xml.file.c_str(), face.box.left, face.box.top, face.box.width, error);
+            if (std::getenv("FACETWEEN_TEST_VERBOSE"))
+                std::printf("%s %.0f,%.0f w%.0f: %.3f px\n", xml.file.c_str(), face.box.left,
+                            face.box.top, face.box.width, error);
             ++faces;
         }
     }
@@ -149,8 +159,8 @@ TEST(Landmarks, DownscaledDetectionKeepsFullResolutionPoints) {
     for (int y = 0; y < half.height; ++y)
         for (int x = 0; x < half.width; ++x)
             for (int c = 0; c < 3; ++c) {
-                const int s = full.at(2 * x, 2 * y)[c] + full.at(2 * x + 1, 2 * y)[c] + full.at(2 * x, 2 * y + 1)[c] +
-                              full.at(2 * x + 1, 2 * y + 1)[c];
+                const int s = full.at(2 * x, 2 * y)[c] + full.at(2 * x + 1, 2 * y)[c] +
+                              full.at(2 * x, 2 * y + 1)[c] + full.at(2 * x + 1, 2 * y + 1)[c];
                 half.at(x, y)[c] = static_cast<std::uint8_t>((s + 2) / 4);
             }
     const auto a = detector().detect(full);
@@ -159,7 +169,9 @@ TEST(Landmarks, DownscaledDetectionKeepsFullResolutionPoints) {
     ASSERT_EQ(b.size(), 1u);
     float sum = 0;
     for (std::size_t i = 0; i < 68; ++i) {
-        sum += (a[0].landmarks.points[i] - (2.0f * b[0].landmarks.points[i] + Eigen::Vector2f(0.5f, 0.5f))).norm();
+        sum += (a[0].landmarks.points[i] -
+                (2.0f * b[0].landmarks.points[i] + Eigen::Vector2f(0.5f, 0.5f)))
+                   .norm();
     }
     const float iod = (a[0].landmarks.points[ibug(37)] - a[0].landmarks.points[ibug(46)]).norm();
     EXPECT_LT(sum / 68.0f / iod, 0.02f);  // within 2% of the eye distance
@@ -171,7 +183,8 @@ TEST(Landmarks, MissingModelIsAModelError) {
         FAIL() << "expected an error";
     } catch (const Error& e) {
         EXPECT_EQ(e.kind(), ErrorKind::model);
-        EXPECT_NE(std::string(e.what()).find("/nonexistent/shape_predictor.dat"), std::string::npos);
+        EXPECT_NE(std::string(e.what()).find("/nonexistent/shape_predictor.dat"),
+                  std::string::npos);
     }
 }
 

@@ -25,7 +25,8 @@ enum class ErrorKind {
 /// complete one-line message naming the file and the problem (no trailing newline).
 class Error : public std::runtime_error {
 public:
-    Error(ErrorKind kind, std::string message) : std::runtime_error(std::move(message)), kind_(kind) {}
+    Error(ErrorKind kind, std::string message)
+        : std::runtime_error(std::move(message)), kind_(kind) {}
     ErrorKind kind() const noexcept { return kind_; }
     /// The process exit code documented for this kind of error.
     int exit_code() const noexcept { return static_cast<int>(kind_); }

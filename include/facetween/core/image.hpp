@@ -26,7 +26,9 @@ struct Image {
 
     bool empty() const noexcept { return width <= 0 || height <= 0; }
     std::size_t row_stride() const noexcept { return static_cast<std::size_t>(width) * channels; }
-    std::uint8_t* at(int x, int y) noexcept { return pixels.data() + y * row_stride() + x * channels; }
+    std::uint8_t* at(int x, int y) noexcept {
+        return pixels.data() + y * row_stride() + x * channels;
+    }
     const std::uint8_t* at(int x, int y) const noexcept {
         return pixels.data() + y * row_stride() + x * channels;
     }

@@ -23,6 +23,8 @@ struct FaceLandmarks {
 };
 
 /// Index (0-based) into FaceLandmarks::points of ibug point `ibug_number` (1-based).
-constexpr std::size_t ibug(int ibug_number) noexcept { return static_cast<std::size_t>(ibug_number - 1); }
+constexpr std::size_t ibug(int ibug_number) noexcept {
+    return static_cast<std::size_t>(ibug_number - 1);
+}
 
 }  // namespace facetween

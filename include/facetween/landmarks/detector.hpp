@@ -46,7 +46,8 @@ class LandmarkDetector {
 public:
     /// Loads the predictor. Throws Error(model) when the file is missing or not a dlib shape
     /// predictor, with a message saying how to get it.
-    explicit LandmarkDetector(const std::filesystem::path& predictor_path = default_predictor_path());
+    explicit LandmarkDetector(
+        const std::filesystem::path& predictor_path = default_predictor_path());
     ~LandmarkDetector();
     LandmarkDetector(LandmarkDetector&&) noexcept;
     LandmarkDetector& operator=(LandmarkDetector&&) noexcept;
@@ -56,7 +57,8 @@ public:
     std::vector<DetectedFace> detect(const Image& image, const DetectOptions& options = {}) const;
 
     /// Face boxes only (full-resolution pixels) with their detector scores, largest first.
-    std::vector<std::pair<Rect, double>> detect_boxes(const Image& image, const DetectOptions& options = {}) const;
+    std::vector<std::pair<Rect, double>> detect_boxes(const Image& image,
+                                                      const DetectOptions& options = {}) const;
 
     /// The 68 points for a given face box (full-resolution pixels), without detection.
     FaceLandmarks place_landmarks(const Image& image, const Rect& box) const;

@@ -8,6 +8,7 @@ int main() {
     facetween::Image image(4, 3, 3, 200);
     const auto png = facetween::io::encode_image(image, "png");
     const facetween::Image back = facetween::io::decode_image(png, "generated.png");
-    std::printf("facetween %s: decoded %d x %d\n", facetween::version_string, back.width, back.height);
+    std::printf("facetween %s: decoded %d x %d\n", facetween::version_string, back.width,
+                back.height);
     return back.width == 4 && back.height == 3 ? 0 : 1;
 }
