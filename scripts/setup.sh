@@ -67,6 +67,14 @@ if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
   ${sudo_cmd:-} env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends nodejs npm
 fi
 
+# The Khronos glTF validator (npm package gltf-validator, version pinned in package-lock.json),
+# which the tests run on every .glb the tool writes.
+validator="$root/tools/gltf-validator"
+if [ ! -f "$validator/node_modules/gltf-validator/package.json" ]; then
+  say "installing the glTF validator (npm ci in tools/gltf-validator)"
+  (cd "$validator" && npm ci --no-audit --no-fund --loglevel=error) || die "npm ci in $validator failed"
+fi
+
 # --- 2. Data: model files and a sample pair, each checked against its SHA-256. ---------------
 fetch() {  # fetch NAME SHA256 DEST_DIR SOURCE_DIR URL
   local name=$1 sum=$2 dest=$3 src=$4 url=$5 file="$3/$1"
