@@ -1,0 +1,54 @@
+#pragma once
+// Fusion and hole filling of the two photo textures: what one photo cannot see comes from the
+// other, then from the left/right symmetric texel, then from inpainting
+// [paper: Morphed Texture Images; goes beyond it: eos leaves these texels black].
+
+#include <vector>
+
+#include "facetween/core/image.hpp"
+#include "facetween/core/mesh.hpp"
+#include "facetween/texture/extract.hpp"
+#include "facetween/texture/uv_raster.hpp"
+
+namespace facetween::texture {
+
+/// The left/right mirror of every vertex: the vertex of `mean_shape` (#V x 3, model units,
+/// symmetric about a plane x = const) nearest to the vertex mirrored in x about the mean x.
+/// Result: #V entries, each a vertex index. Throws Error(model) for an empty or non-finite mesh.
+std::vector<int> build_symmetry_map(const Mesh& mean_shape);
+
+struct FuseOptions {
+    /// A texel's own sample counts fully from this confidence up (0..1]; below, it is blended
+    /// with the other photo's sample, then the mirrored one, in proportion.
+    float full_confidence = 0.35f;
+    /// Texels whose photo plus mirror weight stays below this (0..1) are inpainted.
+    float inpaint_below = 0.5f;
+    /// Inpainting radius in texels at 1024 x 1024 (scaled with the size), 1..32.
+    int inpaint_radius = 4;
+    /// Texels outside the face are filled with the nearest face colour (so that filtering at the
+    /// UV border never picks up black).
+    bool fill_outside = true;
+
+    /// Throws Error(usage) for a value out of range.
+    void validate() const;
+};
+
+struct FusedTextures {
+    Image a, b;  ///< size x size RGB, no holes
+    /// Fraction of the face UV area taken from a real photo sample (this photo or the other, at
+    /// the same texel) rather than synthesised (mirrored or inpainted): the mean over face
+    /// texels of the photo weight, in [0, 1].
+    double coverage_a = 0, coverage_b = 0;
+    /// Fractions of the face UV area that were inpainted.
+    double inpainted_a = 0, inpainted_b = 0;
+};
+
+/// Fills each texture's unseen texels: from the other photo weighted by confidence, then from
+/// the symmetric texel (through `symmetry`, see build_symmetry_map, and the mesh's triangles and
+/// uvs), then by OpenCV inpainting (Telea). Weights ramp smoothly, so there are no seams.
+/// Throws Error(usage) when sizes or topology disagree with `raster`, or for bad options.
+FusedTextures fuse_textures(const ExtractedTexture& a, const ExtractedTexture& b,
+                            const UvRaster& raster, const std::vector<int>& symmetry,
+                            const Mesh& mesh, const FuseOptions& options = {});
+
+}  // namespace facetween::texture

@@ -1,0 +1,260 @@
+#include "facetween/texture/fuse.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
+
+namespace facetween::texture {
+namespace {
+
+struct Filled {
+    Image color;
+    double coverage = 0;
+    double inpainted = 0;
+};
+
+/// Bilinear sample of premultiplied colour and weight at texel-centre coordinates (x, y).
+void sample_weighted(const std::vector<float>& premultiplied, const std::vector<float>& weight,
+                     int size, float x, float y, float rgb[3], float& w) {
+    x = std::clamp(x, 0.0f, size - 1.0f);
+    y = std::clamp(y, 0.0f, size - 1.0f);
+    const int x0 = std::min(static_cast<int>(x), size - 2),
+              y0 = std::min(static_cast<int>(y), size - 2);
+    const float fx = x - x0, fy = y - y0;
+    const float k[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+    const std::size_t i[4] = {static_cast<std::size_t>(y0) * size + x0,
+                              static_cast<std::size_t>(y0) * size + x0 + 1,
+                              static_cast<std::size_t>(y0 + 1) * size + x0,
+                              static_cast<std::size_t>(y0 + 1) * size + x0 + 1};
+    w = 0;
+    rgb[0] = rgb[1] = rgb[2] = 0;
+    for (int n = 0; n < 4; ++n) {
+        w += k[n] * weight[i[n]];
+        for (int c = 0; c < 3; ++c)
+            rgb[c] += k[n] * premultiplied[3 * i[n] + c];
+    }
+}
+
+Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, const UvRaster& raster,
+                const std::vector<int>& symmetry, const Mesh& mesh, const FuseOptions& options) {
+    const int size = raster.size;
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    const float inv_full = 1.0f / options.full_confidence;
+
+    // 1. This photo, then the other photo where this one is weak or blind.
+    std::vector<float> premultiplied(texels * 3, 0.0f), weight(texels, 0.0f);
+    double photo_weight = 0;
+    for (std::size_t i = 0; i < texels; ++i) {
+        if (raster.triangle[i] < 0)
+            continue;
+        const float w_own = std::min(1.0f, own.confidence[i] * inv_full);
+        const float w_other = (1.0f - w_own) * std::min(1.0f, other.confidence[i] * inv_full);
+        const float w = w_own + w_other;
+        if (w <= 0)
+            continue;
+        const std::uint8_t* a = own.color.pixels.data() + 3 * i;
+        const std::uint8_t* b = other.color.pixels.data() + 3 * i;
+        for (int c = 0; c < 3; ++c)
+            premultiplied[3 * i + c] = w_own * a[c] + w_other * b[c];
+        weight[i] = w;
+        photo_weight += w;
+    }
+
+    // 2. The left/right mirrored texel for what neither photo saw well.
+    std::vector<float> mirrored(texels * 3, 0.0f), weight2(texels, 0.0f);
+    for (std::size_t i = 0; i < texels; ++i) {
+        const std::int32_t f = raster.triangle[i];
+        if (f < 0)
+            continue;
+        const float w1 = weight[i];
+        float rgb[3] = {premultiplied[3 * i], premultiplied[3 * i + 1], premultiplied[3 * i + 2]};
+        float w = w1;
+        if (w1 < 1.0f) {
+            Eigen::Vector2f uv = Eigen::Vector2f::Zero();
+            for (int k = 0; k < 3; ++k)
+                uv += raster.bary[3 * i + k] *
+                      mesh.uvs.row(symmetry[mesh.triangles(f, k)]).transpose();
+            float m_rgb[3], m_w;
+            sample_weighted(premultiplied, weight, size, uv.x() * size - 0.5f, uv.y() * size - 0.5f,
+                            m_rgb, m_w);
+            if (m_w > 1e-4f) {
+                const float share = (1.0f - w1) * std::min(1.0f, m_w);
+                for (int c = 0; c < 3; ++c)
+                    rgb[c] += share * m_rgb[c] / m_w;
+                w += share;
+            }
+        }
+        if (w > 0)
+            for (int c = 0; c < 3; ++c)
+                mirrored[3 * i + c] = rgb[c] / w;
+        weight2[i] = w;
+    }
+
+    // 3. Nearest valid colour everywhere else (also outside the face, so that texture filtering
+    //    at the UV border and the inpainting below never see black), then inpainting of the
+    //    face's remaining holes.
+    cv::Mat invalid(size, size, CV_8U);
+    std::int64_t holes = 0;
+    for (std::size_t i = 0; i < texels; ++i) {
+        const bool valid = raster.triangle[i] >= 0 && weight2[i] >= options.inpaint_below;
+        invalid.data[i] =
+            valid ? 255 : 0;  // distanceTransform measures to the zeros: the valid texels
+        holes += raster.triangle[i] >= 0 && !valid;
+    }
+    Filled result;
+    result.color = Image(size, size, 3, 0);
+    const std::int64_t valid_count =
+        std::count_if(invalid.data, invalid.data + texels, [](std::uint8_t v) { return v == 255; });
+    if (valid_count == 0)
+        fail(ErrorKind::input,
+             "texture fusion: neither photo nor its mirror gives any texel of the face");
+    cv::bitwise_not(invalid, invalid);  // now 0 = valid
+    cv::Mat distance, labels;
+    cv::distanceTransform(invalid, distance, labels, cv::DIST_L2, cv::DIST_MASK_3,
+                          cv::DIST_LABEL_PIXEL);
+    std::vector<std::int32_t> texel_of_label(static_cast<std::size_t>(valid_count) + 1, 0);
+    for (std::size_t i = 0; i < texels; ++i)
+        if (invalid.data[i] == 0) {
+            const std::int32_t label = labels.ptr<std::int32_t>()[i];
+            if (label >= 0 && static_cast<std::size_t>(label) < texel_of_label.size())
+                texel_of_label[static_cast<std::size_t>(label)] = static_cast<std::int32_t>(i);
+        }
+    for (std::size_t i = 0; i < texels; ++i) {
+        const std::size_t from =
+            invalid.data[i] == 0
+                ? i
+                : static_cast<std::size_t>(texel_of_label[static_cast<std::size_t>(
+                      std::clamp<std::int32_t>(labels.ptr<std::int32_t>()[i], 0,
+                                               static_cast<std::int32_t>(valid_count)))]);
+        for (int c = 0; c < 3; ++c)
+            result.color.pixels[3 * i + c] =
+                static_cast<std::uint8_t>(std::clamp(mirrored[3 * from + c] + 0.5f, 0.0f, 255.0f));
+    }
+    if (holes > 0) {
+        cv::Mat mask(size, size, CV_8U, cv::Scalar(0));
+        for (std::size_t i = 0; i < texels; ++i)
+            mask.data[i] = raster.triangle[i] >= 0 && invalid.data[i] != 0 ? 255 : 0;
+        const int radius = std::max(1, options.inpaint_radius * size / 1024);
+        cv::Rect box = cv::boundingRect(mask);
+        box.x -= 2 * radius;
+        box.y -= 2 * radius;
+        box.width += 4 * radius;
+        box.height += 4 * radius;
+        box &= cv::Rect(0, 0, size, size);
+        cv::Mat color = io::mat_view(result.color);
+        cv::Mat patch;
+        cv::inpaint(color(box), mask(box), patch, radius, cv::INPAINT_TELEA);
+        patch.copyTo(color(box), mask(box));
+    }
+    if (!options.fill_outside)
+        for (std::size_t i = 0; i < texels; ++i)
+            if (raster.triangle[i] < 0)
+                std::fill_n(result.color.pixels.data() + 3 * i, 3, std::uint8_t(0));
+    const double face = static_cast<double>(std::max<std::int64_t>(1, raster.face_texels));
+    result.coverage = photo_weight / face;
+    result.inpainted = static_cast<double>(holes) / face;
+    return result;
+}
+
+void check_texture(const ExtractedTexture& t, int size, const char* which) {
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    if (t.color.width != size || t.color.height != size || t.color.channels != 3 ||
+        t.color.pixels.size() != texels * 3 || t.confidence.size() != texels)
+        fail(ErrorKind::usage,
+             "texture fusion: texture {} is {} x {} x {} with {} confidences, expected {} x {} RGB",
+             which, t.color.width, t.color.height, t.color.channels, t.confidence.size(), size,
+             size);
+}
+
+}  // namespace
+
+std::vector<int> build_symmetry_map(const Mesh& mean_shape) {
+    const Eigen::Index n = mean_shape.vertices.rows();
+    if (n == 0)
+        fail(ErrorKind::model, "symmetry map: the mesh has no vertices");
+    if (!mean_shape.vertices.allFinite())
+        fail(ErrorKind::model, "symmetry map: a vertex is not finite");
+    const float centre = mean_shape.vertices.col(0).mean();
+    std::vector<int> order(static_cast<std::size_t>(n));
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(),
+              [&](int i, int j) { return mean_shape.vertices(i, 0) < mean_shape.vertices(j, 0); });
+    std::vector<float> xs(order.size());
+    for (std::size_t k = 0; k < order.size(); ++k)
+        xs[k] = mean_shape.vertices(order[k], 0);
+
+    std::vector<int> mirror(static_cast<std::size_t>(n));
+    for (Eigen::Index i = 0; i < n; ++i) {
+        const Eigen::Vector3f q(2 * centre - mean_shape.vertices(i, 0), mean_shape.vertices(i, 1),
+                                mean_shape.vertices(i, 2));
+        // Walk outwards from q.x along the x-sorted vertices while |dx| can still beat the best.
+        const std::size_t start =
+            static_cast<std::size_t>(std::lower_bound(xs.begin(), xs.end(), q.x()) - xs.begin());
+        float best = std::numeric_limits<float>::infinity();
+        int best_vertex = static_cast<int>(i);
+        for (std::size_t k = start; k < xs.size() && (xs[k] - q.x()) * (xs[k] - q.x()) < best;
+             ++k) {
+            const float d = (mean_shape.vertices.row(order[k]).transpose() - q).squaredNorm();
+            if (d < best)
+                best = d, best_vertex = order[k];
+        }
+        for (std::size_t k = start; k-- > 0 && (q.x() - xs[k]) * (q.x() - xs[k]) < best;) {
+            const float d = (mean_shape.vertices.row(order[k]).transpose() - q).squaredNorm();
+            if (d < best)
+                best = d, best_vertex = order[k];
+        }
+        mirror[static_cast<std::size_t>(i)] = best_vertex;
+    }
+    return mirror;
+}
+
+void FuseOptions::validate() const {
+    if (!(full_confidence > 0 && full_confidence <= 1))
+        fail(ErrorKind::usage, "texture fusion: full_confidence {} is outside (0, 1]",
+             full_confidence);
+    if (!(inpaint_below >= 0 && inpaint_below <= 1))
+        fail(ErrorKind::usage, "texture fusion: inpaint_below {} is outside [0, 1]", inpaint_below);
+    if (inpaint_radius < 1 || inpaint_radius > 32)
+        fail(ErrorKind::usage, "texture fusion: inpaint_radius {} is outside 1..32",
+             inpaint_radius);
+}
+
+FusedTextures fuse_textures(const ExtractedTexture& a, const ExtractedTexture& b,
+                            const UvRaster& raster, const std::vector<int>& symmetry,
+                            const Mesh& mesh, const FuseOptions& options) {
+    options.validate();
+    check_texture(a, raster.size, "a");
+    check_texture(b, raster.size, "b");
+    const Eigen::Index n = mesh.vertices.rows();
+    if (mesh.triangles.rows() != raster.triangle_count || n != raster.vertex_count ||
+        mesh.uvs.rows() != n)
+        fail(ErrorKind::usage,
+             "texture fusion: the mesh ({} vertices, {} triangles) is not the one of the UV raster",
+             n, mesh.triangles.rows());
+    if (static_cast<Eigen::Index>(symmetry.size()) != n)
+        fail(ErrorKind::usage, "texture fusion: the symmetry map has {} entries for {} vertices",
+             symmetry.size(), n);
+    for (int s : symmetry)
+        if (s < 0 || s >= n)
+            fail(ErrorKind::usage, "texture fusion: the symmetry map refers to vertex {}", s);
+
+    FusedTextures result;
+    Filled fa = fill_one(a, b, raster, symmetry, mesh, options);
+    Filled fb = fill_one(b, a, raster, symmetry, mesh, options);
+    result.a = std::move(fa.color);
+    result.b = std::move(fb.color);
+    result.coverage_a = fa.coverage;
+    result.coverage_b = fb.coverage;
+    result.inpainted_a = fa.inpainted;
+    result.inpainted_b = fb.inpainted;
+    return result;
+}
+
+}  // namespace facetween::texture

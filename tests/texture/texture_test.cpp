@@ -1,0 +1,387 @@
+// Synthetic round trips for the texture module: a textured hemisphere is "photographed" through a
+// known camera (exact ray casting), its texture extracted, fused and compared with the truth.
+
+#include <cmath>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+#include "facetween/core/error.hpp"
+#include "facetween/texture/extract.hpp"
+#include "facetween/texture/fuse.hpp"
+#include "facetween/texture/uv_raster.hpp"
+
+namespace facetween::texture {
+namespace {
+
+constexpr float uv_radius = 0.45f;  // the hemisphere's uv disk
+constexpr int texture_size = 256;
+
+/// A hemisphere z >= 0 of radius 1 (a stand-in for a face: convex, facing +z), polar grid with a
+/// centre vertex, symmetric in x; uv = (0.5 + 0.45 x, 0.5 - 0.45 y).
+Mesh hemisphere(int rings = 24, int segments = 48) {
+    Mesh mesh;
+    const int n = 1 + rings * segments;
+    mesh.vertices.resize(n, 3);
+    mesh.uvs.resize(n, 2);
+    mesh.vertices.row(0) << 0, 0, 1;
+    for (int r = 1; r <= rings; ++r) {
+        const double polar = 0.5 * std::numbers::pi * r / rings;
+        for (int s = 0; s < segments; ++s) {
+            const double azimuth = 2 * std::numbers::pi * s / segments;
+            const int i = 1 + (r - 1) * segments + s;
+            mesh.vertices.row(i) << static_cast<float>(std::sin(polar) * std::cos(azimuth)),
+                static_cast<float>(std::sin(polar) * std::sin(azimuth)),
+                static_cast<float>(std::cos(polar));
+        }
+    }
+    for (int i = 0; i < n; ++i)
+        mesh.uvs.row(i) << 0.5f + uv_radius * mesh.vertices(i, 0),
+            0.5f - uv_radius * mesh.vertices(i, 1);
+    std::vector<Eigen::Vector3i> tris;
+    for (int s = 0; s < segments; ++s)
+        tris.emplace_back(0, 1 + s, 1 + (s + 1) % segments);
+    for (int r = 1; r < rings; ++r)
+        for (int s = 0; s < segments; ++s) {
+            const int a = 1 + (r - 1) * segments + s,
+                      b = 1 + (r - 1) * segments + (s + 1) % segments;
+            const int c = a + segments, d = b + segments;
+            tris.emplace_back(a, c, d);
+            tris.emplace_back(a, d, b);
+        }
+    mesh.triangles.resize(static_cast<Eigen::Index>(tris.size()), 3);
+    for (std::size_t f = 0; f < tris.size(); ++f)
+        mesh.triangles.row(static_cast<Eigen::Index>(f)) = tris[f].transpose();
+    return mesh;
+}
+
+/// Colour of the surface at uv; `symmetric` makes it depend on |u - 0.5| only.
+Eigen::Vector3f surface_colour(Eigen::Vector2f uv, bool symmetric = false) {
+    const float u = symmetric ? std::abs(uv.x() - 0.5f) : uv.x() - 0.5f, v = uv.y();
+    return {128 + 90 * std::sin(u * 40.0f) * std::cos(v * 30.0f),
+            128 + 90 * std::cos(u * 25.0f + v * 20.0f), 60 + 120 * v};
+}
+
+const Eigen::Vector3f background(0, 255, 0);
+
+ScaledOrthoCamera camera_with_yaw(float yaw_degrees, float scale = 150,
+                                  Eigen::Vector2f centre = {200, 200}) {
+    ScaledOrthoCamera camera;
+    const float yaw = yaw_degrees * std::numbers::pi_v<float> / 180;
+    camera.rotation = Eigen::AngleAxisf(yaw, Eigen::Vector3f::UnitY()).toRotationMatrix();
+    camera.scale = scale;
+    camera.translation = centre;
+    return camera;
+}
+
+/// Ray-casts the exact hemisphere (front side only) into a width x height photo.
+Image photograph(const ScaledOrthoCamera& camera, bool symmetric = false, int width = 400,
+                 int height = 400) {
+    Image photo(width, height);
+    for (int py = 0; py < height; ++py)
+        for (int px = 0; px < width; ++px) {
+            const float xc = (px - camera.translation.x()) / camera.scale;
+            const float yc = -(py - camera.translation.y()) / camera.scale;
+            Eigen::Vector3f colour = background;
+            const float r2 = 1 - xc * xc - yc * yc;
+            if (r2 >= 0) {
+                const Eigen::Vector3f m =
+                    camera.rotation.transpose() * Eigen::Vector3f(xc, yc, std::sqrt(r2));
+                if (m.z() >= 0)
+                    colour = surface_colour({0.5f + uv_radius * m.x(), 0.5f - uv_radius * m.y()},
+                                            symmetric);
+            }
+            for (int c = 0; c < 3; ++c)
+                photo.at(px, py)[c] = static_cast<std::uint8_t>(std::lround(colour[c]));
+        }
+    return photo;
+}
+
+Eigen::Vector2f texel_uv(int x, int y, int size) {
+    return {(x + 0.5f) / size, (y + 0.5f) / size};
+}
+
+struct Comparison {
+    double mean_error = 0;  // grey levels, over the compared texels
+    int compared = 0;
+    int green = 0;  // texels that look like the background
+};
+
+Comparison compare(const Image& texture, const std::vector<float>* confidence, float min_confidence,
+                   const UvRaster& raster, bool symmetric = false) {
+    Comparison result;
+    for (int y = 0; y < raster.size; ++y)
+        for (int x = 0; x < raster.size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
+            if (!raster.covers(i))
+                continue;
+            if (confidence && (*confidence)[i] <= min_confidence)
+                continue;
+            const Eigen::Vector3f truth = surface_colour(texel_uv(x, y, raster.size), symmetric);
+            const std::uint8_t* c = texture.at(x, y);
+            double e = 0;
+            for (int k = 0; k < 3; ++k)
+                e += std::abs(c[k] - truth[k]);
+            result.mean_error += e / 3;
+            ++result.compared;
+            result.green +=
+                c[1] > 200 && c[0] < 60 && c[2] < 60 && (truth[1] < 150 || truth[0] > 100);
+        }
+    if (result.compared)
+        result.mean_error /= result.compared;
+    return result;
+}
+
+TEST(UvRaster, CoversTheUvDiskWithConsistentBarycentrics) {
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const double disk = std::numbers::pi * std::pow(uv_radius * texture_size, 2);
+    EXPECT_NEAR(raster.face_texels / disk, 1.0, 0.02);
+    double worst = 0;
+    for (int y = 0; y < texture_size; ++y)
+        for (int x = 0; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            if (!raster.covers(i))
+                continue;
+            Eigen::Vector2f uv = Eigen::Vector2f::Zero();
+            for (int k = 0; k < 3; ++k)
+                uv += raster.bary[3 * i + k] *
+                      mesh.uvs.row(mesh.triangles(raster.triangle[i], k)).transpose();
+            worst =
+                std::max<double>(worst, (uv - texel_uv(x, y, texture_size)).norm() * texture_size);
+        }
+    EXPECT_LT(worst, 1e-2) << "texels";
+    EXPECT_THROW(build_uv_raster(mesh, 8), Error);
+    Mesh no_uvs = mesh;
+    no_uvs.uvs.resize(0, 2);
+    EXPECT_THROW(build_uv_raster(no_uvs, 256), Error);
+}
+
+TEST(ExtractTexture, FrontalPhotoRoundTrip) {
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const ScaledOrthoCamera camera = camera_with_yaw(0);
+    ExtractOptions options;
+    options.size = texture_size;
+    const ExtractedTexture t = extract_texture(photograph(camera), mesh, camera, raster, options);
+    const Comparison confident = compare(t.color, &t.confidence, 0.3f, raster);
+    EXPECT_GT(confident.compared, 0.8 * raster.face_texels);
+    EXPECT_LT(confident.mean_error, 3.0);
+    const Comparison seen = compare(t.color, &t.confidence, 0.0f, raster);
+    EXPECT_EQ(seen.green, 0) << "background inside the face";
+    for (std::size_t i = 0; i < t.confidence.size(); ++i)
+        if (!raster.covers(i)) {
+            ASSERT_EQ(t.confidence[i], 0.0f);
+        }
+}
+
+TEST(ExtractTexture, TurnedAwaySideIsNotSeenAndConfidenceIsTheViewCosine) {
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const ScaledOrthoCamera camera = camera_with_yaw(40);
+    ExtractOptions options;
+    options.size = texture_size;
+    const ExtractedTexture t = extract_texture(photograph(camera), mesh, camera, raster, options);
+    const Eigen::Vector3f towards_camera = camera.rotation.row(2).transpose();
+    int wrong_side_seen = 0, checked = 0;
+    double cosine_error = 0;
+    for (int y = 0; y < texture_size; ++y)
+        for (int x = 0; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            if (!raster.covers(i))
+                continue;
+            const Eigen::Vector2f uv = texel_uv(x, y, texture_size);
+            const float mx = (uv.x() - 0.5f) / uv_radius, my = (0.5f - uv.y()) / uv_radius;
+            const float mz = std::sqrt(std::max(0.0f, 1 - mx * mx - my * my));
+            const float cosine = Eigen::Vector3f(mx, my, mz).dot(towards_camera);
+            if (cosine < -0.05f)
+                wrong_side_seen += t.confidence[i] > 0;
+            if (cosine > 0.5f) {  // well inside the silhouette: no fade
+                cosine_error += std::abs(t.confidence[i] - cosine);
+                ++checked;
+            }
+        }
+    EXPECT_EQ(wrong_side_seen, 0);
+    ASSERT_GT(checked, 1000);
+    EXPECT_LT(cosine_error / checked, 0.03);
+    const Comparison confident = compare(t.color, &t.confidence, 0.3f, raster);
+    EXPECT_LT(confident.mean_error, 3.5);
+    EXPECT_EQ(compare(t.color, &t.confidence, 0.0f, raster).green, 0);
+}
+
+TEST(ExtractTexture, HiddenSurfaceIsRejectedByTheDepthBuffer) {
+    // Two squares facing +z: a small one at z = 1 in front of a big one at z = 0. Each has its
+    // own uv rectangle. Seen from the front, the part of the big square behind the small one must
+    // get confidence 0.
+    Mesh mesh;
+    mesh.vertices.resize(8, 3);
+    mesh.vertices << -1, -1, 0, 1, -1, 0, 1, 1, 0, -1, 1, 0,  // back
+        -0.5f, -0.5f, 1, 0.5f, -0.5f, 1, 0.5f, 0.5f, 1, -0.5f, 0.5f, 1;
+    mesh.uvs.resize(8, 2);
+    mesh.uvs << 0.05f, 0.95f, 0.45f, 0.95f, 0.45f, 0.05f, 0.05f, 0.05f,  // back: left half
+        0.55f, 0.95f, 0.95f, 0.95f, 0.95f, 0.05f, 0.55f, 0.05f;          // front: right half
+    mesh.triangles.resize(4, 3);
+    mesh.triangles << 0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7;
+    const ScaledOrthoCamera camera = camera_with_yaw(0, 100);
+    Image photo(400, 400, 3, 0);
+    for (int y = 0; y < 400; ++y)
+        for (int x = 0; x < 400; ++x) {
+            const float mx = (x - 200) / 100.0f, my = -(y - 200) / 100.0f;
+            std::uint8_t* c = photo.at(x, y);
+            if (std::abs(mx) <= 0.5f && std::abs(my) <= 0.5f) {
+                c[0] = 255;  // front: red
+            } else if (std::abs(mx) <= 1 && std::abs(my) <= 1) {
+                c[2] = 255;  // back: blue
+            }
+        }
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    ExtractOptions options;
+    options.size = texture_size;
+    const ExtractedTexture t = extract_texture(photo, mesh, camera, raster, options);
+    int hidden_seen = 0, hidden = 0, front_red = 0, front = 0;
+    for (int y = 0; y < texture_size; ++y)
+        for (int x = 0; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            if (!raster.covers(i))
+                continue;
+            const Eigen::Vector2f uv = texel_uv(x, y, texture_size);
+            if (uv.x() < 0.5f) {
+                const float mx = (uv.x() - 0.25f) / 0.2f, my = (0.5f - uv.y()) / 0.45f;
+                if (std::abs(mx) < 0.45f && std::abs(my) < 0.45f) {
+                    ++hidden;
+                    hidden_seen += t.confidence[i] > 0;
+                }
+            } else if (t.confidence[i] > 0.5f) {
+                ++front;
+                front_red += t.color.at(x, y)[0] > 250 && t.color.at(x, y)[2] < 5;
+            }
+        }
+    ASSERT_GT(hidden, 1000);
+    EXPECT_EQ(hidden_seen, 0);
+    ASSERT_GT(front, 1000);
+    EXPECT_EQ(front_red, front);
+}
+
+TEST(ExtractTexture, RefusesBadRequests) {
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const Image photo = photograph(camera_with_yaw(0));
+    ExtractOptions options;
+    options.size = 128;
+    EXPECT_THROW(options.validate(), Error);
+    options.size = 8192;
+    EXPECT_THROW(options.validate(), Error);
+    options.size = 512;  // valid, but not the raster's size
+    EXPECT_THROW(extract_texture(photo, mesh, camera_with_yaw(0), raster, options), Error);
+    options.size = texture_size;
+    try {
+        extract_texture(photo, mesh, camera_with_yaw(0, 150, {900, 200}), raster, options);
+        ADD_FAILURE() << "a fit outside the photo was accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::input);
+        EXPECT_NE(std::string(e.what()).find("outside"), std::string::npos) << e.what();
+    }
+    try {
+        extract_texture(photo, mesh, camera_with_yaw(0, 1000), raster, options);
+        ADD_FAILURE() << "a face box larger than the photo was accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::input);
+        EXPECT_NE(std::string(e.what()).find("smaller than"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(extract_texture(Image(), mesh, camera_with_yaw(0), raster, options), Error);
+    Mesh other = mesh;
+    other.triangles.conservativeResize(mesh.triangles.rows() - 1, 3);
+    EXPECT_THROW(extract_texture(photo, other, camera_with_yaw(0), raster, options), Error);
+}
+
+TEST(SymmetryMap, MirrorsTheHemisphere) {
+    const Mesh mesh = hemisphere();
+    const std::vector<int> mirror = build_symmetry_map(mesh);
+    ASSERT_EQ(mirror.size(), static_cast<std::size_t>(mesh.vertices.rows()));
+    for (Eigen::Index i = 0; i < mesh.vertices.rows(); ++i) {
+        const int m = mirror[static_cast<std::size_t>(i)];
+        EXPECT_EQ(mirror[static_cast<std::size_t>(m)], i);
+        EXPECT_NEAR(mesh.vertices(m, 0), -mesh.vertices(i, 0), 1e-5);
+        EXPECT_NEAR(mesh.vertices(m, 1), mesh.vertices(i, 1), 1e-5);
+    }
+    EXPECT_THROW(build_symmetry_map(Mesh{}), Error);
+}
+
+TEST(FuseTextures, TwoSideViewsFillEachOther) {
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    ExtractOptions options;
+    options.size = texture_size;
+    const ScaledOrthoCamera left = camera_with_yaw(-45), right = camera_with_yaw(45);
+    const ExtractedTexture a = extract_texture(photograph(left), mesh, left, raster, options);
+    const ExtractedTexture b = extract_texture(photograph(right), mesh, right, raster, options);
+    const FusedTextures fused = fuse_textures(a, b, raster, build_symmetry_map(mesh), mesh);
+    EXPECT_GT(fused.coverage_a, 0.9);
+    EXPECT_GT(fused.coverage_b, 0.9);
+    for (const Image* t : {&fused.a, &fused.b}) {
+        const Comparison all = compare(*t, nullptr, 0, raster);
+        EXPECT_LT(all.mean_error, 4.0);
+        EXPECT_EQ(all.green, 0);
+    }
+}
+
+TEST(FuseTextures, MirrorAndInpaintingFillWhatNoPhotoSaw) {
+    // Both photos from the same side: the far side comes from the mirror (the surface colour is
+    // left/right symmetric here), the rim that no view reaches from inpainting.
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    ExtractOptions options;
+    options.size = texture_size;
+    const ScaledOrthoCamera camera = camera_with_yaw(50);
+    const ExtractedTexture a =
+        extract_texture(photograph(camera, true), mesh, camera, raster, options);
+    const FusedTextures fused = fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh);
+    EXPECT_LT(fused.coverage_a, 0.85);  // a real part of the face was synthesised
+    EXPECT_GT(fused.coverage_a, 0.4);
+    const Comparison all = compare(fused.a, nullptr, 0, raster, true);
+    EXPECT_LT(all.mean_error, 6.0);
+    EXPECT_EQ(all.green, 0);
+    // Nothing black is left, inside or outside the face.
+    int black = 0;
+    for (std::size_t i = 0; i < fused.a.pixels.size(); i += 3)
+        black += fused.a.pixels[i] < 5 && fused.a.pixels[i + 1] < 5 && fused.a.pixels[i + 2] < 5;
+    EXPECT_EQ(black, 0);
+    FuseOptions bad;
+    bad.full_confidence = 0;
+    EXPECT_THROW(fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh, bad), Error);
+    EXPECT_THROW(fuse_textures(a, a, raster, {1, 2, 3}, mesh), Error);
+}
+
+TEST(LandmarksInUv, RecoversTheUvOfProjectedSurfacePoints) {
+    const Mesh mesh = hemisphere();
+    const ScaledOrthoCamera camera = camera_with_yaw(20);
+    FaceLandmarks landmarks;
+    std::vector<Eigen::Vector2f> truth;
+    for (std::size_t k = 0; k < landmark_count; ++k) {
+        // Surface points of the mesh: barycentric points of front-facing triangles.
+        const Eigen::Index f = static_cast<Eigen::Index>(
+            (k * 37) % static_cast<std::size_t>(mesh.triangles.rows() / 2));
+        const Eigen::Vector3f w(0.2f, 0.3f, 0.5f);
+        Eigen::Vector3f point = Eigen::Vector3f::Zero();
+        Eigen::Vector2f uv = Eigen::Vector2f::Zero();
+        for (int c = 0; c < 3; ++c) {
+            point += w[c] * mesh.vertices.row(mesh.triangles(f, c)).transpose();
+            uv += w[c] * mesh.uvs.row(mesh.triangles(f, c)).transpose();
+        }
+        landmarks.points[k] = camera.project(point).head<2>();
+        truth.push_back(uv);
+    }
+    const std::vector<Eigen::Vector2f> uvs = landmarks_in_uv(landmarks, mesh, camera);
+    ASSERT_EQ(uvs.size(), landmark_count);
+    for (std::size_t k = 0; k < landmark_count; ++k) {
+        EXPECT_LT((uvs[k] - truth[k]).norm(), 1e-4) << k;
+    }
+    // A landmark off the mesh takes the nearest point of the outline.
+    landmarks.points[0] = camera.project(Eigen::Vector3f(0, 1.5f, 0)).head<2>();
+    const std::vector<Eigen::Vector2f> off = landmarks_in_uv(landmarks, mesh, camera);
+    EXPECT_LT(off[0].y(), 0.5f - 0.9f * uv_radius);
+}
+
+}  // namespace
+}  // namespace facetween::texture
