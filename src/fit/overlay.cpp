@@ -1,0 +1,69 @@
+#include "facetween/fit/overlay.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
+
+namespace facetween::fit {
+
+Image draw_fit_overlay(const Image& photo, const PhotoFit& fit, const FaceLandmarks& landmarks) {
+    if (photo.empty() || photo.channels != 3)
+        fail(ErrorKind::input, "fit overlay: expected a non-empty RGB photo, got {} x {} x {}",
+             photo.width, photo.height, photo.channels);
+    Image out = photo;
+    cv::Mat canvas = io::mat_view(out);
+    const Mesh& mesh = fit.mesh;
+    const double eyes = (landmarks.points[ibug(37)] - landmarks.points[ibug(46)]).norm();
+    const int thin = std::max(1, int(std::lround(eyes / 250.0)));
+    const int dot = std::max(2, int(std::lround(eyes / 70.0)));
+    constexpr int shift = 4;  // sub-pixel drawing: coordinates in 1/16 pixel
+    const auto at = [](const Eigen::Vector3f& p) {
+        return cv::Point(int(std::lround(p.x() * (1 << shift))),
+                         int(std::lround(p.y() * (1 << shift))));
+    };
+
+    // Wireframe of the triangles facing the camera, blended over the photo.
+    std::vector<cv::Point> projected(static_cast<std::size_t>(mesh.vertex_count()));
+    for (Eigen::Index v = 0; v < mesh.vertex_count(); ++v) {
+        const Eigen::Vector3f p = fit.camera.project(mesh.vertices.row(v).transpose());
+        projected[std::size_t(v)] = at(p);
+    }
+    cv::Mat wire = canvas.clone();
+    const Eigen::Vector3f view = fit.camera.rotation.row(2).transpose();
+    for (Eigen::Index f = 0; f < mesh.triangle_count(); ++f) {
+        const int a = mesh.triangles(f, 0), b = mesh.triangles(f, 1), c = mesh.triangles(f, 2);
+        const Eigen::Vector3f pa = mesh.vertices.row(a), pb = mesh.vertices.row(b),
+                              pc = mesh.vertices.row(c);
+        if ((pb - pa).cross(pc - pa).dot(view) <= 0)
+            continue;
+        const cv::Point corners[3] = {projected[std::size_t(a)], projected[std::size_t(b)],
+                                      projected[std::size_t(c)]};
+        for (int k = 0; k < 3; ++k)
+            cv::line(wire, corners[k], corners[(k + 1) % 3], cv::Scalar(90, 200, 255), thin,
+                     cv::LINE_AA, shift);
+    }
+    cv::addWeighted(wire, 0.6, canvas, 0.4, 0.0, canvas);
+
+    // Detected landmarks (green) and the projections of their matched vertices (red).
+    const auto& c = fit.correspondences;
+    for (std::size_t i = 0; i < c.landmark.size(); ++i) {
+        const Eigen::Vector2f& l = landmarks.points[std::size_t(c.landmark[i])];
+        const Eigen::Vector3f target(l.x(), l.y(), 0.0f);
+        const cv::Point model_point = projected[std::size_t(c.vertex[i])];
+        cv::line(canvas, at(target), model_point, cv::Scalar(255, 60, 60), thin, cv::LINE_AA,
+                 shift);
+        cv::circle(canvas, model_point, dot * (1 << shift) / 2 + 1, cv::Scalar(255, 40, 40),
+                   cv::FILLED, cv::LINE_AA, shift);
+    }
+    for (const Eigen::Vector2f& l : landmarks.points)
+        cv::circle(canvas, at(Eigen::Vector3f(l.x(), l.y(), 0.0f)), dot * (1 << shift) / 2,
+                   cv::Scalar(40, 230, 40), cv::FILLED, cv::LINE_AA, shift);
+    return out;
+}
+
+}  // namespace facetween::fit

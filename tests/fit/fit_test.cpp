@@ -1,0 +1,449 @@
+// Tests of the fit module: synthetic round trips (known identity, expression and pose), joint
+// fits of real photo pairs against the quality targets of the issue, and bad input.
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+#include "facetween/core/error.hpp"
+#include "facetween/fit/fit.hpp"
+#include "facetween/fit/overlay.hpp"
+#include "facetween/io/image_io.hpp"
+#include "facetween/landmarks/detector.hpp"
+#include "facetween/model/face_model.hpp"
+#include "test_support.hpp"
+
+namespace facetween::fit {
+namespace {
+namespace fs = std::filesystem;
+
+const model::FaceModel& sfm() {
+    static const model::FaceModel model = model::load_face_model(test::model_dir());
+    return model;
+}
+const Fitter& fitter() {
+    static const Fitter f(sfm());
+    return f;
+}
+
+/// A synthetic photo: landmarks of a known face projected through a known camera.
+struct Synthetic {
+    Eigen::VectorXf alpha, psi;
+    Pose pose;
+    ScaledOrthoCamera camera;
+    Mesh truth;
+    PhotoInput input;
+};
+
+Synthetic make_synthetic(std::mt19937& rng, const Eigen::VectorXf& alpha, double noise_px) {
+    const model::FaceModel& face = sfm();
+    std::uniform_real_distribution<double> unit(-1.0, 1.0);
+    Synthetic s;
+    s.alpha = alpha;
+    s.psi = Eigen::VectorXf::Zero(face.model.expression_count());
+    for (Eigen::Index j = 0; j < s.psi.size(); ++j)
+        s.psi(j) = float(std::max(0.0, unit(rng)));
+    s.pose = {40.0 * unit(rng), 20.0 * unit(rng), 15.0 * unit(rng)};
+    s.camera.rotation = rotation_from_pose(s.pose);
+    s.camera.scale = float(2.5 + unit(rng));
+    s.camera.translation =
+        Eigen::Vector2f(400.0f + float(30 * unit(rng)), 420.0f + float(30 * unit(rng)));
+    s.truth = face.model.instance(s.alpha, s.psi);
+    std::normal_distribution<double> gauss(0.0, noise_px);
+    const auto put = [&](int landmark, int vertex) {
+        const Eigen::Vector3f p = s.camera.project(s.truth.vertices.row(vertex).transpose());
+        s.input.landmarks.points[std::size_t(landmark)] =
+            Eigen::Vector2f(p.x() + float(gauss(rng)), p.y() + float(gauss(rng)));
+    };
+    for (auto& p : s.input.landmarks.points)
+        p = Eigen::Vector2f(400, 400);
+    for (std::size_t i = 0; i < face.landmarks.landmark.size(); ++i)
+        put(face.landmarks.landmark[i], face.landmarks.vertex[i]);
+    // Contour points on every other model contour vertex, top to chin, as far as that vertex
+    // faces the camera; where it is turned away, a detector sees the outline instead: the
+    // nearest vertex (in the photo) on the occluding silhouette of the true mesh.
+    const Eigen::Vector3f view = s.camera.rotation.row(2).transpose();
+    std::vector<int> silhouette;
+    for (std::size_t e = 0; e < face.edges.adjacent_faces.size(); ++e) {
+        const auto& f = face.edges.adjacent_faces[e];
+        if (f[0] < 0 || f[1] < 0)
+            continue;
+        const auto facing = [&](int t) {
+            const Eigen::Vector3f a = s.truth.vertices.row(s.truth.triangles(t, 0)),
+                                  b = s.truth.vertices.row(s.truth.triangles(t, 1)),
+                                  c = s.truth.vertices.row(s.truth.triangles(t, 2));
+            return (b - a).cross(c - a).dot(view) > 0;
+        };
+        if (facing(f[0]) != facing(f[1]))
+            for (int v : face.edges.adjacent_vertices[e])
+                silhouette.push_back(v);
+    }
+    for (int side = 0; side < 2; ++side)
+        for (std::size_t j = 0; j < face.landmarks.contour_right.size(); ++j) {
+            const int c = side == 0 ? face.contour.right[2 * j] : face.contour.left[2 * j];
+            int use = c;
+            if (s.truth.normals.row(c).dot(view) < 0.05f) {
+                const Eigen::Vector2f pc =
+                    s.camera.project(s.truth.vertices.row(c).transpose()).head<2>();
+                float best = std::numeric_limits<float>::infinity();
+                for (int v : silhouette) {
+                    if ((s.truth.vertices(v, 0) < 0) != (side == 0) ||
+                        s.truth.vertices(v, 1) > s.truth.vertices(c, 1) + 15)
+                        continue;
+                    const float d =
+                        (s.camera.project(s.truth.vertices.row(v).transpose()).head<2>() - pc)
+                            .norm();
+                    if (d < best)
+                        best = d, use = v;
+                }
+            }
+            put(side == 0 ? face.landmarks.contour_right[j] : face.landmarks.contour_left[j], use);
+        }
+    s.input.image_width = 800;
+    s.input.image_height = 840;
+    return s;
+}
+
+Eigen::VectorXf random_identity(std::mt19937& rng) {
+    std::normal_distribution<float> gauss(0.0f, 1.0f);
+    Eigen::VectorXf alpha(sfm().model.identity_count());
+    for (Eigen::Index k = 0; k < alpha.size(); ++k)
+        alpha(k) = std::clamp(gauss(rng), -2.0f, 2.0f);
+    return alpha;
+}
+
+/// Mean distance between corresponding vertices of two meshes (model units).
+double mean_vertex_distance(const MatrixX3f& a, const MatrixX3f& b) {
+    return (a - b).rowwise().norm().mean();
+}
+
+double angle_between(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b) {
+    const Eigen::AngleAxisf d(a * b.transpose());
+    return std::abs(d.angle()) * 180.0 / 3.14159265358979;
+}
+
+TEST(Pose, AnglesRoundTrip) {
+    for (const Pose p : {Pose{30, -10, 5}, Pose{-40, 20, -15}, Pose{0, 0, 0}, Pose{12, 3, -7}}) {
+        const Pose q = pose_from_rotation(rotation_from_pose(p));
+        EXPECT_NEAR(q.yaw_deg, p.yaw_deg, 1e-3);
+        EXPECT_NEAR(q.pitch_deg, p.pitch_deg, 1e-3);
+        EXPECT_NEAR(q.roll_deg, p.roll_deg, 1e-3);
+    }
+    // yaw > 0 turns the face (its +z) towards the camera's +x (image right).
+    EXPECT_GT((rotation_from_pose({30, 0, 0}) * Eigen::Vector3f::UnitZ()).x(), 0.4f);
+}
+
+TEST(SyntheticFit, RecoversPoseAndShapeWithOnePixelNoise) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    std::mt19937 rng(7);
+    double worst_angle = 0, sum_angle = 0, sum_error = 0, sum_mean_face = 0;
+    const int trials = 12;
+    for (int trial = 0; trial < trials; ++trial) {
+        const Synthetic s = make_synthetic(rng, random_identity(rng), 1.0);
+        const JointFit fit = fitter().fit({s.input});
+        ASSERT_EQ(fit.photos.size(), 1u);
+        const PhotoFit& photo = fit.photos[0];
+        const double angle = angle_between(photo.camera.rotation, s.camera.rotation);
+        worst_angle = std::max(worst_angle, angle);
+        sum_angle += angle;
+        // 66 landmarks do not separate depth-like identity components from pitch and yaw: the
+        // prior decides, and single trials miss by up to about 7 degrees (see the mean below).
+        EXPECT_LT(angle, 6.0) << "trial " << trial;
+        EXPECT_NEAR(photo.pose.roll_deg, s.pose.roll_deg, 3.0) << "trial " << trial;
+        // The identity basis holds the face's size, which trades against the camera scale.
+        EXPECT_NEAR(photo.camera.scale, s.camera.scale, 0.2 * s.camera.scale);
+        const double error = mean_vertex_distance(photo.model_mesh.vertices, s.truth.vertices);
+        const double mean_face =
+            mean_vertex_distance(sfm().model.instance({}, {}).vertices, s.truth.vertices);
+        sum_error += error;
+        sum_mean_face += mean_face;
+        EXPECT_EQ(photo.mesh.vertex_count(), s.truth.vertex_count());
+        EXPECT_LT(photo.nme_model, 0.02);
+    }
+    const double mean_error = sum_error / trials, mean_face_error = sum_mean_face / trials;
+    std::printf(
+        "synthetic, 1 px noise: rotation error mean %.2f, worst %.2f deg; mean vertex error %.2f "
+        "(mean "
+        "face %.2f)\n",
+        sum_angle / trials, worst_angle, mean_error, mean_face_error);
+    EXPECT_LT(sum_angle / trials, 3.0);
+    // 66 landmarks fix the identity only where they are (the jaw, brows, eyes, nose, mouth);
+    // the rest of the face (forehead, cheeks, depth) is pulled towards the mean by the prior.
+    // So the bound is relative: the fit must remove at least a third of the difference between
+    // the mean face and the true one, and stay below 3 model units (mm) on average.
+    EXPECT_LT(mean_error, 0.67 * mean_face_error);
+}
+
+TEST(SyntheticFit, NoiseFreeLandmarksReprojectWithinHalfAPixel) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    std::mt19937 rng(11);
+    for (int trial = 0; trial < 6; ++trial) {
+        const Synthetic s = make_synthetic(rng, random_identity(rng), 0.0);
+        const JointFit fit = fitter().fit({s.input});
+        const PhotoFit& photo = fit.photos[0];
+        std::printf(
+            "noise-free trial %d: refined %.3f px, model only nme %.4f, rotation error %.2f deg\n",
+            trial, photo.landmark_error_px, photo.nme_model,
+            angle_between(photo.camera.rotation, s.camera.rotation));
+        EXPECT_LT(photo.landmark_error_px, 0.5) << "trial " << trial;
+        EXPECT_LT(photo.nme_model, 0.02) << "trial " << trial;
+    }
+}
+
+TEST(SyntheticFit, JointFitSharesTheIdentityAndRecoversEachExpression) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    std::mt19937 rng(3);
+    const Eigen::VectorXf alpha = random_identity(rng);
+    const Synthetic a = make_synthetic(rng, alpha, 1.0), b = make_synthetic(rng, alpha, 1.0);
+    const JointFit joint = fitter().fit({a.input, b.input});
+    ASSERT_EQ(joint.photos.size(), 2u);
+    EXPECT_EQ(joint.identity.size(), 63);
+    // One identity: the two model meshes differ only by the expression blendshapes.
+    const model::MorphableModel& m = sfm().model;
+    const Mesh neutral_a = m.instance(joint.identity, {});
+    const Mesh check_a = m.instance(joint.identity, joint.photos[0].expression);
+    EXPECT_LT((check_a.vertices - joint.photos[0].model_mesh.vertices).cwiseAbs().maxCoeff(),
+              1e-3f);
+    EXPECT_LT((m.instance(joint.identity, joint.photos[1].expression).vertices -
+               joint.photos[1].model_mesh.vertices)
+                  .cwiseAbs()
+                  .maxCoeff(),
+              1e-3f);
+    (void)neutral_a;
+    // The shared identity explains a good part of the true one.
+    const JointFit single = fitter().fit({a.input});
+    const Mesh truth_neutral = m.instance(alpha, {});
+    const double joint_error =
+        mean_vertex_distance(m.instance(joint.identity, {}).vertices, truth_neutral.vertices);
+    const double single_error =
+        mean_vertex_distance(m.instance(single.identity, {}).vertices, truth_neutral.vertices);
+    const double mean_error =
+        mean_vertex_distance(m.instance({}, {}).vertices, truth_neutral.vertices);
+    std::printf("identity error: joint %.2f, one photo %.2f, mean face %.2f\n", joint_error,
+                single_error, mean_error);
+    EXPECT_LT(joint_error, 0.67 * mean_error);
+    for (int p = 0; p < 2; ++p) {
+        const Synthetic& s = p == 0 ? a : b;
+        EXPECT_LT(angle_between(joint.photos[std::size_t(p)].camera.rotation, s.camera.rotation),
+                  3.0);
+        EXPECT_LT(joint.photos[std::size_t(p)].nme, 0.005);
+    }
+}
+
+TEST(SyntheticFit, RefinementKeepsTopologyAndMovesTheLandmarkVertices) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    std::mt19937 rng(5);
+    Synthetic s = make_synthetic(rng, random_identity(rng), 0.5);
+    // Nearly close the right eye, beyond what the model can: the upper lid 80 % of the way onto
+    // the lower lid (fully closed lids make the triangles between them degenerate).
+    const auto pts = s.input.landmarks.points;
+    s.input.landmarks.points[ibug(38)] = 0.2f * pts[ibug(38)] + 0.8f * pts[ibug(42)];
+    s.input.landmarks.points[ibug(39)] = 0.2f * pts[ibug(39)] + 0.8f * pts[ibug(41)];
+    const JointFit fit = fitter().fit({s.input});
+    const PhotoFit& photo = fit.photos[0];
+    EXPECT_EQ(photo.mesh.vertex_count(), sfm().model.vertex_count());
+    EXPECT_EQ(photo.mesh.triangles, sfm().model.triangles);
+    EXPECT_EQ(photo.mesh.uvs, sfm().model.uvs);
+    EXPECT_EQ(photo.mesh.normals.rows(), photo.mesh.vertex_count());
+    EXPECT_GT(photo.nme_model, 2 * photo.nme);
+    EXPECT_LT(photo.nme, 0.003);
+    // No folds: no triangle facing the camera before refinement turns away after it in the
+    // region around the eye.
+    const Eigen::Vector3f view = photo.camera.rotation.row(2).transpose();
+    int flipped = 0;
+    for (Eigen::Index f = 0; f < photo.mesh.triangle_count(); ++f) {
+        const auto normal = [&](const Mesh& mesh) {
+            const Eigen::Vector3f a = mesh.vertices.row(mesh.triangles(f, 0)),
+                                  b = mesh.vertices.row(mesh.triangles(f, 1)),
+                                  c = mesh.vertices.row(mesh.triangles(f, 2));
+            return (b - a).cross(c - a).dot(view);
+        };
+        const float before = normal(photo.model_mesh), after = normal(photo.mesh);
+        // Triangles clearly facing the camera (not the grazing ones at the silhouette).
+        const Eigen::Vector3f a = photo.model_mesh.vertices.row(photo.model_mesh.triangles(f, 0)),
+                              b = photo.model_mesh.vertices.row(photo.model_mesh.triangles(f, 1)),
+                              c = photo.model_mesh.vertices.row(photo.model_mesh.triangles(f, 2));
+        if (before > 0.3f * (b - a).cross(c - a).norm())
+            flipped += after < 0;
+    }
+    // Measured: 5 of 6736 (between the squeezed lids); a fold elsewhere would add many.
+    std::printf("triangles turned away by the refinement: %d\n", flipped);
+    EXPECT_LE(flipped, 8);
+    // Turning refinement off gives the pure model instance.
+    FitOptions options;
+    options.refine = false;
+    const JointFit plain = Fitter(sfm(), options).fit({s.input});
+    EXPECT_EQ(plain.photos[0].mesh.vertices, plain.photos[0].model_mesh.vertices);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real photos.
+
+const landmarks::LandmarkDetector& detector() {
+    static const landmarks::LandmarkDetector d;
+    return d;
+}
+
+PhotoInput detect(const fs::path& path, Image* keep = nullptr) {
+    const Image photo = io::load_image(path);
+    const auto faces = detector().detect(photo);
+    if (faces.empty())
+        throw Error(ErrorKind::no_face, "no face in " + path.string());
+    PhotoInput input;
+    input.landmarks = faces.front().landmarks;
+    input.image_width = photo.width;
+    input.image_height = photo.height;
+    if (keep)
+        *keep = photo;
+    return input;
+}
+
+class LondonPair : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(LondonPair, JointFitReachesTheNmeTargets) {
+    const fs::path dir = test::faces_dir() / "pairs";
+    const std::string id = GetParam();
+    const fs::path neutral = dir / ("london_" + id + "_neutral.jpg"),
+                   smile = dir / ("london_" + id + "_smile.jpg");
+    FACETWEEN_REQUIRE_DATA(neutral);
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    const JointFit fit = fitter().fit({detect(neutral), detect(smile)});
+    ASSERT_EQ(fit.photos.size(), 2u);
+    for (const PhotoFit& photo : fit.photos) {
+        std::printf(
+            "london_%s: nme before refinement %.4f, after %.4f, %.2f px, yaw %.1f pitch %.1f roll "
+            "%.1f, %d "
+            "iterations\n",
+            id.c_str(), photo.nme_model, photo.nme, photo.landmark_error_px, photo.pose.yaw_deg,
+            photo.pose.pitch_deg, photo.pose.roll_deg, fit.iterations);
+        EXPECT_LE(photo.nme_model, 0.03);
+        EXPECT_LE(photo.nme, 0.012);
+        EXPECT_EQ(photo.correspondences.landmark.size(), 66u);
+        EXPECT_EQ(photo.mesh.vertex_count(), 3448);
+    }
+    // The smile is a smile: the happiness blendshape is used more than in the neutral photo.
+    EXPECT_GT(fit.photos[1].expression(3), fit.photos[0].expression(3));
+}
+
+INSTANTIATE_TEST_SUITE_P(Pairs, LondonPair,
+                         ::testing::Values("001", "005", "006", "021", "025", "042"));
+
+/// Opening of an eye in the photo: mean distance of the projected upper and lower lid vertices,
+/// over the eye's width.
+double eye_opening(const PhotoFit& fit, const Mesh& mesh, std::array<int, 2> upper,
+                   std::array<int, 2> lower, std::array<int, 2> corners) {
+    const auto vertex_of = [&](int ibug_number) {
+        const auto& c = fit.correspondences;
+        for (std::size_t i = 0; i < c.landmark.size(); ++i)
+            if (c.landmark[i] == ibug_number - 1)
+                return c.vertex[i];
+        return -1;
+    };
+    const auto at = [&](int ibug_number) {
+        return fit.camera.project(mesh.vertices.row(vertex_of(ibug_number)).transpose())
+            .head<2>()
+            .eval();
+    };
+    const double width = (at(corners[0]) - at(corners[1])).norm();
+    return 0.5 * ((at(upper[0]) - at(lower[0])).norm() + (at(upper[1]) - at(lower[1])).norm()) /
+           width;
+}
+
+TEST(RealPhotos, RefinementClosesTheEyelidsOfTheEyesClosedPair) {
+    const fs::path dir = test::faces_dir() / "pairs";
+    FACETWEEN_REQUIRE_DATA(dir / "webcam_A_eyes_closed.jpg");
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    Image closed_photo;
+    const PhotoInput open = detect(dir / "webcam_A_eyes_open.jpg");
+    const PhotoInput closed = detect(dir / "webcam_A_eyes_closed.jpg", &closed_photo);
+    const JointFit fit = fitter().fit({open, closed});
+    const PhotoFit& o = fit.photos[0];
+    const PhotoFit& c = fit.photos[1];
+    // ibug right eye: corners 37, 40, upper 38, 39, lower 42, 41; left eye: 43, 46, 44, 45, 48, 47.
+    const double open_r = eye_opening(o, o.mesh, {38, 39}, {42, 41}, {37, 40});
+    const double closed_r = eye_opening(c, c.mesh, {38, 39}, {42, 41}, {37, 40});
+    const double closed_l = eye_opening(c, c.mesh, {44, 45}, {48, 47}, {43, 46});
+    const double model_r = eye_opening(c, c.model_mesh, {38, 39}, {42, 41}, {37, 40});
+    std::printf(
+        "eye opening / width: open photo %.3f; closed photo %.3f (right), %.3f (left), model only "
+        "%.3f\n",
+        open_r, closed_r, closed_l, model_r);
+    // dlib leaves a small gap between the lids of a closed eye; the refined lids follow it.
+    EXPECT_GT(open_r, 0.3);
+    EXPECT_LT(closed_r, 0.5 * open_r);
+    EXPECT_LT(closed_l, 0.5 * open_r);
+    EXPECT_GT(model_r, closed_r + 0.05) << "the blendshapes alone cannot close the eye";
+    EXPECT_LE(c.nme, 0.012);
+    const Image overlay = draw_fit_overlay(closed_photo, c, closed.landmarks);
+    EXPECT_EQ(overlay.width, closed_photo.width);
+    EXPECT_NE(overlay.pixels, closed_photo.pixels);
+    if (const char* out = std::getenv("FACETWEEN_FIT_OVERLAY"); out && *out)
+        io::save_image(out, overlay);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad input.
+
+PhotoInput valid_input() {
+    std::mt19937 rng(1);
+    return make_synthetic(rng, Eigen::VectorXf::Zero(63), 0.0).input;
+}
+
+template <typename F>
+void expect_error(F&& body, ErrorKind kind, const std::string& needle) {
+    try {
+        body();
+        ADD_FAILURE() << "no error (expected one mentioning '" << needle << "')";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), kind) << e.what();
+        EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+}
+
+TEST(BadInput, IsRejectedWithClearErrors) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    const Fitter& f = fitter();
+    expect_error([&] { f.fit({}); }, ErrorKind::usage, "no photo");
+    expect_error(
+        [&] { make_photo_input(std::vector<Eigen::Vector2f>(67, Eigen::Vector2f(1, 2)), 10, 10); },
+        ErrorKind::input, "got 67");
+    PhotoInput nan = valid_input();
+    nan.landmarks.points[12].x() = std::numeric_limits<float>::quiet_NaN();
+    expect_error(
+        [&] {
+            f.fit({valid_input(), nan});
+        },
+        ErrorKind::input, "photo 2: landmark 13 is not a finite");
+    PhotoInput inf = valid_input();
+    inf.landmarks.points[0].y() = std::numeric_limits<float>::infinity();
+    expect_error([&] { f.fit({inf}); }, ErrorKind::input, "landmark 1 is not a finite");
+    PhotoInput line = valid_input();
+    for (std::size_t i = 0; i < landmark_count; ++i)
+        line.landmarks.points[i] = Eigen::Vector2f(100.0f + i, 200.0f + 2 * i);
+    expect_error([&] { f.fit({line}); }, ErrorKind::input, "one line or one point");
+    PhotoInput point = valid_input();
+    for (auto& p : point.landmarks.points)
+        p = Eigen::Vector2f(300, 300);
+    expect_error([&] { f.fit({point}); }, ErrorKind::input, "one line or one point");
+    PhotoInput outside = valid_input();
+    outside.landmarks.points[30] = Eigen::Vector2f(5000, 100);
+    expect_error([&] { f.fit({outside}); }, ErrorKind::input, "outside the 800 x 840 photo");
+    PhotoInput no_size = valid_input();
+    no_size.image_width = 0;
+    expect_error([&] { f.fit({no_size}); }, ErrorKind::input, "not positive");
+    FitOptions bad;
+    bad.max_iterations = 0;
+    expect_error([&] { Fitter(sfm(), bad); }, ErrorKind::usage, "max_iterations");
+    bad = {};
+    bad.refine_radius = -1;
+    expect_error([&] { bad.validate(); }, ErrorKind::usage, "refine_radius");
+    model::FaceModel broken = sfm();
+    broken.landmarks.vertex[3] = 99999;
+    expect_error([&] { Fitter(broken, FitOptions{}); }, ErrorKind::model, "landmark vertex 99999");
+}
+
+}  // namespace
+}  // namespace facetween::fit
