@@ -28,7 +28,9 @@ struct GifOptions {
 /// With `loop` the file carries the NETSCAPE2.0 extension with loop count 0 (forever).
 /// The palette needs every frame, so frames are kept in memory (RGB, width x height x 3 bytes
 /// each) and everything is written by finish(), atomically (temporary file + rename).
-/// Destroying the writer without finish() writes nothing.
+/// Destroying the writer without finish() writes nothing. One writer is used from one thread at a
+/// time; separate writers may run on separate threads (finish() is the slow call: run it beside
+/// the MP4 encoder).
 class GifWriter {
 public:
     /// Throws Error(internal) for width / height outside [1, 65535] or fps outside [1, 100].

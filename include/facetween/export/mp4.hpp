@@ -27,7 +27,8 @@ struct Mp4Options {
 /// file, so a failed job never leaves a half-written video.
 /// Odd width / height: H.264 4:2:0 needs even sizes, so the frames are padded to the next even
 /// size by repeating their last column / row.
-/// Not thread-safe: call add() and finish() from one thread.
+/// One writer is used from one thread at a time; separate writers (an Mp4Writer and a
+/// GifWriter) may run on separate threads at the same time.
 class Mp4Writer {
 public:
     /// Opens the encoder and the temporary file. Throws Error(internal) for width / height
