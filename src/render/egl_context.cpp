@@ -224,6 +224,8 @@ EglContext::EglContext() {
             context_ = context;
             surface_ = surface;
             platform_ = platform;
+            // Released again: every use goes through a Scope, on whichever thread.
+            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
             return;
         }
         attempts.push_back(fmt::format("{}: {}", platform, why.empty() ? "no display" : why));
@@ -247,12 +249,32 @@ EglContext::~EglContext() {
         eglDestroyContext(display_, context_);
 }
 
-void EglContext::make_current() const {
-    if (eglGetCurrentContext() == context_)
+EglContext::Scope::Scope(const EglContext& context) {
+    // The bound API is per thread, and eglGetCurrentContext answers for the bound one.
+    if (eglQueryAPI() != EGL_OPENGL_API)
+        eglBindAPI(EGL_OPENGL_API);
+    context_ = eglGetCurrentContext();
+    if (context_ == context.context_)
         return;
-    EGLSurface surface = surface_ ? surface_ : EGL_NO_SURFACE;
-    if (!eglMakeCurrent(display_, surface, surface, context_)) {
-        fail(ErrorKind::internal, "rendering: {}", last_error("eglMakeCurrent"));
+    display_ = eglGetCurrentDisplay();
+    draw_ = eglGetCurrentSurface(EGL_DRAW);
+    read_ = eglGetCurrentSurface(EGL_READ);
+    EGLSurface surface = context.surface_ ? context.surface_ : EGL_NO_SURFACE;
+    if (!eglMakeCurrent(context.display_, surface, surface, context.context_)) {
+        const EGLint code = eglGetError();
+        fail(ErrorKind::internal, "rendering: eglMakeCurrent failed ({}){}", egl_error_name(code),
+             code == EGL_BAD_ACCESS ? ": the renderer is in use on another thread" : "");
+    }
+    switched_ = true;
+}
+
+EglContext::Scope::~Scope() {
+    if (!switched_)
+        return;
+    if (context_ != EGL_NO_CONTEXT && display_ != EGL_NO_DISPLAY) {
+        eglMakeCurrent(display_, draw_, read_, context_);
+    } else {
+        eglMakeCurrent(eglGetCurrentDisplay(), EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     }
 }
 

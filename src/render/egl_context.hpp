@@ -11,15 +11,32 @@ namespace facetween::render::detail {
 class EglContext {
 public:
     /// Tries the platforms of FACETWEEN_EGL_PLATFORM (default: surfaceless, device, default)
-    /// in order and leaves the first working context current. Throws Error(internal) naming
-    /// every attempt and its failure when none works.
+    /// in order and keeps the first context that can be made current (left not current). Throws
+    /// Error(internal) naming every attempt and its failure when none works.
     EglContext();
     ~EglContext();
     EglContext(const EglContext&) = delete;
     EglContext& operator=(const EglContext&) = delete;
 
-    /// Makes the context current on this thread (cheap when it already is).
-    void make_current() const;
+    /// Makes the context current on this thread for the life of the object, then restores the
+    /// context that was current before (none, or e.g. a window's), so a renderer is not tied
+    /// to the thread that made it. Throws Error(internal) when the context cannot be made
+    /// current (for instance while another thread is inside a call on it).
+    class Scope {
+    public:
+        explicit Scope(const EglContext& context);
+        ~Scope();
+        Scope(const Scope&) = delete;
+        Scope& operator=(const Scope&) = delete;
+
+    private:
+        void* display_ = nullptr;
+        void* draw_ = nullptr;
+        void* read_ = nullptr;
+        void* context_ = nullptr;
+        bool switched_ = false;
+    };
+
     const std::string& platform() const noexcept { return platform_; }
 
 private:

@@ -52,6 +52,7 @@ Renderer::Renderer(const RenderOptions& options) {
     options.validate();
     state_ = std::make_unique<State>(options);
     State& s = *state_;
+    const detail::EglContext::Scope current(s.egl);
     const char* name = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
     s.gl_renderer = name ? name : "unknown";
     s.drawer.emplace();
@@ -82,24 +83,25 @@ Renderer::~Renderer() {
         return;
     State& s = *state_;
     try {
-        s.egl.make_current();
+        const detail::EglContext::Scope current(s.egl);
+        s.drawer.reset();
+        const GLuint framebuffers[] = {s.msaa_framebuffer, s.resolve_framebuffer};
+        const GLuint renderbuffers[] = {s.msaa_colour, s.msaa_depth, s.resolve_colour,
+                                        s.resolve_depth};
+        glDeleteFramebuffers(2, framebuffers);
+        glDeleteRenderbuffers(4, renderbuffers);
     } catch (const Error&) {
-        return;  // the context is gone with its objects
+        // In use elsewhere or gone: its objects go with the context.
     }
-    s.drawer.reset();
-    const GLuint framebuffers[] = {s.msaa_framebuffer, s.resolve_framebuffer};
-    const GLuint renderbuffers[] = {s.msaa_colour, s.msaa_depth, s.resolve_colour, s.resolve_depth};
-    glDeleteFramebuffers(2, framebuffers);
-    glDeleteRenderbuffers(4, renderbuffers);
 }
 
 void Renderer::set_topology(const MatrixX3i& triangles, const MatrixX2f& uvs) {
-    state_->egl.make_current();
+    const detail::EglContext::Scope current(state_->egl);
     state_->drawer->set_topology(triangles, uvs);
 }
 
 void Renderer::set_texture(const Image& texture) {
-    state_->egl.make_current();
+    const detail::EglContext::Scope current(state_->egl);
     state_->drawer->set_texture(texture, state_->options.mipmaps);
 }
 
@@ -107,7 +109,7 @@ void Renderer::render(const MatrixX3f& vertices, const MatrixX3f& normals, const
                       const Framing& framing, Image& out) {
     State& s = *state_;
     const RenderOptions& o = s.options;
-    s.egl.make_current();
+    const detail::EglContext::Scope current(s.egl);
     const int channels = o.transparent ? 4 : 3;
     if (out.width != o.width || out.height != o.height || out.channels != channels ||
         out.pixels.size() != static_cast<std::size_t>(o.width) * o.height * channels) {

@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <string>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -311,6 +312,30 @@ TEST(Renderer, SeveralRenderersLiveSideBySide) {
     first.render(quad.vertices, normals, front_view, Framing{{0, 0, 0}, 2.0f}, frame_a);
     EXPECT_EQ(frame_a.pixels, frame_b.pixels);
     EXPECT_EQ(brightness(frame_a, 16, 16), 3 * 255);
+}
+
+TEST(Renderer, RendersFromAnotherThreadThanTheOneThatMadeIt) {
+    const Mesh quad = test::jittered_grid(2, 2, 0);
+    const MatrixX3f normals = normals_of(quad);
+    Renderer renderer(flat_options(32));
+    renderer.set_topology(quad.triangles, quad.uvs);
+    Image here, there;
+    renderer.render(quad.vertices, normals, front_view, Framing{{0, 0, 0}, 2.0f}, here);
+    std::string error;
+    std::thread worker([&] {
+        try {
+            renderer.render(quad.vertices, normals, front_view, Framing{{0, 0, 0}, 2.0f}, there);
+        } catch (const Error& e) {
+            error = e.what();
+        }
+    });
+    worker.join();
+    EXPECT_EQ(error, "");
+    EXPECT_EQ(here.pixels, there.pixels);
+    // And back on this thread after the worker.
+    Image again;
+    renderer.render(quad.vertices, normals, front_view, Framing{{0, 0, 0}, 2.0f}, again);
+    EXPECT_EQ(again.pixels, here.pixels);
 }
 
 }  // namespace

@@ -16,8 +16,9 @@ namespace facetween::render {
 /// surfaceless (EGL_PLATFORM_SURFACELESS_MESA), then each EGL device (EGL_EXT_platform_device),
 /// then the default display. The environment variable FACETWEEN_EGL_PLATFORM, a comma-separated
 /// list of "surfaceless", "device", "default" (or "none" for no platform at all, to exercise the
-/// failure path), replaces that order. Use from one thread at a time; the context is made
-/// current on the calling thread by each call.
+/// failure path), replaces that order. Each call makes the context current on the calling thread
+/// and restores the previously current one at the end, so a renderer may move between threads
+/// (one call at a time) and does not disturb a window's context.
 class Renderer {
 public:
     /// Validates options (Error(usage)) and creates the context, framebuffers and shaders.
