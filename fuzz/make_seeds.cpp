@@ -1,5 +1,7 @@
-// Writes the seed corpora of the fuzzers: small valid images of every supported kind (made
-// here with OpenCV, libjpeg and giflib) and .pts texts. Usage: make_seeds IMAGE_DIR PTS_DIR
+// Writes the seed corpora of the fuzzers, all generated here: small valid images of every
+// supported kind (OpenCV, libjpeg, giflib), .pts texts, a tiny synthetic eos model and
+// blendshapes archive (../shared/models/sfm/FORMAT.md layout), and small landmark-mapping,
+// contour and edge-topology texts. Usage: make_seeds OUT_DIR (writes OUT_DIR/<fuzzer>/).
 
 #include <cstdio>
 #include <filesystem>
@@ -23,17 +25,94 @@ void put(const fs::path& path, const Bytes& bytes) {
 void put_text(const fs::path& path, const std::string& text) {
     std::ofstream(path) << text;
 }
+
+/// Little-endian cereal binary encodings (FORMAT.md).
+struct Archive {
+    Bytes bytes;
+    template <typename T>
+    void raw(T value) {
+        const auto* p = reinterpret_cast<const std::uint8_t*>(&value);
+        bytes.insert(bytes.end(), p, p + sizeof(T));
+    }
+    void matrix(std::int32_t rows, std::int32_t cols, float base) {
+        raw(rows);
+        raw(cols);
+        for (std::int32_t i = 0; i < rows * cols; ++i)
+            raw(base + 0.5f * static_cast<float>(i));
+    }
+    void string(const std::string& s) {
+        raw(static_cast<std::uint64_t>(s.size()));
+        bytes.insert(bytes.end(), s.begin(), s.end());
+    }
+};
+
+/// A 4-vertex, 2-triangle model with 2 shape components and no colour model.
+Bytes tiny_model() {
+    Archive a;
+    a.raw(std::uint32_t{1});  // class version
+    a.matrix(12, 1, 0.0f);    // mean
+    a.matrix(12, 2, 0.1f);    // basis
+    a.matrix(2, 1, 1.0f);     // eigenvalues
+    a.raw(std::uint64_t{2});  // triangles
+    for (const std::int32_t v : {0, 1, 2, 0, 2, 3})
+        a.raw(v);
+    a.matrix(0, 1, 0.0f);  // colour mean, basis, eigenvalues, triangles: empty
+    a.matrix(0, 0, 0.0f);
+    a.matrix(0, 1, 0.0f);
+    a.raw(std::uint64_t{0});
+    a.raw(std::uint64_t{4});  // texture coordinates
+    for (const double uv : {0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0})
+        a.raw(uv);
+    return a.bytes;
+}
+
+Bytes tiny_blendshapes() {
+    Archive a;
+    a.raw(std::uint64_t{2});
+    a.string("smile");
+    a.matrix(12, 1, 0.01f);
+    a.string("frown");
+    a.matrix(12, 1, -0.01f);
+    return a.bytes;
+}
+
+Bytes with_selector(std::uint8_t selector, const Bytes& body) {
+    Bytes out{selector};
+    out.insert(out.end(), body.begin(), body.end());
+    return out;
+}
+Bytes with_selector(std::uint8_t selector, const std::string& body) {
+    return with_selector(selector, Bytes(body.begin(), body.end()));
+}
 }  // namespace
 
 int main(int argc, char** argv) {
     using namespace facetween::test;
-    if (argc != 3) {
-        std::fprintf(stderr, "usage: make_seeds IMAGE_DIR PTS_DIR\n");
+    if (argc != 2) {
+        std::fprintf(stderr, "usage: make_seeds OUT_DIR\n");
         return 2;
     }
-    const fs::path images = argv[1], pts = argv[2];
-    fs::create_directories(images);
-    fs::create_directories(pts);
+    const fs::path out = argv[1];
+    const fs::path images = out / "image", pts = out / "pts", model = out / "model",
+                   model_text = out / "model_text";
+    for (const fs::path& dir : {images, pts, model, model_text})
+        fs::create_directories(dir);
+    // The model fuzzer's first byte picks the parser: even = model, odd = blendshapes.
+    put(model / "model.bin", with_selector(0, tiny_model()));
+    put(model / "blendshapes.bin", with_selector(1, tiny_blendshapes()));
+    // The text fuzzer's first byte modulo 3 picks the reader: mapping, contours, topology.
+    put(model_text / "mapping.txt",
+        with_selector(0, std::string("# comment\n[landmark_mappings]\n9 = 33\n18 = 225\n"
+                                     "31 = 114\n[contour_landmarks]\nright = [ 1, 2, 3 ]\n"
+                                     "left = [ 17, 16, 15 ]\n")));
+    put(model_text / "contours.json",
+        with_selector(1, std::string("{\"model_contour\": {\"right_contour\": [380, 373, 356],"
+                                     " \"left_contour\": [795, 790, 773]}}\n")));
+    put(model_text / "topology.json",
+        with_selector(2, std::string("{\"edge_topology\": {\"adjacent_faces\": [{\"value0\": 1, "
+                                     "\"value1\": 2}, {\"value0\": 0, \"value1\": 3}], "
+                                     "\"adjacent_vertices\": [{\"value0\": 1, \"value1\": 2}, "
+                                     "{\"value0\": 2, \"value1\": 3}]}}\n")));
     const cv::Mat bgr = quadrant_pattern(12, 8);
     cv::Mat grey, bgra, grey16, bgr16;
     cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);

@@ -2,7 +2,7 @@
 # Builds the libFuzzer targets (clang, AddressSanitizer + UndefinedBehaviorSanitizer) in
 # build-fuzz and runs each for SECONDS (default 30) on a seed corpus generated here.
 #   scripts/fuzz.sh [SECONDS]
-# Environment: FUZZERS="image pts" (which to run), JOBS (build parallelism, default 2),
+# Environment: FUZZERS="image pts model model_text" (which to run), JOBS (build parallelism, default 2),
 # FUZZ_BUILD (build folder, default build-fuzz), FUZZ_ARGS (extra libFuzzer flags).
 # Findings are written to $FUZZ_BUILD/artifacts/<fuzzer>/; the exit status is non-zero when a
 # fuzzer found a crash. The growing corpus is kept in $FUZZ_BUILD/corpus/<fuzzer>/.
@@ -11,7 +11,7 @@ set -euo pipefail
 seconds="${1:-30}"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${FUZZ_BUILD:-$root/build-fuzz}"
-fuzzers="${FUZZERS:-image pts}"
+fuzzers="${FUZZERS:-image pts model model_text}"
 jobs="${JOBS:-2}"
 
 if ! command -v clang++ >/dev/null; then
@@ -29,7 +29,7 @@ ninja -C "$build" -j "$jobs" "${targets[@]}"
 
 seeds="$build/seeds"
 rm -rf "$seeds"
-ASAN_OPTIONS=detect_leaks=0 "$build/fuzz/fuzz_make_seeds" "$seeds/image" "$seeds/pts"
+ASAN_OPTIONS=detect_leaks=0 "$build/fuzz/fuzz_make_seeds" "$seeds"
 
 status=0
 for f in $fuzzers; do
