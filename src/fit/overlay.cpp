@@ -47,7 +47,7 @@ Image draw_fit_overlay(const Image& photo, const PhotoFit& fit, const FaceLandma
             cv::line(wire, corners[k], corners[(k + 1) % 3], cv::Scalar(90, 200, 255), thin,
                      cv::LINE_AA, shift);
     }
-    cv::addWeighted(wire, 0.6, canvas, 0.4, 0.0, canvas);
+    cv::addWeighted(wire, 0.3, canvas, 0.7, 0.0, canvas);
 
     // Detected landmarks (green) and the projections of their matched vertices (red).
     const auto& c = fit.correspondences;
