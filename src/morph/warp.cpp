@@ -25,8 +25,8 @@ inline std::uint32_t lerp_rgbx(std::uint32_t p, std::uint32_t q, std::uint32_t w
     return rb | (gx << 8);
 }
 
-/// Bilinear sample at 16.16 fixed-point (x, y), already clamped to [0, w - 1] x [0, h - 1]; the
-/// buffer has one replicated column and row so (x + 1, y + 1) is always valid.
+/// Bilinear sample at 16.16 fixed-point (x, y) in the framed buffer (see padded_rgbx), x and y
+/// in [0, (width + 1) << 16) x [0, (height + 1) << 16).
 inline std::uint32_t sample(const std::uint32_t* texels, int stride, int x, int y) {
     const std::uint32_t* p = texels + static_cast<std::ptrdiff_t>(y >> 16) * stride + (x >> 16);
     const std::uint32_t fx = static_cast<std::uint32_t>((x >> 8) & 0xFF);
@@ -36,16 +36,30 @@ inline std::uint32_t sample(const std::uint32_t* texels, int stride, int x, int 
     return lerp_rgbx(top, bottom, fy);
 }
 
+/// RGBX copy with a one-texel replicated frame on every side: texel (x, y) is at
+/// (y + 1) * (width + 2) + x + 1, so bilinear samples anywhere in [-1, width] x [-1, height] are
+/// valid without clamping.
+inline bool in_range(int v, int max) {
+    return v >= 0 && v <= max;
+}
+
+inline void store(std::uint8_t* dst, std::uint32_t c) {
+    dst[0] = static_cast<std::uint8_t>(c);
+    dst[1] = static_cast<std::uint8_t>(c >> 8);
+    dst[2] = static_cast<std::uint8_t>(c >> 16);
+}
+
 std::vector<std::uint32_t> padded_rgbx(const Image& image) {
-    const int stride = image.width + 1;
-    std::vector<std::uint32_t> texels(static_cast<std::size_t>(stride) * (image.height + 1));
-    for (int y = 0; y <= image.height; ++y) {
-        const std::uint8_t* row = image.at(0, std::min(y, image.height - 1));
-        std::uint32_t* dst = texels.data() + static_cast<std::size_t>(y) * stride;
+    const int stride = image.width + 2;
+    std::vector<std::uint32_t> texels(static_cast<std::size_t>(stride) * (image.height + 2));
+    for (int y = -1; y <= image.height; ++y) {
+        const std::uint8_t* row = image.at(0, std::clamp(y, 0, image.height - 1));
+        std::uint32_t* dst = texels.data() + static_cast<std::size_t>(y + 1) * stride;
         for (int x = 0; x < image.width; ++x)
-            dst[x] = std::uint32_t(row[3 * x]) | (std::uint32_t(row[3 * x + 1]) << 8) |
-                     (std::uint32_t(row[3 * x + 2]) << 16);
-        dst[image.width] = dst[image.width - 1];
+            dst[x + 1] = std::uint32_t(row[3 * x]) | (std::uint32_t(row[3 * x + 1]) << 8) |
+                         (std::uint32_t(row[3 * x + 2]) << 16);
+        dst[0] = dst[1];
+        dst[image.width + 1] = dst[image.width];
     }
     return texels;
 }
@@ -109,7 +123,7 @@ PiecewiseAffineMorph::PiecewiseAffineMorph(const Image& a, const Image& b,
                      triangles_(f, k), n);
     width_ = a.width;
     height_ = a.height;
-    stride_ = width_ + 1;
+    stride_ = width_ + 2;
     a_ = padded_rgbx(a);
     b_ = padded_rgbx(b);
 }
@@ -131,7 +145,8 @@ void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& o
     std::memset(out.at(0, y_begin), 0,
                 static_cast<std::size_t>(y_end - y_begin) * out.row_stride());
     const std::uint32_t blend = static_cast<std::uint32_t>(std::lround(t * 256.0f));
-    const int max_x = (width_ - 1) << 16, max_y = (height_ - 1) << 16;
+    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
+    const int max_x = ((width_ + 1) << 16) - 1, max_y = ((height_ + 1) << 16) - 1;
     constexpr float fixed = 65536.0f;
 
     for (Eigen::Index f = 0; f < triangles_.rows(); ++f) {
@@ -176,28 +191,43 @@ void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& o
                 continue;
             const float xf = static_cast<float>(x_first);
             int ax = static_cast<int>(
-                std::lround((to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2)) * fixed));
+                std::lround((to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2) + 1.0f) * fixed));
             int ay = static_cast<int>(
-                std::lround((to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2)) * fixed));
+                std::lround((to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2) + 1.0f) * fixed));
             int bx = static_cast<int>(
-                std::lround((to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2)) * fixed));
+                std::lround((to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2) + 1.0f) * fixed));
             int by = static_cast<int>(
-                std::lround((to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2)) * fixed));
+                std::lround((to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2) + 1.0f) * fixed));
             std::uint8_t* dst = out.at(x_first, y);
-            for (int x = x_first; x < x_last; ++x) {
-                const std::uint32_t ca =
-                    sample(a_.data(), stride_, std::clamp(ax, 0, max_x), std::clamp(ay, 0, max_y));
-                const std::uint32_t cb =
-                    sample(b_.data(), stride_, std::clamp(bx, 0, max_x), std::clamp(by, 0, max_y));
-                const std::uint32_t c = lerp_rgbx(ca, cb, blend);
-                dst[0] = static_cast<std::uint8_t>(c);
-                dst[1] = static_cast<std::uint8_t>(c >> 8);
-                dst[2] = static_cast<std::uint8_t>(c >> 16);
-                dst += 3;
-                ax += step_ax;
-                ay += step_ay;
-                bx += step_bx;
-                by += step_by;
+            const int n = x_last - x_first - 1;
+            const bool inside = in_range(ax, max_x) && in_range(ay, max_y) && in_range(bx, max_x) &&
+                                in_range(by, max_y) && in_range(ax + n * step_ax, max_x) &&
+                                in_range(ay + n * step_ay, max_y) &&
+                                in_range(bx + n * step_bx, max_x) &&
+                                in_range(by + n * step_by, max_y);
+            if (inside) {  // coordinates are linear along the span: both ends inside = all inside
+                for (int x = x_first; x < x_last; ++x) {
+                    store(dst, lerp_rgbx(sample(a_.data(), stride_, ax, ay),
+                                         sample(b_.data(), stride_, bx, by), blend));
+                    dst += 3;
+                    ax += step_ax;
+                    ay += step_ay;
+                    bx += step_bx;
+                    by += step_by;
+                }
+            } else {
+                for (int x = x_first; x < x_last; ++x) {
+                    const std::uint32_t ca = sample(a_.data(), stride_, std::clamp(ax, 0, max_x),
+                                                    std::clamp(ay, 0, max_y));
+                    const std::uint32_t cb = sample(b_.data(), stride_, std::clamp(bx, 0, max_x),
+                                                    std::clamp(by, 0, max_y));
+                    store(dst, lerp_rgbx(ca, cb, blend));
+                    dst += 3;
+                    ax += step_ax;
+                    ay += step_ay;
+                    bx += step_bx;
+                    by += step_by;
+                }
             }
         }
     }

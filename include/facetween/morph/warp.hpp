@@ -44,8 +44,8 @@ private:
 
     int width_ = 0;
     int height_ = 0;
-    int stride_ = 0;                // width + 1: one replicated column for bilinear sampling
-    std::vector<std::uint32_t> a_;  // (height + 1) x stride, RGBX per texel
+    int stride_ = 0;                // width + 2: a replicated one-texel frame for bilinear sampling
+    std::vector<std::uint32_t> a_;  // (height + 2) x stride, RGBX per texel
     std::vector<std::uint32_t> b_;
     std::vector<Eigen::Vector2f> points_a_;
     std::vector<Eigen::Vector2f> points_b_;

@@ -1,0 +1,142 @@
+// Texture stage: UV raster, texture extraction from one photo, fusion of two textures, and one
+// frame of the texture morph (docs/BENCHMARKS.md, "Texture extraction and texture morph").
+//   build/bench/facetween_texture_bench [--benchmark_repetitions=5]
+// The BM_OneThread_ variants run on one thread (cv::setNumThreads(1)): their CPU time is the
+// work per core.
+// Inputs: the SFM mean face (3448 vertices, 6736 triangles, its uvs) placed over a 1350 x 1350
+// London photo with a hand-set camera (face about 620 pixels wide), and, for the morph, the
+// model's landmark vertices as uv landmarks, moved by a few texels for the second texture.
+
+#include <benchmark/benchmark.h>
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <filesystem>
+#include <vector>
+
+#include <opencv2/core/utility.hpp>
+
+#include "facetween/io/image_io.hpp"
+#include "facetween/model/face_model.hpp"
+#include "facetween/morph/texture_morph.hpp"
+#include "facetween/texture/extract.hpp"
+#include "facetween/texture/fuse.hpp"
+#include "facetween/texture/uv_raster.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+using namespace facetween;
+
+struct Scene {
+    model::FaceModel face;
+    Mesh mean;
+    Image photo;
+    ScaledOrthoCamera camera;
+};
+
+const Scene& scene() {
+    static const Scene s = [] {
+        Scene s;
+        const fs::path shared = FACETWEEN_SHARED_DIR;
+        s.face = model::load_face_model(shared / "models" / "sfm");
+        s.mean = s.face.model.instance({}, {});
+        s.photo = io::load_image(shared / "faces" / "pairs" / "london_001_neutral.jpg");
+        const float width = s.mean.vertices.col(0).maxCoeff() - s.mean.vertices.col(0).minCoeff();
+        s.camera.scale = 620.0f / width;
+        s.camera.translation = {675.0f, 700.0f};
+        return s;
+    }();
+    return s;
+}
+
+void BM_BuildUvRaster(benchmark::State& state) {
+    const Scene& s = scene();
+    for (auto _ : state)
+        benchmark::DoNotOptimize(
+            texture::build_uv_raster(s.mean, static_cast<int>(state.range(0))));
+}
+BENCHMARK(BM_BuildUvRaster)->Arg(1024)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_ExtractTexture(benchmark::State& state) {
+    const Scene& s = scene();
+    const int size = static_cast<int>(state.range(0));
+    const texture::UvRaster raster = texture::build_uv_raster(s.mean, size);
+    texture::ExtractOptions options;
+    options.size = size;
+    for (auto _ : state)
+        benchmark::DoNotOptimize(
+            texture::extract_texture(s.photo, s.mean, s.camera, raster, options));
+}
+BENCHMARK(BM_ExtractTexture)
+    ->Arg(512)
+    ->Arg(1024)
+    ->Arg(2048)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+void BM_FuseTextures(benchmark::State& state) {
+    const Scene& s = scene();
+    const texture::UvRaster raster = texture::build_uv_raster(s.mean, 1024);
+    const texture::ExtractedTexture a = texture::extract_texture(s.photo, s.mean, s.camera, raster);
+    ScaledOrthoCamera turned = s.camera;
+    turned.rotation = Eigen::AngleAxisf(0.4f, Eigen::Vector3f::UnitY()).toRotationMatrix();
+    const texture::ExtractedTexture b = texture::extract_texture(s.photo, s.mean, turned, raster);
+    const std::vector<int> symmetry = texture::build_symmetry_map(s.mean);
+    for (auto _ : state)
+        benchmark::DoNotOptimize(texture::fuse_textures(a, b, raster, symmetry, s.mean));
+}
+BENCHMARK(BM_FuseTextures)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_TextureMorphFrame(benchmark::State& state) {
+    const Scene& s = scene();
+    const int size = static_cast<int>(state.range(0));
+    const texture::UvRaster raster = texture::build_uv_raster(s.mean, size);
+    texture::ExtractOptions options;
+    options.size = size;
+    const Image a = texture::extract_texture(s.photo, s.mean, s.camera, raster, options).color;
+    std::vector<Eigen::Vector2f> uv_a, uv_b;
+    for (std::size_t i = 0; i < s.face.landmarks.vertex.size(); ++i) {
+        const Eigen::Vector2f uv = s.mean.uvs.row(s.face.landmarks.vertex[i]).transpose();
+        uv_a.push_back(uv);
+        uv_b.push_back(
+            (uv + Eigen::Vector2f(0.004f * std::sin(3.0f * i), 0.004f * std::cos(5.0f * i)))
+                .cwiseMax(0.0f)
+                .cwiseMin(1.0f));
+    }
+    const morph::TextureMorph morph(a, a, uv_a, uv_b);
+    Image out(size, size);
+    float t = 0.05f;
+    for (auto _ : state) {
+        morph.frame(t, out);
+        t = t > 0.9f ? 0.05f : t + 0.1f;
+        benchmark::DoNotOptimize(out.pixels.data());
+    }
+}
+BENCHMARK(BM_TextureMorphFrame)
+    ->Arg(512)
+    ->Arg(1024)
+    ->Arg(2048)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+/// The same work on one thread: its CPU time is the cost per core, independent of how busy the
+/// machine's other core is.
+void BM_OneThread_ExtractTexture(benchmark::State& state) {
+    const int threads = cv::getNumThreads();
+    cv::setNumThreads(1);
+    BM_ExtractTexture(state);
+    cv::setNumThreads(threads);
+}
+BENCHMARK(BM_OneThread_ExtractTexture)->Arg(1024)->Unit(benchmark::kMillisecond);
+
+void BM_OneThread_TextureMorphFrame(benchmark::State& state) {
+    const int threads = cv::getNumThreads();
+    cv::setNumThreads(1);
+    BM_TextureMorphFrame(state);
+    cv::setNumThreads(threads);
+}
+BENCHMARK(BM_OneThread_TextureMorphFrame)->Arg(1024)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
