@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "facetween/core/error.hpp"
+#include "gl.hpp"
 
 namespace facetween::render::detail {
 namespace {
@@ -164,6 +165,15 @@ bool initialize_once(EGLDisplay display, std::string& why) {
 
 EglContext::EglContext() {
     std::vector<std::string> attempts;
+    // With the default order, a software context is only the fallback to a hardware one.
+    const char* env = std::getenv("FACETWEEN_EGL_PLATFORM");
+    const bool search_hardware = !env || !*env;
+    struct Candidate {
+        EGLDisplay display = nullptr;
+        EGLContext context = nullptr;
+        EGLSurface surface = nullptr;
+        std::string platform;
+    } fallback;
     for (const std::string& platform : requested_platforms()) {
         std::string why;
         const std::vector<EGLDisplay> displays = displays_of(platform, why);
@@ -220,15 +230,44 @@ EglContext::EglContext() {
                     continue;
                 }
             }
+            const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+            const std::string_view name = renderer ? renderer : "";
+            const bool software = name.find("llvmpipe") != std::string_view::npos ||
+                                  name.find("softpipe") != std::string_view::npos ||
+                                  name.find("swrast") != std::string_view::npos;
+            // Released again: every use goes through a Scope, on whichever thread.
+            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+            if (software && search_hardware && fallback.context == nullptr) {
+                // Mesa's surfaceless platform can land on llvmpipe on a machine whose GPU only
+                // an EGL device (e.g. NVIDIA's driver) reaches: keep looking, keep this one.
+                fallback = {display, context, surface, platform};
+                continue;
+            }
+            if (software && search_hardware) {
+                if (surface != EGL_NO_SURFACE)
+                    eglDestroySurface(display, surface);
+                eglDestroyContext(display, context);
+                continue;
+            }
+            if (fallback.context != nullptr) {
+                if (fallback.surface != nullptr)
+                    eglDestroySurface(fallback.display, fallback.surface);
+                eglDestroyContext(fallback.display, fallback.context);
+            }
             display_ = display;
             context_ = context;
             surface_ = surface;
             platform_ = platform;
-            // Released again: every use goes through a Scope, on whichever thread.
-            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
             return;
         }
         attempts.push_back(fmt::format("{}: {}", platform, why.empty() ? "no display" : why));
+    }
+    if (fallback.context != nullptr) {
+        display_ = fallback.display;
+        context_ = fallback.context;
+        surface_ = fallback.surface;
+        platform_ = fallback.platform;
+        return;
     }
     std::string tried;
     for (const std::string& attempt : attempts)

@@ -11,7 +11,8 @@ namespace facetween::render::detail {
 class EglContext {
 public:
     /// Tries the platforms of FACETWEEN_EGL_PLATFORM (default: surfaceless, device, default)
-    /// in order and keeps the first context that can be made current (left not current). Throws
+    /// in order and keeps the first context that can be made current (left not current); with the
+    /// default order a hardware context wins over an earlier software (llvmpipe) one. Throws
     /// Error(internal) naming every attempt and its failure when none works.
     EglContext();
     ~EglContext();

@@ -234,6 +234,9 @@ TEST(Renderer, ReusesTheCallersBufferAndChecksInputs) {
     const Mesh sphere = test::uv_sphere(1.0f, 8, 16);
     Renderer renderer(flat_options(32));
     EXPECT_NE(std::string(renderer.gl_renderer()), "");
+    const std::string platform = renderer.egl_platform();
+    EXPECT_TRUE(platform == "surfaceless" || platform == "device" || platform == "default")
+        << platform;
     renderer.set_topology(sphere.triangles, sphere.uvs);
     const MatrixX3f normals = normals_of(sphere);
     const Framing framing = frame_meshes({&sphere.vertices});
@@ -285,6 +288,14 @@ TEST(Renderer, NoEglPlatformIsAnErrorNotACrash) {
         EXPECT_NE(message.find("EGL"), std::string::npos) << message;
         EXPECT_EQ(message.find('\n'), std::string::npos) << message;
     }
+}
+
+TEST(Renderer, AnExplicitPlatformListIsFollowed) {
+    ScopedEnv env("FACETWEEN_EGL_PLATFORM", "default,surfaceless");
+    // No X or Wayland display here is fine: the default display fails, surfaceless is next.
+    const Renderer renderer(flat_options(8));
+    const std::string platform = renderer.egl_platform();
+    EXPECT_TRUE(platform == "surfaceless" || platform == "default") << platform;
 }
 
 TEST(Renderer, UnknownEglPlatformNameIsAUsageError) {

@@ -14,7 +14,8 @@ namespace facetween::render {
 
 /// Renders frames of one face model offscreen. Owns an EGL context: the EGL platforms tried are
 /// surfaceless (EGL_PLATFORM_SURFACELESS_MESA), then each EGL device (EGL_EXT_platform_device),
-/// then the default display. The environment variable FACETWEEN_EGL_PLATFORM, a comma-separated
+/// then the default display; a software rasteriser (llvmpipe) is taken only when no platform
+/// gives a hardware one. The environment variable FACETWEEN_EGL_PLATFORM, a comma-separated
 /// list of "surfaceless", "device", "default" (or "none" for no platform at all, to exercise the
 /// failure path), replaces that order. Each call makes the context current on the calling thread
 /// and restores the previously current one at the end, so a renderer may move between threads
