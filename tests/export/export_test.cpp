@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -107,7 +108,7 @@ bool have_program(const std::string& name) {
     } while (0)
 
 std::string quoted(const fs::path& path) {
-    return "'" + path.string() + "'";
+    return fmt::format("'{}'", path.string());
 }
 
 double mean_abs_difference(const std::uint8_t* a, const std::uint8_t* b, std::size_t n) {
