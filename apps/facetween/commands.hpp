@@ -9,11 +9,13 @@ namespace facetween::cli {
 
 std::function<int()> setup_landmarks(CLI::App& app, const GlobalOptions& global);
 std::function<int()> setup_fit(CLI::App& app, const GlobalOptions& global);
+std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global);
 std::function<int()> setup_morph2d(CLI::App& app, const GlobalOptions& global);
 
 /// The table of subcommands, in the order --help lists them.
 inline std::vector<Command> command_table() {
     return {
+        {"morph", "the main job: two photos -> a textured 3D face morph in OUT", setup_morph},
         {"landmarks", "detect faces and their 68 landmarks in a photo", setup_landmarks},
         {"fit", "fit the 3D face model to photos of one person (shared identity)", setup_fit},
         {"morph2d", "the 2D photo morph: Delaunay warp and blend of two photos", setup_morph2d},

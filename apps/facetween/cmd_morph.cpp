@@ -1,0 +1,122 @@
+// facetween morph A B -o OUT [options]: the main job.
+
+#include <cmath>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include "commands.hpp"
+#include "facetween/core/error.hpp"
+#include "facetween/pipeline/morph_job.hpp"
+
+namespace facetween::cli {
+namespace {
+
+struct MorphArgs {
+    std::string a, b, out, model_dir;
+    std::string identity = "shared";
+    std::string easing = "linear";
+    std::string views = "front,side";
+    pipeline::MorphOptions options;
+    bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false;
+};
+
+/// "front", "side" or a yaw in degrees, comma-separated.
+std::vector<render::View> parse_views(const std::string& text) {
+    std::vector<render::View> views;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        if (item == "front") {
+            views.push_back(render::front_view);
+        } else if (item == "side") {
+            views.push_back(render::side_view);
+        } else {
+            try {
+                std::size_t used = 0;
+                const double yaw = std::stod(item, &used);
+                if (used != item.size() || !std::isfinite(yaw) || std::abs(yaw) > 180)
+                    throw std::invalid_argument(item);
+                views.push_back({yaw, 0.0});
+            } catch (const std::exception&) {
+                fail(ErrorKind::usage,
+                     "--views {}: '{}' is not front, side or a yaw in degrees (-180..180)", text,
+                     item);
+            }
+        }
+    }
+    if (views.empty() || views.size() > 4)
+        fail(ErrorKind::usage, "--views {}: give 1 to 4 views", text);
+    return views;
+}
+
+int run_morph(MorphArgs& args, const GlobalOptions& global) {
+    pipeline::MorphOptions& options = args.options;
+    options.identity = pipeline::parse_identity_mode(args.identity);
+    options.easing = animate::parse_easing(args.easing);
+    options.views = parse_views(args.views);
+    options.video = !args.no_video;
+    options.gif = !args.no_gif;
+    options.glb = !args.no_glb;
+    options.meshes = !args.no_meshes;
+    options.fit.refine = !args.no_refine;
+    options.validate();
+
+    TerminalProgress progress(global);
+    pipeline::Resources resources(args.model_dir, options.fit);
+    const pipeline::MorphResult result =
+        pipeline::run_morph(resources, args.a, args.b, args.out, options, progress);
+    for (const std::string& warning : result.warnings)
+        note(global, "warning: {}", warning);
+    note(global, "wrote {} ({} files): NME {:.4f} / {:.4f}, texture coverage {:.3f}, {:.2f} s",
+         result.out.string(), result.files.size(), result.nme[0], result.nme[1], result.coverage,
+         result.timings.total / 1000.0);
+    const pipeline::Timings& t = result.timings;
+    detail(global,
+           "timings (ms): load {:.0f}, detect {:.0f}, landmarks {:.0f}, fit {:.1f}, texture "
+           "{:.0f}, morph {:.0f}, "
+           "render {:.0f}, encode {:.0f}, total {:.0f}",
+           t.load, t.detect, t.landmarks, t.fit, t.texture, t.morph, t.render, t.encode, t.total);
+    return 0;
+}
+
+}  // namespace
+
+std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
+    auto args = std::make_shared<MorphArgs>();
+    app.add_option("A", args->a, "photo of the first expression")->required();
+    app.add_option("B", args->b, "photo of the second expression")->required();
+    app.add_option("-o,--output", args->out, "output folder (must not exist unless --force)")
+        ->required();
+    app.add_option(
+        "--identity", args->identity,
+        "shared: one person, only the expression changes (default); separate: each photo its own "
+        "identity, as in the paper (also morphs one person into another)");
+    app.add_option("--frames", args->options.frames, "frames of the animation (default 60)");
+    app.add_option("--fps", args->options.fps, "frames per second of MP4 and GIF (default 30)");
+    app.add_option("--size", args->options.size, "rendered view size in pixels (default 512)");
+    app.add_option("--texture-size", args->options.texture_size,
+                   "texture size in texels, 256..4096 (default 1024)");
+    app.add_option("--easing", args->easing, "linear (as in the paper), smoothstep or ease-in-out");
+    app.add_flag("--ping-pong", args->options.ping_pong, "animate A -> B -> A");
+    app.add_option("--views", args->views,
+                   "views, comma-separated: front, side (yaw 60) or a yaw in degrees");
+    app.add_flag("--no-video", args->no_video, "do not write morph.mp4");
+    app.add_flag("--no-gif", args->no_gif, "do not write morph.gif");
+    app.add_flag("--no-glb", args->no_glb, "do not write morph.glb");
+    app.add_flag("--no-meshes", args->no_meshes, "do not write meshes/");
+    app.add_flag("--no-refine", args->no_refine,
+                 "meshes are pure model instances (no landmark refinement)");
+    app.add_option("--model", args->model_dir,
+                   "folder with the Surrey Face Model files (default: the lookup in README)");
+    app.add_flag("--force", args->options.force, "replace OUT if it exists");
+    app.footer(
+        "Writes OUT/report.json, sheet.png, morph.mp4, morph.gif, morph.glb, meshes/, "
+        "landmarks_a/b.png, fit_a/b.png.\n"
+        "Exit codes: 0 ok, 2 usage, 3 bad input file, 4 no face, 5 model missing, 6 OUT not "
+        "writable, "
+        "1 other (e.g. no OpenGL).");
+    return [args, &global] { return run_morph(*args, global); };
+}
+
+}  // namespace facetween::cli

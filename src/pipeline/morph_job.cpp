@@ -1,0 +1,431 @@
+#include "facetween/pipeline/morph_job.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <future>
+#include <map>
+#include <mutex>
+
+#include <nlohmann/json.hpp>
+
+#include "facetween/animate/mesh_morph.hpp"
+#include "facetween/core/error.hpp"
+#include "facetween/core/version.hpp"
+#include "facetween/export/gif.hpp"
+#include "facetween/export/gltf.hpp"
+#include "facetween/export/mesh_sequence.hpp"
+#include "facetween/export/mp4.hpp"
+#include "facetween/export/sheet.hpp"
+#include "facetween/fit/overlay.hpp"
+#include "facetween/io/files.hpp"
+#include "facetween/io/image_io.hpp"
+#include "facetween/landmarks/overlay.hpp"
+#include "facetween/morph/texture_morph.hpp"
+#include "facetween/render/renderer.hpp"
+#include "facetween/texture/extract.hpp"
+#include "facetween/texture/fuse.hpp"
+
+namespace facetween::pipeline {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double ms_since(Clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+/// Adds the time of a scope to a stage's total.
+class StageTimer {
+public:
+    explicit StageTimer(double& total) : total_(total), start_(Clock::now()) {}
+    ~StageTimer() { total_ += ms_since(start_); }
+
+private:
+    double& total_;
+    Clock::time_point start_;
+};
+
+/// NME above which a shared-identity fit suggests two different people.
+constexpr double different_people_nme = 0.045;
+
+/// Both photos through one stage, the second on another thread (the stages are independent per
+/// photo). Exceptions come out of the call as they would sequentially, A's first.
+template <typename F>
+auto for_both(F&& f) {
+    auto second = std::async(std::launch::async, [&] { return f(1); });
+    auto first = f(0);
+    auto b = second.get();
+    return std::array{std::move(first), std::move(b)};
+}
+
+/// Frames of all views next to each other.
+void place_side_by_side(const std::vector<Image>& views, Image& out) {
+    const int w = views[0].width, h = views[0].height, c = views[0].channels;
+    if (out.width != w * int(views.size()) || out.height != h || out.channels != c) {
+        out = Image(w * int(views.size()), h, c);
+    }
+    for (std::size_t v = 0; v < views.size(); ++v) {
+        for (int y = 0; y < h; ++y) {
+            std::copy_n(views[v].at(0, y), views[v].row_stride(), out.at(int(v) * w, y));
+        }
+    }
+}
+
+nlohmann::json pose_json(const fit::Pose& pose) {
+    return {{"yaw", pose.yaw_deg}, {"pitch", pose.pitch_deg}, {"roll", pose.roll_deg}};
+}
+
+std::vector<float> to_vector(const Eigen::VectorXf& v) {
+    return {v.data(), v.data() + v.size()};
+}
+
+}  // namespace
+
+IdentityMode parse_identity_mode(const std::string& name) {
+    if (name == "shared")
+        return IdentityMode::shared;
+    if (name == "separate")
+        return IdentityMode::separate;
+    fail(ErrorKind::usage, "--identity {}: expected 'shared' or 'separate'", name);
+}
+
+void MorphOptions::validate() const {
+    if (frames < 2 || frames > 10000)
+        fail(ErrorKind::usage, "--frames {}: expected 2..10000", frames);
+    if (fps < 1 || fps > 120)
+        fail(ErrorKind::usage, "--fps {}: expected 1..120", fps);
+    if (size < 64 || size > 4096)
+        fail(ErrorKind::usage, "--size {}: expected 64..4096", size);
+    if (texture_size < 256 || texture_size > 4096)
+        fail(ErrorKind::usage, "--texture-size {}: expected 256..4096", texture_size);
+    if (views.empty())
+        fail(ErrorKind::usage, "--views: at least one view is needed");
+    if (sheet_frames < 2 || sheet_frames > 21)
+        fail(ErrorKind::usage, "sheet frames {}: expected 2..21", sheet_frames);
+    fit.validate();
+    render::RenderOptions r = render;
+    r.width = r.height = size;
+    r.validate();
+}
+
+// --- Resources ------------------------------------------------------------------------------
+
+struct Resources::Impl {
+    landmarks::LandmarkDetector detector;
+    model::FaceModel face;
+    std::unique_ptr<fit::Fitter> fitter;
+    std::mutex mutex;
+    std::map<int, texture::UvRaster> rasters;
+    std::vector<int> symmetry;
+};
+
+Resources::Resources(const fs::path& model_dir, const fit::FitOptions& fit_options)
+    : impl_(std::make_unique<Impl>()) {
+    impl_->face = model::load_face_model(model::find_model_dir(model_dir));
+    impl_->fitter = std::make_unique<fit::Fitter>(impl_->face, fit_options);
+}
+Resources::~Resources() = default;
+
+const landmarks::LandmarkDetector& Resources::detector() const {
+    return impl_->detector;
+}
+const model::FaceModel& Resources::face_model() const {
+    return impl_->face;
+}
+const fit::Fitter& Resources::fitter() const {
+    return *impl_->fitter;
+}
+
+const texture::UvRaster& Resources::uv_raster(int size) {
+    std::lock_guard lock(impl_->mutex);
+    auto it = impl_->rasters.find(size);
+    if (it == impl_->rasters.end()) {
+        const model::MorphableModel& m = impl_->face.model;
+        Mesh mesh;
+        mesh.vertices = Eigen::Map<const MatrixX3f>(m.mean.data(), m.vertex_count(), 3);
+        mesh.triangles = m.triangles;
+        mesh.uvs = m.uvs;
+        it = impl_->rasters.emplace(size, texture::build_uv_raster(mesh, size)).first;
+    }
+    return it->second;
+}
+
+const std::vector<int>& Resources::symmetry() {
+    std::lock_guard lock(impl_->mutex);
+    if (impl_->symmetry.empty()) {
+        const model::MorphableModel& m = impl_->face.model;
+        impl_->symmetry =
+            texture::build_symmetry_map(m.instance(Eigen::VectorXf::Zero(m.identity_count()),
+                                                   Eigen::VectorXf::Zero(m.expression_count())));
+    }
+    return impl_->symmetry;
+}
+
+// --- The job --------------------------------------------------------------------------------
+
+MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b,
+                      const fs::path& out, const MorphOptions& options, Progress& progress) {
+    options.validate();
+    const auto start = Clock::now();
+    MorphResult result;
+    Timings& timings = result.timings;
+    const std::array<fs::path, 2> paths{a, b};
+
+    // Refuse an existing or unwritable OUT before any work.
+    io::StagedDirectory staged(out, options.force);
+    const fs::path dir = staged.path();
+
+    // 1. Load and detect, the two photos in parallel.
+    progress.begin_stage("load");
+    std::array<Image, 2> photos;
+    {
+        StageTimer timer(timings.load);
+        photos = for_both([&](int i) { return io::load_image(paths[i]); });
+    }
+    progress.end_stage();
+    progress.begin_stage("detect");
+    std::array<std::vector<std::pair<Rect, double>>, 2> boxes;
+    {
+        StageTimer timer(timings.detect);
+        boxes = for_both([&](int i) { return resources.detector().detect_boxes(photos[i]); });
+    }
+    for (int i = 0; i < 2; ++i) {
+        if (boxes[i].empty())
+            fail(ErrorKind::no_face, "no face found in {}", paths[i].string());
+        if (boxes[i].size() > 1)
+            result.warnings.push_back(fmt::format("{} faces found in {}; the largest is used",
+                                                  boxes[i].size(), paths[i].string()));
+    }
+    std::array<FaceLandmarks, 2> marks;
+    {
+        StageTimer timer(timings.landmarks);
+        marks = for_both([&](int i) {
+            return resources.detector().place_landmarks(photos[i], boxes[i][0].first);
+        });
+    }
+    progress.end_stage();
+
+    // 2. Fit: one identity for both photos (or one each, as in the paper).
+    progress.begin_stage("fit");
+    std::array<fit::PhotoFit, 2> fits;
+    std::array<Eigen::VectorXf, 2> identities;
+    {
+        StageTimer timer(timings.fit);
+        std::array<fit::PhotoInput, 2> inputs;
+        for (int i = 0; i < 2; ++i)
+            inputs[i] = {marks[i], photos[i].width, photos[i].height};
+        if (options.identity == IdentityMode::shared) {
+            fit::JointFit joint = resources.fitter().fit({inputs[0], inputs[1]});
+            identities = {joint.identity, joint.identity};
+            fits = {std::move(joint.photos[0]), std::move(joint.photos[1])};
+        } else {
+            auto single = for_both([&](int i) { return resources.fitter().fit({inputs[i]}); });
+            for (int i = 0; i < 2; ++i) {
+                identities[i] = single[i].identity;
+                fits[i] = std::move(single[i].photos[0]);
+            }
+        }
+    }
+    for (int i = 0; i < 2; ++i)
+        result.nme[i] = fits[i].nme;
+    if (options.identity == IdentityMode::shared) {
+        const double worst = std::max(fits[0].nme_model, fits[1].nme_model);
+        if (worst > different_people_nme) {
+            result.warnings.push_back(
+                fmt::format("the shared-identity fit is poor (NME {:.3f} before refinement): the "
+                            "photos may show two "
+                            "different people; --identity separate fits each on its own",
+                            worst));
+        }
+    }
+    progress.end_stage();
+
+    // 3. Textures: extraction through the depth buffer, fusion and hole filling, UV landmarks.
+    progress.begin_stage("texture");
+    texture::FusedTextures fused;
+    std::array<std::vector<Eigen::Vector2f>, 2> uv_marks;
+    {
+        StageTimer timer(timings.texture);
+        const texture::UvRaster& raster = resources.uv_raster(options.texture_size);
+        const std::vector<int>& symmetry = resources.symmetry();
+        texture::ExtractOptions extract_options;
+        extract_options.size = options.texture_size;
+        auto extracted = for_both([&](int i) {
+            return texture::extract_texture(photos[i], fits[i].mesh, fits[i].camera, raster,
+                                            extract_options);
+        });
+        fused = texture::fuse_textures(extracted[0], extracted[1], raster, symmetry, fits[0].mesh);
+        for (int i = 0; i < 2; ++i)
+            uv_marks[i] = texture::landmarks_in_uv(marks[i], fits[i].mesh, fits[i].camera);
+    }
+    result.coverage = 0.5 * (fused.coverage_a + fused.coverage_b);
+    progress.end_stage();
+
+    // 4. Morph and render: the sheet's key frames, then the animation.
+    const morph::TextureMorph texture_morph(fused.a, fused.b, uv_marks[0], uv_marks[1]);
+    const Mesh& mesh_a = fits[0].mesh;
+    const animate::MeshMorph mesh_morph(mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles);
+    render::RenderOptions render_options = options.render;
+    render_options.width = render_options.height = options.size;
+    render::Renderer renderer(render_options);
+    renderer.set_topology(mesh_a.triangles, mesh_a.uvs);
+    const render::Framing framing =
+        render::frame_meshes({&mesh_a.vertices, &fits[1].mesh.vertices});
+
+    MatrixX3f vertices(mesh_a.vertex_count(), 3), normals(mesh_a.vertex_count(), 3);
+    Image morphed(options.texture_size, options.texture_size, 3);
+    std::vector<Image> views(options.views.size());
+    // One frame at t: mesh, texture, every view.
+    const auto draw = [&](float t) {
+        {
+            StageTimer timer(timings.morph);
+            texture_morph.frame(t, morphed);
+        }
+        StageTimer timer(timings.render);
+        mesh_morph.evaluate(t, vertices, normals);
+        renderer.set_texture(morphed);
+        for (std::size_t v = 0; v < options.views.size(); ++v) {
+            renderer.render(vertices, normals, options.views[v], framing, views[v]);
+        }
+    };
+
+    progress.begin_stage("render");
+    const int total_frames = options.sheet_frames + options.frames;
+    int done = 0;
+    std::vector<float> key_t(static_cast<std::size_t>(options.sheet_frames));
+    std::vector<Image> key_textures, sheet_rows[2];
+    for (int k = 0; k < options.sheet_frames; ++k) {
+        key_t[k] = float(k) / float(options.sheet_frames - 1);
+        draw(key_t[k]);
+        key_textures.push_back(morphed);
+        sheet_rows[0].push_back(views[0]);
+        if (views.size() > 1)
+            sheet_rows[1].push_back(views[1]);
+        progress.update(double(++done) / total_frames);
+    }
+    {
+        std::unique_ptr<exporter::Mp4Writer> mp4;
+        std::unique_ptr<exporter::GifWriter> gif;
+        const int width = options.size * int(options.views.size());
+        {
+            StageTimer timer(timings.encode);
+            if (options.video)
+                mp4 = std::make_unique<exporter::Mp4Writer>(dir / "morph.mp4", width, options.size,
+                                                            options.fps);
+            if (options.gif)
+                gif = std::make_unique<exporter::GifWriter>(dir / "morph.gif", width, options.size,
+                                                            options.fps);
+        }
+        Image frame;
+        if (mp4 || gif) {
+            for (const float t :
+                 animate::frame_times(options.frames, options.easing, options.ping_pong)) {
+                draw(t);
+                StageTimer timer(timings.encode);
+                place_side_by_side(views, frame);
+                if (mp4)
+                    mp4->add(frame);
+                if (gif)
+                    gif->add(frame);
+                progress.update(double(++done) / total_frames);
+            }
+        }
+        StageTimer timer(timings.encode);
+        if (mp4)
+            mp4->finish();
+        if (gif)
+            gif->finish();
+    }
+    progress.end_stage();
+
+    // 5. Everything else into OUT.
+    progress.begin_stage("encode");
+    {
+        StageTimer timer(timings.encode);
+        io::save_image(dir / "sheet.png",
+                       exporter::make_sheet(sheet_rows[0], sheet_rows[1], key_t));
+        for (int i = 0; i < 2; ++i) {
+            const char* suffix = i == 0 ? "a" : "b";
+            io::save_image(dir / fmt::format("landmarks_{}.png", suffix),
+                           landmarks::draw_landmarks(photos[i], {marks[i]}));
+            io::save_image(dir / fmt::format("fit_{}.png", suffix),
+                           fit::draw_fit_overlay(photos[i], fits[i], marks[i]));
+        }
+        if (options.glb) {
+            exporter::GlbInput glb;
+            glb.a = mesh_a;
+            glb.b_vertices = fits[1].mesh.vertices;
+            glb.b_normals = fits[1].mesh.normals;
+            // One texture serves the whole glTF animation: the texture morph half way.
+            glb.texture = key_textures[key_textures.size() / 2];
+            glb.duration_s = 2.0 * options.frames / options.fps;
+            exporter::write_glb(dir / "morph.glb", glb);
+        }
+        if (options.meshes)
+            exporter::write_mesh_sequence(dir, mesh_a, fits[1].mesh.vertices, key_t, key_textures);
+    }
+    progress.end_stage();
+
+    timings.total = ms_since(start);
+    nlohmann::json report;
+    report["version"] = fmt::format("{} (git {})", version_string, git_revision);
+    report["identity_mode"] = options.identity == IdentityMode::shared ? "shared" : "separate";
+    for (int i = 0; i < 2; ++i) {
+        nlohmann::json in;
+        in["path"] = paths[i].string();
+        in["width"] = photos[i].width;
+        in["height"] = photos[i].height;
+        in["faces_found"] = boxes[i].size();
+        in["face_box"] = {boxes[i][0].first.left, boxes[i][0].first.top, boxes[i][0].first.width,
+                          boxes[i][0].first.height};
+        in["landmarks"] = nlohmann::json::array();
+        for (const auto& p : marks[i].points)
+            in["landmarks"].push_back({p.x(), p.y()});
+        in["pose"] = pose_json(fits[i].pose);
+        in["scale_px_per_unit"] = fits[i].camera.scale;
+        in["expression"] = to_vector(fits[i].expression);
+        in["fit"] = {{"landmark_error_px", fits[i].landmark_error_px},
+                     {"nme", fits[i].nme},
+                     {"nme_model", fits[i].nme_model},
+                     {"points", fits[i].correspondences.vertex.size()}};
+        if (options.identity == IdentityMode::separate)
+            in["identity"] = to_vector(identities[i]);
+        report["inputs"].push_back(in);
+    }
+    report["identity"] = to_vector(identities[0]);
+    const model::MorphableModel& m = resources.face_model().model;
+    report["model"] = {{"vertices", m.vertex_count()},
+                       {"triangles", m.triangles.rows()},
+                       {"identity_components", m.identity_count()},
+                       {"expressions", m.blendshape_names},
+                       {"dir", resources.face_model().dir.string()}};
+    report["texture"] = {{"size", options.texture_size},     {"coverage", result.coverage},
+                         {"coverage_a", fused.coverage_a},   {"coverage_b", fused.coverage_b},
+                         {"inpainted_a", fused.inpainted_a}, {"inpainted_b", fused.inpainted_b}};
+    report["animation"] = {{"frames", options.frames},
+                           {"fps", options.fps},
+                           {"size", options.size},
+                           {"easing", animate::easing_name(options.easing)},
+                           {"ping_pong", options.ping_pong},
+                           {"views", options.views.size()},
+                           {"renderer", renderer.gl_renderer()}};
+    report["warnings"] = result.warnings;
+    report["timings_ms"] = {
+        {"load", timings.load},     {"detect", timings.detect},   {"landmarks", timings.landmarks},
+        {"fit", timings.fit},       {"texture", timings.texture}, {"morph", timings.morph},
+        {"render", timings.render}, {"encode", timings.encode},   {"total", timings.total}};
+    io::write_text_atomic(dir / "report.json", report.dump(2) + "\n");
+
+    for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+        if (entry.is_regular_file())
+            result.files.push_back(fs::relative(entry.path(), dir).string());
+    }
+    std::sort(result.files.begin(), result.files.end());
+    staged.commit();
+    result.out = staged.target();
+    return result;
+}
+
+}  // namespace facetween::pipeline

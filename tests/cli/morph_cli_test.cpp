@@ -1,0 +1,117 @@
+// `facetween morph` as a user meets it: the exit codes of ARCHITECTURE.md, one error line, and
+// no OUT left behind by a failed run.
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "test_support.hpp"
+
+namespace facetween {
+namespace {
+namespace fs = std::filesystem;
+using test::run_cli;
+
+fs::path photo(const std::string& relative) {
+    return test::faces_dir() / relative;
+}
+
+void expect_single_error(const test::CliResult& r, const std::string& needle) {
+    EXPECT_EQ(r.err.rfind("facetween: error: ", 0), 0u) << r.err;
+    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
+}
+
+TEST(MorphCli, HelpDescribesTheJob) {
+    const auto r = run_cli({"morph", "--help"});
+    EXPECT_EQ(r.exit_code, 0);
+    for (const char* option :
+         {"--frames", "--fps", "--size", "--texture-size", "--easing", "--views", "--no-video",
+          "--no-gif", "--no-glb", "--model", "--identity", "--force"}) {
+        EXPECT_NE(r.out.find(option), std::string::npos) << option;
+    }
+}
+
+TEST(MorphCli, WritesTheOutputFolder) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg"), b = photo("pairs/webcam_C_smile.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    test::TempDir dir;
+    const auto r = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(),
+                            "--frames", "6", "--size", "256", "--texture-size", "512", "--no-gif"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("wrote"), std::string::npos) << r.err;
+    EXPECT_TRUE(fs::exists(dir / "out" / "sheet.png"));
+    EXPECT_TRUE(fs::exists(dir / "out" / "morph.mp4"));
+    EXPECT_FALSE(fs::exists(dir / "out" / "morph.gif"));
+    const auto report = nlohmann::json::parse(test::read_bytes(dir / "out" / "report.json"));
+    EXPECT_EQ(report["animation"]["frames"], 6);
+    // Run again: OUT exists, refused with exit 6 and kept; --force replaces it.
+    auto again =
+        run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3"});
+    EXPECT_EQ(again.exit_code, 6);
+    expect_single_error(again, "--force");
+    again = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3",
+                     "--size", "128", "--texture-size", "256", "--force", "--quiet"});
+    EXPECT_EQ(again.exit_code, 0) << again.err;
+    EXPECT_TRUE(again.err.empty()) << again.err;
+}
+
+TEST(MorphCli, NoFaceInBIsExit4WithNoOutput) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg"),
+                   b = photo("bad/nofaces_faceapi_white.png");
+    FACETWEEN_REQUIRE_DATA(b);
+    test::TempDir dir;
+    const auto r = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string()});
+    EXPECT_EQ(r.exit_code, 4);
+    expect_single_error(r, "no face found in " + b.string());
+    EXPECT_TRUE(fs::is_empty(dir.path())) << "partial output left behind";
+}
+
+TEST(MorphCli, MissingPhotoIsExit3) {
+    test::TempDir dir;
+    const auto r = run_cli(
+        {"morph", "/nonexistent/a.jpg", "/nonexistent/b.jpg", "-o", (dir / "out").string()});
+    EXPECT_EQ(r.exit_code, 3);
+    expect_single_error(r, "/nonexistent/a.jpg");
+    EXPECT_TRUE(fs::is_empty(dir.path()));
+}
+
+TEST(MorphCli, UnwritableOutIsExit6) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    test::TempDir dir;
+    test::write_bytes(dir / "file", "x");
+    const auto r =
+        run_cli({"morph", a.string(), a.string(), "-o", (dir / "file" / "out").string()});
+    EXPECT_EQ(r.exit_code, 6);
+    expect_single_error(r, "file");
+}
+
+TEST(MorphCli, MissingModelIsExit5) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    test::TempDir dir;
+    const auto r = run_cli({"morph", a.string(), a.string(), "-o", (dir / "out").string(),
+                            "--model", (dir / "nothing-here").string()});
+    EXPECT_EQ(r.exit_code, 5);
+    expect_single_error(r, "nothing-here");
+}
+
+TEST(MorphCli, BadOptionValuesAreExit2) {
+    for (const std::vector<std::string>& extra : {std::vector<std::string>{"--frames", "1"},
+                                                  {"--texture-size", "100"},
+                                                  {"--easing", "bouncy"},
+                                                  {"--views", "front,up"},
+                                                  {"--identity", "both"}}) {
+        std::vector<std::string> args{"morph", "a.jpg", "b.jpg", "-o", "/tmp/never-written"};
+        args.insert(args.end(), extra.begin(), extra.end());
+        const auto r = run_cli(args);
+        EXPECT_EQ(r.exit_code, 2) << extra[0] << " " << extra[1] << ": " << r.err;
+        EXPECT_FALSE(fs::exists("/tmp/never-written"));
+    }
+}
+
+}  // namespace
+}  // namespace facetween

@@ -1,0 +1,5 @@
+facetween_add_test(pipeline_test SOURCES morph_job_test.cpp
+  LIBS facetween::pipeline facetween::io facetween::export nlohmann_json::nlohmann_json)
+target_compile_definitions(pipeline_test PRIVATE
+  FACETWEEN_VALIDATOR="${PROJECT_SOURCE_DIR}/tools/gltf-validator/validate.js")
+set_tests_properties(${pipeline_test_TESTS} PROPERTIES TIMEOUT 600)
