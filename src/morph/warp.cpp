@@ -76,16 +76,20 @@ inline bool before(const Eigen::Vector2f& p, const Eigen::Vector2f& q) {
 }
 
 /// The affine map M (2 x 3) with M [q_k; 1] = p_k for the three corners; false if degenerate.
+/// Solved on edge vectors relative to the first corner, so that identical triangles give the
+/// identity to float precision (the morph then returns its input at t = 0 and t = 1).
 bool affine_from(const Eigen::Vector2f q[3], const Eigen::Vector2f p[3],
                  Eigen::Matrix<float, 2, 3>& m) {
-    Eigen::Matrix3f from;
-    from << q[0].x(), q[1].x(), q[2].x(), q[0].y(), q[1].y(), q[2].y(), 1, 1, 1;
+    Eigen::Matrix2f from, to;
+    from << q[1] - q[0], q[2] - q[0];
+    to << p[1] - p[0], p[2] - p[0];
     const float det = from.determinant();
-    if (!(std::abs(det) > 1e-9f))
+    const float scale = from.cwiseAbs().maxCoeff();
+    if (!(std::abs(det) > 1e-6f * scale * scale))
         return false;
-    Eigen::Matrix<float, 2, 3> to;
-    to << p[0].x(), p[1].x(), p[2].x(), p[0].y(), p[1].y(), p[2].y();
-    m = to * from.inverse();
+    const Eigen::Matrix2f linear = to * from.inverse();
+    m.leftCols<2>() = linear;
+    m.col(2) = p[0] - linear * q[0];
     return true;
 }
 
@@ -142,10 +146,18 @@ void PiecewiseAffineMorph::frame(float t, Image& out) const {
 }
 
 void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& out) const {
-    std::memset(out.at(0, y_begin), 0,
-                static_cast<std::size_t>(y_end - y_begin) * out.row_stride());
     const std::uint32_t blend = static_cast<std::uint32_t>(std::lround(t * 256.0f));
-    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
+    // Pixels no triangle covers at this t (where landmarks cross and a triangle folds over) get
+    // the plain cross-fade of the two images instead of black.
+    for (int y = y_begin; y < y_end; ++y) {
+        const std::uint32_t* row_a = a_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
+        const std::uint32_t* row_b = b_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
+        std::uint8_t* dst = out.at(0, y);
+        for (int x = 0; x < width_; ++x, dst += 3)
+            store(dst, lerp_rgbx(row_a[x], row_b[x], blend));
+    }
+    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is
+    // safe.
     const int max_x = ((width_ + 1) << 16) - 1, max_y = ((height_ + 1) << 16) - 1;
     constexpr float fixed = 65536.0f;
 
@@ -168,7 +180,8 @@ void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& o
         if (!affine_from(q, pa, to_a) || !affine_from(q, pb, to_b))
             continue;
 
-        // Sort corners top to bottom (ties by x) so shared edges are evaluated identically.
+        // Sort corners top to bottom (ties by x) so shared edges are evaluated
+        // identically.
         int order[3] = {0, 1, 2};
         std::sort(order, order + 3, [&](int i, int j) { return before(q[i], q[j]); });
         const Eigen::Vector2f& v0 = q[order[0]];
@@ -205,7 +218,8 @@ void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& o
                                 in_range(ay + n * step_ay, max_y) &&
                                 in_range(bx + n * step_bx, max_x) &&
                                 in_range(by + n * step_by, max_y);
-            if (inside) {  // coordinates are linear along the span: both ends inside = all inside
+            if (inside) {  // coordinates are linear along the span: both ends inside =
+                           // all inside
                 for (int x = x_first; x < x_last; ++x) {
                     store(dst, lerp_rgbx(sample(a_.data(), stride_, ax, ay),
                                          sample(b_.data(), stride_, bx, by), blend));

@@ -18,7 +18,7 @@ namespace facetween::morph {
 /// `a` and in `b`, both are sampled bilinearly and blended (1 - t, t).
 /// Points are in pixels, 0-based (the centre of the top-left pixel is (0, 0)); for full coverage
 /// the triangulation must cover the whole image at every t (put points on the image border, see
-/// TextureMorph / PhotoMorph). Pixels no triangle covers at some t (a fold-over) come out black.
+/// TextureMorph / PhotoMorph). Pixels no triangle covers at some t (a fold-over) get the plain cross-fade.
 /// The constructor precomputes everything that does not depend on t (padded 32-bit copies of
 /// both images); frame() allocates nothing.
 class PiecewiseAffineMorph {
