@@ -131,8 +131,7 @@ fi
 # --- 4. Demo: the main job on the sample pair. -----------------------------------------------
 if ((demo)); then
   out="$root/out/demo"
-  mkdir -p "$out"
-  "$build_dir/bin/facetween" landmarks "$cache/samples/london_001_neutral.jpg" \
-    -o "$out/london_001_neutral.pts" --overlay "$out/london_001_neutral_landmarks.png"
-  say "wrote $out/london_001_neutral.pts and $out/london_001_neutral_landmarks.png"
+  "$build_dir/bin/facetween" morph "$cache/samples/london_001_neutral.jpg" \
+    "$cache/samples/london_001_smile.jpg" -o "$out" --force
+  say "open $out/sheet.png, $out/morph.mp4 or $out/morph.glb; $out/report.json has the figures"
 fi

@@ -137,7 +137,7 @@ std::function<int()> setup_fit(CLI::App& app, const GlobalOptions& global) {
         "use these .pts files (one per photo, in order) instead of detecting the landmarks");
     app.add_flag("--no-refine", args->no_refine,
                  "keep the pure model meshes (no refinement onto the landmarks)");
-    app.add_flag("--overwrite", args->overwrite, "replace OUT when it exists");
+    app.add_flag("--force,--overwrite", args->overwrite, "replace OUT when it exists");
     app.footer(
         "Exit codes: 0 ok, 2 usage, 3 bad input file or landmarks, 4 no face, 5 model data missing "
         "or corrupt, "

@@ -84,7 +84,7 @@ std::function<int()> setup_morph2d(CLI::App& app, const GlobalOptions& global) {
     app.add_option("--sheet-height", args->sheet_height,
                    "height of one cell of sheet.png in pixels (default 256)")
         ->check(CLI::Range(16, 2048));
-    app.add_flag("--overwrite", args->overwrite, "replace OUT when it exists");
+    app.add_flag("--force,--overwrite", args->overwrite, "replace OUT when it exists");
     app.footer(
         "Landmarks on both photos plus the image corners and edge midpoints are "
         "Delaunay-triangulated; "
