@@ -22,6 +22,7 @@
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/overlay.hpp"
 #include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/scene.hpp"
 #include "facetween/render/renderer.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
@@ -365,6 +366,10 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         }
         if (options.meshes)
             exporter::write_mesh_sequence(dir, mesh_a, fits[1].mesh.vertices, key_t, key_textures);
+        // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
+        write_scene(dir / "viewer", {mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles,
+                                     mesh_a.uvs, fused.a, fused.b, uv_marks[0], uv_marks[1],
+                                     framing});
     }
     progress.end_stage();
 

@@ -1,0 +1,142 @@
+// facetween view OUT | facetween view A B: the interactive viewer (needs a display).
+
+#ifdef FACETWEEN_HAS_VIEWER
+
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <system_error>
+
+#include "commands.hpp"
+#include "facetween/core/error.hpp"
+#include "facetween/pipeline/morph_job.hpp"
+#include "facetween/pipeline/scene.hpp"
+#include "facetween/viewer/viewer.hpp"
+
+namespace facetween::cli {
+namespace {
+namespace fs = std::filesystem;
+
+struct ViewArgs {
+    std::vector<std::string> inputs;
+    std::string model_dir, easing = "linear", size;
+    viewer::ViewerOptions options;
+    int samples = 4;
+};
+
+/// A fresh folder under the temporary directory, removed with its contents at the end.
+class TemporaryFolder {
+public:
+    TemporaryFolder() {
+        std::string pattern = (fs::temp_directory_path() / "facetween-view-XXXXXX").string();
+        if (!mkdtemp(pattern.data()))
+            fail(ErrorKind::output, "cannot create a temporary folder in {}",
+                 fs::temp_directory_path().string());
+        path_ = pattern;
+    }
+    ~TemporaryFolder() {
+        std::error_code ec;
+        fs::remove_all(path_, ec);
+    }
+    TemporaryFolder(const TemporaryFolder&) = delete;
+    TemporaryFolder& operator=(const TemporaryFolder&) = delete;
+    const fs::path& path() const { return path_; }
+
+private:
+    fs::path path_;
+};
+
+/// "WxH" or "N" (square).
+void parse_size(const std::string& text, int& width, int& height) {
+    int w = 0, h = 0;
+    char x = 0, rest = 0;
+    const int n = std::sscanf(text.c_str(), "%d%c%d%c", &w, &x, &h, &rest);
+    if (n == 1) {
+        h = w;
+    } else if (n != 3 || (x != 'x' && x != 'X')) {
+        fail(ErrorKind::usage, "--size {}: expected WIDTHxHEIGHT or one number", text);
+    }
+    width = w;
+    height = h;
+}
+
+int run_view(ViewArgs& args, const GlobalOptions& global) {
+    viewer::ViewerOptions& options = args.options;
+    options.easing = animate::parse_easing(args.easing);
+    options.shading.samples = args.samples;
+    if (!args.size.empty())
+        parse_size(args.size, options.width, options.height);
+    options.validate();
+    if (args.inputs.size() != 1 && args.inputs.size() != 2)
+        fail(ErrorKind::usage, "view: give OUT (a folder from 'facetween morph') or photos A B");
+
+    // The viewer needs a display: found out before reading OUT or the pipeline's work.
+    const char* display = std::getenv("DISPLAY");
+    if (!display || !*display)
+        fail(ErrorKind::internal,
+             "no display for the viewer (DISPLAY is not set); use 'facetween morph' for "
+             "offscreen output");
+
+    std::unique_ptr<TemporaryFolder> temporary;
+    fs::path out = args.inputs[0];
+    if (args.inputs.size() == 2) {
+        temporary = std::make_unique<TemporaryFolder>();
+        out = temporary->path() / "out";
+        pipeline::MorphOptions morph;
+        morph.frames = 2;
+        morph.sheet_frames = 2;
+        morph.size = 128;
+        morph.video = morph.gif = morph.glb = morph.meshes = false;
+        TerminalProgress progress(global);
+        pipeline::Resources resources(args.model_dir, morph.fit);
+        const pipeline::MorphResult result =
+            pipeline::run_morph(resources, args.inputs[0], args.inputs[1], out, morph, progress);
+        for (const std::string& warning : result.warnings)
+            note(global, "warning: {}", warning);
+    }
+    const pipeline::Scene scene = pipeline::read_scene(out / "viewer");
+    const viewer::ViewerStats stats = viewer::run_viewer(scene, options);
+    if (options.benchmark_seconds > 0) {
+        fmt::print(
+            "{} frames in {:.1f} s at {} x {}: {:.1f} frames per second, interpolation "
+            "{:.2f} ms per frame\n",
+            stats.frames, options.benchmark_seconds, options.width, options.height, stats.fps,
+            stats.interpolation_ms);
+    }
+    if (!options.screenshot.empty())
+        note(global, "wrote {}", options.screenshot.string());
+    return 0;
+}
+
+}  // namespace
+
+std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global) {
+    auto args = std::make_shared<ViewArgs>();
+    app.add_option("INPUT", args->inputs,
+                   "OUT (a folder written by 'facetween morph') or two photos A B (the pipeline "
+                   "runs first, into a temporary folder)")
+        ->required()
+        ->expected(1, 2);
+    app.add_option("--t", args->options.t, "start at this t in [0, 1] (default 0)");
+    app.add_option("--screenshot", args->options.screenshot,
+                   "render one frame at --t without the controls, save it as this PNG and exit");
+    app.add_option("--size", args->size, "window size WIDTHxHEIGHT (default 1280x720)");
+    app.add_option("--samples", args->samples, "multisampling, 1..16 (default 4, as 'morph')");
+    app.add_option("--easing", args->easing, "linear (default), smoothstep or ease-in-out");
+    app.add_option("--seconds", args->options.seconds_per_way,
+                   "seconds from A to B at speed 1 (default 2)");
+    app.add_flag("--play", args->options.play, "start playing");
+    app.add_option("--benchmark-seconds", args->options.benchmark_seconds,
+                   "play this long, print the frame rate and exit");
+    app.add_option("--model", args->model_dir, "model folder (for 'view A B')");
+    app.footer(
+        "Mouse: drag to orbit, right drag to pan, wheel to zoom. Keys: S screenshot, space "
+        "play / pause, Esc quit.\n"
+        "Exit codes: 0 ok, 2 usage, 3 bad OUT or photo, 4 no face, 5 model missing, 6 "
+        "screenshot not writable, 1 other (e.g. no display).");
+    return [args, &global] { return run_view(*args, global); };
+}
+
+}  // namespace facetween::cli
+
+#endif  // FACETWEEN_HAS_VIEWER

@@ -1,0 +1,41 @@
+#pragma once
+// The viewer's scene: what `facetween view` needs to morph a face live, saved by `facetween
+// morph` as OUT/viewer/ (format in docs/VIEWER.md). [paper: Interpolation of Mesh Coordinates,
+// Morphed Texture Images: the two end meshes and textures the in-betweens are made from.]
+
+#include <filesystem>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "facetween/core/geometry.hpp"
+#include "facetween/core/image.hpp"
+#include "facetween/render/framing.hpp"
+
+namespace facetween::pipeline {
+
+/// Both ends of one morph. a and b: #V x 3 vertices (model units) of the meshes of photo A and
+/// B on one topology: triangles #F x 3 (0-based, CCW), uvs #V x 2 (image convention, v = 0 at
+/// the top). texture_a / texture_b: the fused RGB textures (square, same size). uv_landmarks_a /
+/// _b: the 68 landmarks of each photo in uv (image convention, [0, 1]), the texture morph's
+/// control points. framing: the camera framing of both meshes (as in the rendered frames).
+struct Scene {
+    MatrixX3f a, b;
+    MatrixX3i triangles;
+    MatrixX2f uvs;
+    Image texture_a, texture_b;
+    std::vector<Eigen::Vector2f> uv_landmarks_a, uv_landmarks_b;
+    render::Framing framing;
+};
+
+/// Writes `scene` into folder `dir` (created if missing): scene.json, a.bin, b.bin,
+/// triangles.bin, uvs.bin, texture_a.png, texture_b.png (docs/VIEWER.md). Throws Error(internal)
+/// for inconsistent shapes, Error(output) when a file cannot be written.
+void write_scene(const std::filesystem::path& dir, const Scene& scene);
+
+/// Reads the scene written by write_scene. Every count, size and index is checked (the folder
+/// is untrusted): Error(input) naming the file for a missing, truncated or inconsistent file,
+/// an index out of range or a non-finite value.
+Scene read_scene(const std::filesystem::path& dir);
+
+}  // namespace facetween::pipeline

@@ -1,0 +1,158 @@
+#include "facetween/pipeline/scene.hpp"
+
+#include <cmath>
+#include <cstring>
+
+#include <nlohmann/json.hpp>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/files.hpp"
+#include "facetween/io/image_io.hpp"
+
+namespace facetween::pipeline {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr int scene_version = 1;
+/// Far more than any face model; bounds what an untrusted scene.json can make us allocate.
+constexpr long max_count = 10'000'000;
+
+template <typename Matrix>
+void write_matrix(const fs::path& path, const Matrix& m) {
+    const auto* bytes = reinterpret_cast<const std::uint8_t*>(m.data());
+    io::write_file_atomic(path, {bytes, std::size_t(m.size()) * sizeof(typename Matrix::Scalar)});
+}
+
+/// Reads `rows` x Matrix::ColsAtCompileTime values of a row-major matrix; the file must hold
+/// exactly that many bytes.
+template <typename Matrix>
+Matrix read_matrix(const fs::path& path, long rows) {
+    Matrix m(rows, Matrix::ColsAtCompileTime);
+    const std::size_t expected = std::size_t(m.size()) * sizeof(typename Matrix::Scalar);
+    const std::vector<std::uint8_t> bytes = io::read_file(path, expected + 1);
+    if (bytes.size() != expected)
+        fail(ErrorKind::input, "{}: {} bytes, expected {} ({} rows)", path.string(), bytes.size(),
+             expected, rows);
+    std::memcpy(m.data(), bytes.data(), expected);
+    return m;
+}
+
+void check_finite(const fs::path& path, const float* values, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!std::isfinite(values[i]))
+            fail(ErrorKind::input, "{}: value {} is not finite", path.string(), i);
+    }
+}
+
+nlohmann::json points_json(const std::vector<Eigen::Vector2f>& points) {
+    nlohmann::json list = nlohmann::json::array();
+    for (const Eigen::Vector2f& p : points)
+        list.push_back({p.x(), p.y()});
+    return list;
+}
+
+std::vector<Eigen::Vector2f> points_from_json(const nlohmann::json& list, const fs::path& file) {
+    std::vector<Eigen::Vector2f> points;
+    for (const nlohmann::json& p : list) {
+        const Eigen::Vector2f uv(p.at(0).get<float>(), p.at(1).get<float>());
+        if (!std::isfinite(uv.x()) || !std::isfinite(uv.y()) || uv.minCoeff() < 0 ||
+            uv.maxCoeff() > 1)
+            fail(ErrorKind::input, "{}: a uv landmark is outside [0, 1]", file.string());
+        points.push_back(uv);
+    }
+    return points;
+}
+
+}  // namespace
+
+void write_scene(const fs::path& dir, const Scene& scene) {
+    const Eigen::Index n = scene.a.rows();
+    if (n == 0 || scene.b.rows() != n || scene.uvs.rows() != n || scene.triangles.rows() == 0 ||
+        scene.texture_a.empty() || scene.texture_a.width != scene.texture_b.width ||
+        scene.texture_a.height != scene.texture_b.height ||
+        scene.uv_landmarks_a.size() != scene.uv_landmarks_b.size()) {
+        fail(ErrorKind::internal, "write_scene: inconsistent scene ({} / {} vertices, {} uvs)", n,
+             scene.b.rows(), scene.uvs.rows());
+    }
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec)
+        fail(ErrorKind::output, "cannot create {}: {}", dir.string(), ec.message());
+    write_matrix(dir / "a.bin", scene.a);
+    write_matrix(dir / "b.bin", scene.b);
+    write_matrix(dir / "triangles.bin", scene.triangles);
+    write_matrix(dir / "uvs.bin", scene.uvs);
+    io::save_image(dir / "texture_a.png", scene.texture_a);
+    io::save_image(dir / "texture_b.png", scene.texture_b);
+    const Eigen::Vector3f& c = scene.framing.center;
+    const nlohmann::json json = {
+        {"version", scene_version},
+        {"vertices", n},
+        {"triangles", scene.triangles.rows()},
+        {"files",
+         {{"a", "a.bin"},
+          {"b", "b.bin"},
+          {"triangles", "triangles.bin"},
+          {"uvs", "uvs.bin"},
+          {"texture_a", "texture_a.png"},
+          {"texture_b", "texture_b.png"}}},
+        {"uv_landmarks_a", points_json(scene.uv_landmarks_a)},
+        {"uv_landmarks_b", points_json(scene.uv_landmarks_b)},
+        {"framing", {{"center", {c.x(), c.y(), c.z()}}, {"radius", scene.framing.radius}}}};
+    io::write_text_atomic(dir / "scene.json", json.dump(1) + "\n");
+}
+
+Scene read_scene(const fs::path& dir) {
+    const fs::path json_path = dir / "scene.json";
+    const std::vector<std::uint8_t> text = io::read_file(json_path, 16 << 20);
+    Scene scene;
+    long n = 0, f = 0;
+    try {
+        const nlohmann::json json = nlohmann::json::parse(text.begin(), text.end());
+        if (json.at("version").get<int>() != scene_version)
+            fail(ErrorKind::input, "{}: version {} (this build reads {})", json_path.string(),
+                 json.at("version").dump(), scene_version);
+        n = json.at("vertices").get<long>();
+        f = json.at("triangles").get<long>();
+        if (n < 3 || n > max_count || f < 1 || f > max_count)
+            fail(ErrorKind::input, "{}: {} vertices, {} triangles out of range", json_path.string(),
+                 n, f);
+        scene.uv_landmarks_a = points_from_json(json.at("uv_landmarks_a"), json_path);
+        scene.uv_landmarks_b = points_from_json(json.at("uv_landmarks_b"), json_path);
+        const nlohmann::json& framing = json.at("framing");
+        for (int k = 0; k < 3; ++k)
+            scene.framing.center[k] = framing.at("center").at(k).get<float>();
+        scene.framing.radius = framing.at("radius").get<float>();
+    } catch (const nlohmann::json::exception& e) {
+        fail(ErrorKind::input, "{}: {}", json_path.string(), e.what());
+    }
+    if (!scene.framing.center.allFinite() || !std::isfinite(scene.framing.radius) ||
+        scene.framing.radius <= 0)
+        fail(ErrorKind::input, "{}: the framing is not finite and positive", json_path.string());
+    if (scene.uv_landmarks_a.size() != scene.uv_landmarks_b.size() ||
+        scene.uv_landmarks_a.size() < 3)
+        fail(ErrorKind::input, "{}: {} and {} uv landmarks (expected the same count, >= 3)",
+             json_path.string(), scene.uv_landmarks_a.size(), scene.uv_landmarks_b.size());
+
+    scene.a = read_matrix<MatrixX3f>(dir / "a.bin", n);
+    scene.b = read_matrix<MatrixX3f>(dir / "b.bin", n);
+    scene.uvs = read_matrix<MatrixX2f>(dir / "uvs.bin", n);
+    scene.triangles = read_matrix<MatrixX3i>(dir / "triangles.bin", f);
+    check_finite(dir / "a.bin", scene.a.data(), std::size_t(scene.a.size()));
+    check_finite(dir / "b.bin", scene.b.data(), std::size_t(scene.b.size()));
+    check_finite(dir / "uvs.bin", scene.uvs.data(), std::size_t(scene.uvs.size()));
+    if (scene.triangles.minCoeff() < 0 || scene.triangles.maxCoeff() >= n)
+        fail(ErrorKind::input, "{}: a vertex index is outside [0, {})",
+             (dir / "triangles.bin").string(), n);
+
+    scene.texture_a = io::load_image(dir / "texture_a.png");
+    scene.texture_b = io::load_image(dir / "texture_b.png");
+    if (scene.texture_a.channels != 3 || scene.texture_b.channels != 3 ||
+        scene.texture_a.width != scene.texture_b.width ||
+        scene.texture_a.height != scene.texture_b.height)
+        fail(ErrorKind::input, "{}: texture_a.png and texture_b.png must be RGB of one size",
+             dir.string());
+    return scene;
+}
+
+}  // namespace facetween::pipeline

@@ -1,0 +1,162 @@
+// `facetween view` under a virtual X server: the screenshot matches the offscreen renderer's
+// frame at the same t, and without a display the viewer exits 1 with one clear line.
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "facetween/animate/mesh_morph.hpp"
+#include "facetween/core/error.hpp"
+#include "facetween/io/image_io.hpp"
+#include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/scene.hpp"
+#include "facetween/render/renderer.hpp"
+#include "test_support.hpp"
+
+namespace facetween {
+namespace {
+namespace fs = std::filesystem;
+
+/// One small `facetween morph` of the webcam_C pair, shared by the tests of this program.
+class ViewerTest : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() {
+        const fs::path a = test::faces_dir() / "pairs/webcam_C_neutral.jpg";
+        const fs::path b = test::faces_dir() / "pairs/webcam_C_smile.jpg";
+        if (!fs::exists(a) || !fs::exists(b))
+            return;
+        dir_ = new test::TempDir;
+        const auto r =
+            test::run_cli({"morph", a.string(), b.string(), "-o", (dir_->path() / "out").string(),
+                           "--frames", "3", "--size", "256", "--texture-size", "512", "--no-gif",
+                           "--no-glb", "--no-video", "--no-meshes", "-q"});
+        morph_exit_code_ = r.exit_code;
+        morph_err_ = r.err;
+    }
+    static void TearDownTestSuite() {
+        delete dir_;
+        dir_ = nullptr;
+    }
+    void SetUp() override {
+        FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs/webcam_C_neutral.jpg");
+        ASSERT_NE(dir_, nullptr);
+        ASSERT_EQ(morph_exit_code_, 0) << morph_err_;
+    }
+    static fs::path out() { return dir_->path() / "out"; }
+
+    static inline test::TempDir* dir_ = nullptr;
+    static inline int morph_exit_code_ = -1;
+    static inline std::string morph_err_;
+};
+
+std::string quoted(const fs::path& path) {
+    std::string q = "'";
+    for (const char c : path.string())
+        q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return q + "'";
+}
+
+bool have_xvfb_run() {
+    return std::system("command -v xvfb-run > /dev/null 2>&1") == 0;
+}
+
+/// The offscreen renderer's front view of the scene at t, as `morph` renders it.
+Image offscreen_frame(const pipeline::Scene& scene, float t, int size) {
+    const morph::TextureMorph texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
+                                            scene.uv_landmarks_b);
+    const animate::MeshMorph mesh_morph(scene.a, scene.b, scene.triangles);
+    MatrixX3f vertices(scene.a.rows(), 3), normals(scene.a.rows(), 3);
+    mesh_morph.evaluate(t, vertices, normals);
+    Image texture(scene.texture_a.width, scene.texture_a.height, 3);
+    texture_morph.frame(t, texture);
+    render::RenderOptions options;
+    options.width = options.height = size;
+    render::Renderer renderer(options);
+    renderer.set_topology(scene.triangles, scene.uvs);
+    renderer.set_texture(texture);
+    Image frame;
+    renderer.render(vertices, normals, render::front_view, scene.framing, frame);
+    return frame;
+}
+
+TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
+    const pipeline::Scene scene = pipeline::read_scene(out() / "viewer");
+    EXPECT_EQ(scene.a.rows(), 3448);
+    EXPECT_EQ(scene.b.rows(), scene.a.rows());
+    EXPECT_EQ(scene.uvs.rows(), scene.a.rows());
+    EXPECT_GT(scene.triangles.rows(), 6000);
+    EXPECT_EQ(scene.texture_a.width, 512);
+    EXPECT_EQ(scene.uv_landmarks_a.size(), 68u);
+    // A smile against a neutral face: the meshes differ, but by a fraction of the face's size.
+    const float moved = (scene.a - scene.b).rowwise().norm().maxCoeff();
+    EXPECT_GT(moved, 0.005f * scene.framing.radius);
+    EXPECT_LT(moved, 0.5f * scene.framing.radius);
+}
+
+TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
+    if (!have_xvfb_run()) {
+        if (test::in_ci())
+            FAIL() << "xvfb-run is missing under CI=true";
+        GTEST_SKIP() << "xvfb-run is not installed";
+    }
+    const char* cli = std::getenv("FACETWEEN_CLI");
+    ASSERT_NE(cli, nullptr);
+    test::TempDir shots;
+    const fs::path shot = shots / "shot.png";
+    const std::string command = "xvfb-run -a -s '-screen 0 640x480x24' " + quoted(cli) + " view " +
+                                quoted(out()) + " --t 0.5 --size 256x256 --screenshot " +
+                                quoted(shot) + " > " + quoted(shots / "log.txt") + " 2>&1";
+    ASSERT_EQ(std::system(command.c_str()), 0) << test::read_bytes(shots / "log.txt");
+    const Image window = io::load_image(shot);
+    ASSERT_EQ(window.width, 256);
+    ASSERT_EQ(window.height, 256);
+
+    const Image offscreen = offscreen_frame(pipeline::read_scene(out() / "viewer"), 0.5f, 256);
+    ASSERT_EQ(offscreen.pixels.size(), window.pixels.size());
+    double difference = 0;
+    std::size_t face = 0;
+    for (std::size_t i = 0; i < window.pixels.size(); i += 3) {
+        for (int c = 0; c < 3; ++c)
+            difference += std::abs(int(window.pixels[i + c]) - int(offscreen.pixels[i + c]));
+        // The background is (240, 240, 240); the face is darker.
+        if (window.pixels[i] + window.pixels[i + 1] + window.pixels[i + 2] < 3 * 225)
+            ++face;
+    }
+    const double mean = difference / double(window.pixels.size());
+    std::printf("mean absolute difference: %.3f grey levels\n", mean);
+    // Both are llvmpipe with 4 samples and the same camera: only rounding and the order of the
+    // rows (the offscreen renderer draws upside down) may differ.
+    EXPECT_LT(mean, 3.0) << "mean absolute difference in grey levels";
+    const double face_fraction = double(face) / double(window.width * window.height);
+    EXPECT_GT(face_fraction, 0.2) << "the face should fill a good part of the picture";
+}
+
+TEST_F(ViewerTest, NoDisplayExitsOneWithOneLine) {
+    const char* display = std::getenv("DISPLAY");
+    const std::string saved = display ? display : "";
+    unsetenv("DISPLAY");
+    const auto r = test::run_cli({"view", out().string()});
+    if (!saved.empty())
+        setenv("DISPLAY", saved.c_str(), 1);
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_EQ(r.err,
+              "facetween: error: no display for the viewer (DISPLAY is not set); use 'facetween "
+              "morph' for offscreen output\n");
+}
+
+TEST_F(ViewerTest, MissingSceneIsAnInputError) {
+    test::TempDir empty;
+    EXPECT_THROW(pipeline::read_scene(empty.path()), Error);
+    try {
+        pipeline::read_scene(empty.path());
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::input);
+    }
+}
+
+}  // namespace
+}  // namespace facetween
