@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <memory>
 #include <string>
 
 #ifndef GL_GLEXT_PROTOTYPES
@@ -15,9 +16,11 @@
 #include <imgui.h>
 #include <imgui_impl_glfw.h>
 #include <imgui_impl_opengl3.h>
+#include <opencv2/imgproc.hpp>
 
 #include "facetween/animate/mesh_morph.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/morph/texture_morph.hpp"
 #include "facetween/render/face_drawer.hpp"
@@ -201,6 +204,13 @@ double ms_since(Clock::time_point start) {
     return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
+/// The texture downscaled to size x size (area averaging), for the playback texture morph.
+Image downscaled(const Image& texture, int size) {
+    cv::Mat small;
+    cv::resize(io::mat_view(texture), small, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+    return io::image_from_mat(small);
+}
+
 }  // namespace
 
 void ViewerOptions::validate() const {
@@ -212,6 +222,11 @@ void ViewerOptions::validate() const {
         fail(ErrorKind::usage, "--benchmark-seconds {}: expected 0..3600", benchmark_seconds);
     if (!(seconds_per_way > 0 && seconds_per_way <= 3600))
         fail(ErrorKind::usage, "--seconds {}: expected (0, 3600]", seconds_per_way);
+    if (playback_samples < 1 || playback_samples > 16)
+        fail(ErrorKind::usage, "--playback-samples {}: expected 1..16", playback_samples);
+    if (playback_texture_size != 0 && (playback_texture_size < 16 || playback_texture_size > 8192))
+        fail(ErrorKind::usage, "--playback-texture-size {}: expected 0 or 16..8192",
+             playback_texture_size);
     render::RenderOptions r = shading;
     r.width = width;
     r.height = height;
@@ -234,7 +249,10 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
 
     render::FaceDrawer drawer;
     drawer.set_topology(scene.triangles, scene.uvs);
-    SceneTarget target(options.shading.samples);
+    // Still frames get the renderer's multisampling, frames while playing playback_samples (as
+    // `morph` renders its animation frames: multisampling costs several times a frame on
+    // llvmpipe).
+    SceneTarget still_target(options.shading.samples), playback_target(options.playback_samples);
     const Image untextured(1, 1, 3, 200);
 
     MatrixX3f vertices(mesh_morph.vertex_count(), 3), normals(mesh_morph.vertex_count(), 3);
@@ -247,27 +265,51 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
     int easing = int(options.easing);
 
     // One frame of the face at t, into the window's back buffer; returns the interpolation ms.
-    float drawn_t = -1;
-    bool texture_dirty = true;
+    // While playing, the texture morph runs at playback_texture_size (when smaller): a frame
+    // that passes by in 1/30 s does not need the full texture, and the morph's cost goes with
+    // the texel count.
+    const int full_size = scene.texture_a.width;
+    std::unique_ptr<morph::TextureMorph> playback_morph;
+    Image playback_texture;
+    if (options.playback_texture_size > 0 && options.playback_texture_size < full_size &&
+        scene.texture_a.height == full_size) {
+        const int size = options.playback_texture_size;
+        playback_morph = std::make_unique<morph::TextureMorph>(
+            downscaled(scene.texture_a, size), downscaled(scene.texture_b, size),
+            scene.uv_landmarks_a, scene.uv_landmarks_b);
+        playback_texture = Image(size, size, 3);
+    }
+    bool playing = false;
+    float mesh_t = -1, texture_t = -1;
+    bool texture_dirty = true, texture_was_playback = false;
+    // One frame of the face at t, into the window's back buffer; returns the interpolation ms
+    // (0 when nothing had to be interpolated).
     const auto draw_face = [&](int width, int height) {
         const Clock::time_point start = Clock::now();
-        if (t != drawn_t) {
+        bool changed = false;
+        if (t != mesh_t) {
             mesh_morph.evaluate(t, vertices, normals);
-            texture_dirty = true;
+            mesh_t = t;
+            changed = true;
         }
-        if (texture_dirty) {
-            if (textured) {
-                texture_morph.frame(t, texture);
-                if (landmarks)
-                    paint_landmarks(scene.uv_landmarks_a, scene.uv_landmarks_b, t, texture);
-                drawer.set_texture(texture, shading.mipmaps);
-            } else {
+        const bool use_playback = playing && playback_morph;
+        if (!textured) {
+            if (texture_dirty)
                 drawer.set_texture(untextured, false);
-            }
+            texture_t = -1;
+        } else if (texture_dirty || t != texture_t || use_playback != texture_was_playback) {
+            const morph::TextureMorph& morph = use_playback ? *playback_morph : texture_morph;
+            Image& target_texture = use_playback ? playback_texture : texture;
+            morph.frame(t, target_texture);
+            if (landmarks)
+                paint_landmarks(scene.uv_landmarks_a, scene.uv_landmarks_b, t, target_texture);
+            drawer.set_texture(target_texture, shading.mipmaps);
+            texture_t = t;
+            texture_was_playback = use_playback;
+            changed = true;
         }
-        const double interpolation_ms = t != drawn_t || texture_dirty ? ms_since(start) : 0.0;
-        drawn_t = t;
         texture_dirty = false;
+        const double interpolation_ms = changed ? ms_since(start) : 0.0;
 
         render::Framing framing = scene.framing;
         const Eigen::Matrix4f depth = render::clip_from_view(framing, width, height);
@@ -280,6 +322,7 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
         pan(1, 3) = camera.pan.y();
         view = pan * view;
 
+        SceneTarget& target = playing ? playback_target : still_target;
         target.bind(width, height);
         const auto& bg = shading.background;
         glClearColor(bg[0], bg[1], bg[2], 1.0f);
@@ -370,6 +413,7 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
                 camera.zoom = std::clamp(camera.zoom * std::pow(1.1f, io.MouseWheel), 0.2f, 20.0f);
         }
 
+        playing = playback.playing;
         if (playback.playing)
             t = animate::ease(animate::Easing(easing),
                               playback.advance(dt, options.seconds_per_way));

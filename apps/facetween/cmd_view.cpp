@@ -121,11 +121,17 @@ std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global) {
     app.add_option("--screenshot", args->options.screenshot,
                    "render one frame at --t without the controls, save it as this PNG and exit");
     app.add_option("--size", args->size, "window size WIDTHxHEIGHT (default 1280x720)");
-    app.add_option("--samples", args->samples, "multisampling, 1..16 (default 4, as 'morph')");
+    app.add_option("--samples", args->samples,
+                   "multisampling of still frames, 1..16 (default 4, as 'morph')");
     app.add_option("--easing", args->easing, "linear (default), smoothstep or ease-in-out");
     app.add_option("--seconds", args->options.seconds_per_way,
                    "seconds from A to B at speed 1 (default 2)");
     app.add_flag("--play", args->options.play, "start playing");
+    app.add_option("--playback-samples", args->options.playback_samples,
+                   "multisampling while playing, 1..16 (default 1)");
+    app.add_option("--playback-texture-size", args->options.playback_texture_size,
+                   "texture morph size while playing, 0 = full (default 512; paused frames and "
+                   "screenshots use the full texture)");
     app.add_option("--benchmark-seconds", args->options.benchmark_seconds,
                    "play this long, print the frame rate and exit");
     app.add_option("--model", args->model_dir, "model folder (for 'view A B')");

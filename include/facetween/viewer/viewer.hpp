@@ -25,6 +25,11 @@ struct ViewerOptions {
     bool loop = true;            ///< A -> B -> A -> ... rather than stopping at B
     double seconds_per_way = 2;  ///< duration of A -> B at speed 1, > 0
     animate::Easing easing = animate::Easing::linear;
+    /// Texture morph size while playing (texels, square), when smaller than the scene's
+    /// textures; 0 = always the full size. Paused frames and screenshots use the full size.
+    int playback_texture_size = 512;
+    /// Multisampling while playing, 1..16 (shading.samples when still).
+    int playback_samples = 1;
     render::View view = render::front_view;
     render::RenderOptions shading;  ///< width and height are ignored (the window's)
     /// Where `S` saves screenshots (screenshot-0001.png, ...).
