@@ -131,7 +131,9 @@ std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(
     if (options.detect_max_pixels > 0 && pixels > options.detect_max_pixels) {
         scale = std::sqrt(options.detect_max_pixels / pixels);
     }
-    dlib::array2d<dlib::rgb_pixel> small;
+    // The detector runs on grey levels: HOG on colour takes the strongest gradient of three
+    // channels, three times the work for the same faces.
+    dlib::array2d<unsigned char> small;
     {
         cv::Mat resized;
         const cv::Mat full = io::mat_view(image);
@@ -141,16 +143,15 @@ std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(
         } else {
             resized = full;
         }
-        small.set_size(resized.rows, resized.cols);
-        for (int y = 0; y < resized.rows; ++y) {
-            const auto* row = resized.ptr<std::uint8_t>(y);
-            for (int x = 0; x < resized.cols; ++x)
-                small[y][x] = dlib::rgb_pixel(row[3 * x], row[3 * x + 1], row[3 * x + 2]);
-        }
+        cv::Mat grey;
+        cv::cvtColor(resized, grey, cv::COLOR_RGB2GRAY);
+        small.set_size(grey.rows, grey.cols);
+        for (int y = 0; y < grey.rows; ++y)
+            std::copy_n(grey.ptr<std::uint8_t>(y), grey.cols, &small[y][0]);
     }
     auto detector = impl_->take();
     std::vector<std::pair<double, dlib::rectangle>> found;  // score, box in full-resolution pixels
-    dlib::array2d<dlib::rgb_pixel> work;
+    dlib::array2d<unsigned char> work;
     dlib::assign_image(work, small);
     double work_scale = scale;
     for (int k = 0; k < options.upsample; ++k) {
