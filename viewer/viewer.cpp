@@ -260,7 +260,7 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
     render::RenderOptions shading = options.shading;
     Camera camera{options.view, 1.0f, Eigen::Vector2f::Zero()};
     float t = options.t;
-    bool textured = true, wireframe = false, landmarks = false;
+    bool textured = options.textured, wireframe = options.wireframe, landmarks = options.landmarks;
     float light_azimuth = 0, light_elevation = 0;
     int easing = int(options.easing);
 

@@ -22,6 +22,8 @@ struct ViewArgs {
     std::string model_dir, easing = "linear", size;
     viewer::ViewerOptions options;
     int samples = 4;
+    std::string view = "front";
+    bool no_texture = false;
 };
 
 /// A fresh folder under the temporary directory, removed with its contents at the end.
@@ -64,6 +66,19 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
     viewer::ViewerOptions& options = args.options;
     options.easing = animate::parse_easing(args.easing);
     options.shading.samples = args.samples;
+    options.textured = !args.no_texture;
+    if (args.view == "front") {
+        options.view = render::front_view;
+    } else if (args.view == "side") {
+        options.view = render::side_view;
+    } else {
+        char* end = nullptr;
+        const double yaw = std::strtod(args.view.c_str(), &end);
+        if (args.view.empty() || *end != 0 || !(yaw >= -180 && yaw <= 180))
+            fail(ErrorKind::usage, "--view {}: expected front, side or a yaw in -180..180",
+                 args.view);
+        options.view = {yaw, 0.0};
+    }
     if (!args.size.empty())
         parse_size(args.size, options.width, options.height);
     options.validate();
@@ -127,6 +142,10 @@ std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global) {
     app.add_option("--seconds", args->options.seconds_per_way,
                    "seconds from A to B at speed 1 (default 2)");
     app.add_flag("--play", args->options.play, "start playing");
+    app.add_option("--view", args->view, "start view: front (default), side or a yaw in degrees");
+    app.add_flag("--wireframe", args->options.wireframe, "start with the wireframe");
+    app.add_flag("--landmarks", args->options.landmarks, "start with the landmarks shown");
+    app.add_flag("--no-texture", args->no_texture, "start untextured");
     app.add_option("--playback-samples", args->options.playback_samples,
                    "multisampling while playing, 1..16 (default 1)");
     app.add_option("--playback-texture-size", args->options.playback_texture_size,

@@ -31,6 +31,9 @@ struct ViewerOptions {
     /// Multisampling while playing, 1..16 (shading.samples when still).
     int playback_samples = 1;
     render::View view = render::front_view;
+    bool wireframe = false;         ///< start with the mesh edges drawn instead of the faces
+    bool landmarks = false;         ///< start with the 68 landmarks painted into the texture
+    bool textured = true;           ///< start textured (else grey)
     render::RenderOptions shading;  ///< width and height are ignored (the window's)
     /// Where `S` saves screenshots (screenshot-0001.png, ...).
     std::filesystem::path screenshot_dir = ".";
