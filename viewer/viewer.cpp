@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <memory>
+#include <numbers>
 #include <string>
 
 #ifndef GL_GLEXT_PROTOTYPES
@@ -476,8 +477,8 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
         light_changed |=
             ImGui::SliderFloat("light elevation", &light_elevation, -90, 90, "%.0f deg");
         if (light_changed) {
-            const float az = light_azimuth * float(M_PI / 180),
-                        el = light_elevation * float(M_PI / 180);
+            const float az = light_azimuth * float(std::numbers::pi / 180),
+                        el = light_elevation * float(std::numbers::pi / 180);
             shading.light_direction = {std::sin(az) * std::cos(el), std::sin(el),
                                        std::cos(az) * std::cos(el)};
         }
