@@ -39,6 +39,7 @@ const Image& photo(const char* relative) {
 // Detection + 68 points, the whole landmarks stage of one photo.
 void BM_DetectAndLandmarks(benchmark::State& state, const char* relative) {
     const Image& image = photo(relative);
+    detector();  // the model is loaded once, outside the timing
     for (auto _ : state) {
         auto faces = detector().detect(image);
         if (faces.empty())

@@ -135,16 +135,22 @@ std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(
     // channels, three times the work for the same faces.
     dlib::array2d<unsigned char> small;
     {
-        cv::Mat resized;
         const cv::Mat full = io::mat_view(image);
-        if (scale < 1.0) {
-            cv::resize(full, resized, cv::Size(), scale, scale, cv::INTER_AREA);
-            scale = double(resized.cols) / image.width;  // the scale actually applied
-        } else {
-            resized = full;
-        }
+        // Grey first (a third of the bytes to resample), halvings by OpenCV's fast 2 x 2 area
+        // path, then one area resampling to the final size.
         cv::Mat grey;
-        cv::cvtColor(resized, grey, cv::COLOR_RGB2GRAY);
+        cv::cvtColor(full, grey, cv::COLOR_RGB2GRAY);
+        if (scale < 1.0) {
+            const cv::Size target(std::max(1, int(std::lround(image.width * scale))),
+                                  std::max(1, int(std::lround(image.height * scale))));
+            while (grey.cols >= 2 * target.width && grey.rows >= 2 * target.height) {
+                cv::resize(grey, grey, cv::Size(grey.cols / 2, grey.rows / 2), 0, 0,
+                           cv::INTER_AREA);
+            }
+            if (grey.size() != target)
+                cv::resize(grey, grey, target, 0, 0, cv::INTER_AREA);
+            scale = double(grey.cols) / image.width;  // the scale actually applied
+        }
         small.set_size(grey.rows, grey.cols);
         for (int y = 0; y < grey.rows; ++y)
             std::copy_n(grey.ptr<std::uint8_t>(y), grey.cols, &small[y][0]);

@@ -21,7 +21,7 @@ struct DetectOptions {
     /// The detector runs on a copy downscaled to at most this many pixels (boxes are mapped back
     /// to the photo); the 68 points are always placed on the full-resolution photo. 0 = never
     /// downscale.
-    long detect_max_pixels = 400'000;
+    long detect_max_pixels = 320'000;
     /// Upsample the detection image this many times (x2 each) before detecting, to find faces
     /// smaller than the detector's 80-pixel window (group photos).
     int upsample = 0;
