@@ -16,6 +16,7 @@
 #include "facetween/export/gltf.hpp"
 #include "facetween/export/mesh_sequence.hpp"
 #include "facetween/export/mp4.hpp"
+#include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
 #include "facetween/fit/overlay.hpp"
 #include "facetween/io/files.hpp"
@@ -103,6 +104,8 @@ void MorphOptions::validate() const {
         fail(ErrorKind::usage, "--texture-size {}: expected 256..4096", texture_size);
     if (views.empty())
         fail(ErrorKind::usage, "--views: at least one view is needed");
+    if (animation_samples < 1 || animation_samples > 16)
+        fail(ErrorKind::usage, "animation samples {}: expected 1..16", animation_samples);
     if (sheet_frames < 2 || sheet_frames > 21)
         fail(ErrorKind::usage, "sheet frames {}: expected 2..21", sheet_frames);
     fit.validate();
@@ -270,8 +273,18 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     const animate::MeshMorph mesh_morph(mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles);
     render::RenderOptions render_options = options.render;
     render_options.width = render_options.height = options.size;
+    // The sheet's stills get the multisampled renderer; the animation frames, which pass by and
+    // are encoded lossily anyway, a single-sample one (multisampling quadruples a frame's cost on
+    // llvmpipe, see docs/BENCHMARKS.md).
     render::Renderer renderer(render_options);
     renderer.set_topology(mesh_a.triangles, mesh_a.uvs);
+    std::unique_ptr<render::Renderer> animation_renderer;
+    if (options.animation_samples != render_options.samples && (options.video || options.gif)) {
+        render::RenderOptions animation_options = render_options;
+        animation_options.samples = options.animation_samples;
+        animation_renderer = std::make_unique<render::Renderer>(animation_options);
+        animation_renderer->set_topology(mesh_a.triangles, mesh_a.uvs);
+    }
     const render::Framing framing =
         render::frame_meshes({&mesh_a.vertices, &fits[1].mesh.vertices});
 
@@ -279,16 +292,16 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     Image morphed(options.texture_size, options.texture_size, 3);
     std::vector<Image> views(options.views.size());
     // One frame at t: mesh, texture, every view.
-    const auto draw = [&](float t) {
+    const auto draw = [&](float t, render::Renderer& target) {
         {
             StageTimer timer(timings.morph);
             texture_morph.frame(t, morphed);
         }
         StageTimer timer(timings.render);
         mesh_morph.evaluate(t, vertices, normals);
-        renderer.set_texture(morphed);
+        target.set_texture(morphed);
         for (std::size_t v = 0; v < options.views.size(); ++v) {
-            renderer.render(vertices, normals, options.views[v], framing, views[v]);
+            target.render(vertices, normals, options.views[v], framing, views[v]);
         }
     };
 
@@ -299,7 +312,7 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     std::vector<Image> key_textures, sheet_rows[2];
     for (int k = 0; k < options.sheet_frames; ++k) {
         key_t[k] = float(k) / float(options.sheet_frames - 1);
-        draw(key_t[k]);
+        draw(key_t[k], renderer);
         key_textures.push_back(morphed);
         sheet_rows[0].push_back(views[0]);
         if (views.size() > 1)
@@ -323,7 +336,7 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         if (mp4 || gif) {
             for (const float t :
                  animate::frame_times(options.frames, options.easing, options.ping_pong)) {
-                draw(t);
+                draw(t, animation_renderer ? *animation_renderer : renderer);
                 StageTimer timer(timings.encode);
                 place_side_by_side(views, frame);
                 if (mp4)
@@ -345,14 +358,14 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     progress.begin_stage("encode");
     {
         StageTimer timer(timings.encode);
-        io::save_image(dir / "sheet.png",
-                       exporter::make_sheet(sheet_rows[0], sheet_rows[1], key_t));
+        exporter::write_png(dir / "sheet.png",
+                            exporter::make_sheet(sheet_rows[0], sheet_rows[1], key_t));
         for (int i = 0; i < 2; ++i) {
             const char* suffix = i == 0 ? "a" : "b";
-            io::save_image(dir / fmt::format("landmarks_{}.png", suffix),
-                           landmarks::draw_landmarks(photos[i], {marks[i]}));
-            io::save_image(dir / fmt::format("fit_{}.png", suffix),
-                           fit::draw_fit_overlay(photos[i], fits[i], marks[i]));
+            exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
+                                landmarks::draw_landmarks(photos[i], {marks[i]}));
+            exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
+                                fit::draw_fit_overlay(photos[i], fits[i], marks[i]));
         }
         if (options.glb) {
             exporter::GlbInput glb;
@@ -367,9 +380,9 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         if (options.meshes)
             exporter::write_mesh_sequence(dir, mesh_a, fits[1].mesh.vertices, key_t, key_textures);
         // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
-        write_scene(dir / "viewer", {mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles,
-                                     mesh_a.uvs, fused.a, fused.b, uv_marks[0], uv_marks[1],
-                                     framing});
+        write_scene(dir / "viewer",
+                    {mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles, mesh_a.uvs, fused.a,
+                     fused.b, uv_marks[0], uv_marks[1], framing});
     }
     progress.end_stage();
 

@@ -43,7 +43,10 @@ struct MorphOptions {
     bool force = false;     ///< replace an existing OUT
     IdentityMode identity = IdentityMode::shared;
     fit::FitOptions fit;
-    render::RenderOptions render;  ///< width and height are taken from `size`
+    /// How the sheet and the still views are rendered; width and height are taken from `size`.
+    render::RenderOptions render;
+    /// Multisampling of the animation frames (MP4, GIF), 1..16; the sheet uses render.samples.
+    int animation_samples = 1;
     /// Throws Error(usage) naming the option that is out of range.
     void validate() const;
 };
