@@ -605,7 +605,7 @@ Image load_image(const std::filesystem::path& path, const LoadImageOptions& opti
 }
 
 std::vector<std::uint8_t> encode_image(const Image& image, const std::string& extension,
-                                       int jpeg_quality) {
+                                       const EncodeOptions& options) {
     quiet_opencv();
     std::string ext = extension;
     std::transform(ext.begin(), ext.end(), ext.begin(),
@@ -616,9 +616,11 @@ std::vector<std::uint8_t> encode_image(const Image& image, const std::string& ex
     if (ext == "jpg" || ext == "jpeg") {
         if (image.channels == 2 || image.channels == 4)
             fail(ErrorKind::internal, "cannot write a {}-channel image as JPEG", image.channels);
-        params = {cv::IMWRITE_JPEG_QUALITY, std::clamp(jpeg_quality, 1, 100)};
+        params = {cv::IMWRITE_JPEG_QUALITY, std::clamp(options.jpeg_quality, 1, 100)};
     } else if (ext == "png") {
-        params = {cv::IMWRITE_PNG_COMPRESSION, 3};
+        params = {cv::IMWRITE_PNG_COMPRESSION, std::clamp(options.png_compression, 0, 9)};
+        if (options.png_rle)
+            params.insert(params.end(), {cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_RLE});
     } else {
         fail(ErrorKind::usage, "cannot write images as .{}: use .png or .jpg", ext);
     }

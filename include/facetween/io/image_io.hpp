@@ -59,11 +59,18 @@ Image decode_image(std::span<const std::uint8_t> bytes, const std::string& name,
 /// options.max_file_bytes is Error(input) naming it.
 Image load_image(const std::filesystem::path& path, const LoadImageOptions& options = {});
 
-/// Encodes an RGB, RGBA or grey image as PNG ("png") or JPEG ("jpg"/"jpeg"; RGB or grey only;
-/// quality 1..100). Throws Error(usage) for another extension, Error(internal) for an empty
-/// image or an unsupported channel count.
+/// How encode_image compresses.
+struct EncodeOptions {
+    int jpeg_quality = 92;    ///< 1..100 (clamped)
+    int png_compression = 3;  ///< zlib level 0..9 (clamped): 1 is fast, 9 small
+    bool png_rle = false;     ///< zlib's run-length strategy: faster on photos, a little larger
+};
+
+/// Encodes an RGB, RGBA or grey image as PNG ("png") or JPEG ("jpg"/"jpeg"; RGB or grey only).
+/// Throws Error(usage) for another extension, Error(internal) for an empty image or an
+/// unsupported channel count.
 std::vector<std::uint8_t> encode_image(const Image& image, const std::string& extension,
-                                       int jpeg_quality = 92);
+                                       const EncodeOptions& options = {});
 
 /// Writes `image` atomically, in the format given by the extension of `path` (.png, .jpg).
 /// Throws Error(output) when the file cannot be written, Error(usage) for another extension.
