@@ -22,6 +22,7 @@
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/overlay.hpp"
+#include "facetween/model/mouth.hpp"
 #include "facetween/morph/texture_morph.hpp"
 #include "facetween/pipeline/scene.hpp"
 #include "facetween/render/renderer.hpp"
@@ -118,6 +119,7 @@ void MorphOptions::validate() const {
 
 struct Resources::Impl {
     landmarks::LandmarkDetector detector;
+    MatrixX3i render_triangles;
     model::FaceModel face;
     std::unique_ptr<fit::Fitter> fitter;
     std::mutex mutex;
@@ -129,6 +131,21 @@ Resources::Resources(const fs::path& model_dir, const fit::FitOptions& fit_optio
     : impl_(std::make_unique<Impl>()) {
     impl_->face = model::load_face_model(model::find_model_dir(model_dir));
     impl_->fitter = std::make_unique<fit::Fitter>(impl_->face, fit_options);
+    // The mouth slit is the hole nearest to the inner-lip landmarks (ibug 61-68) of the mean.
+    const model::MorphableModel& m = impl_->face.model;
+    const MatrixX3f mean = Eigen::Map<const MatrixX3f>(m.mean.data(), m.vertex_count(), 3);
+    Eigen::Vector3f mouth = Eigen::Vector3f::Zero();
+    int lips = 0;
+    for (std::size_t k = 0; k < impl_->face.landmarks.landmark.size(); ++k) {
+        if (impl_->face.landmarks.landmark[k] >= 60) {
+            mouth += mean.row(impl_->face.landmarks.vertex[k]).transpose();
+            ++lips;
+        }
+    }
+    const MatrixX3i cap =
+        lips > 0 ? model::hole_cap(mean, m.triangles, mouth / float(lips)) : MatrixX3i(0, 3);
+    impl_->render_triangles.resize(m.triangles.rows() + cap.rows(), 3);
+    impl_->render_triangles << m.triangles, cap;
 }
 Resources::~Resources() = default;
 
@@ -140,6 +157,9 @@ const model::FaceModel& Resources::face_model() const {
 }
 const fit::Fitter& Resources::fitter() const {
     return *impl_->fitter;
+}
+const MatrixX3i& Resources::render_triangles() const {
+    return impl_->render_triangles;
 }
 
 const texture::UvRaster& Resources::uv_raster(int size) {
@@ -277,13 +297,13 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     // are encoded lossily anyway, a single-sample one (multisampling quadruples a frame's cost on
     // llvmpipe, see docs/BENCHMARKS.md).
     render::Renderer renderer(render_options);
-    renderer.set_topology(mesh_a.triangles, mesh_a.uvs);
+    renderer.set_topology(resources.render_triangles(), mesh_a.uvs);
     std::unique_ptr<render::Renderer> animation_renderer;
     if (options.animation_samples != render_options.samples && (options.video || options.gif)) {
         render::RenderOptions animation_options = render_options;
         animation_options.samples = options.animation_samples;
         animation_renderer = std::make_unique<render::Renderer>(animation_options);
-        animation_renderer->set_topology(mesh_a.triangles, mesh_a.uvs);
+        animation_renderer->set_topology(resources.render_triangles(), mesh_a.uvs);
     }
     const render::Framing framing =
         render::frame_meshes({&mesh_a.vertices, &fits[1].mesh.vertices});

@@ -67,6 +67,9 @@ public:
     const texture::UvRaster& uv_raster(int size);
     /// Vertex -> mirrored vertex of the model (built on first use).
     const std::vector<int>& symmetry();
+    /// The model's triangles plus a cap over the mouth slit (model::hole_cap), for drawing only:
+    /// without it the background shows between the lips.
+    const MatrixX3i& render_triangles() const;
 
 private:
     struct Impl;
