@@ -15,15 +15,8 @@
 namespace facetween {
 namespace {
 namespace fs = std::filesystem;
+using test::expect_one_error_line;
 using test::run_cli;
-
-/// Exactly one line on stderr, starting with "facetween: error: " and mentioning `needle`.
-void expect_one_error_line(const test::CliResult& r, const std::string& needle) {
-    ASSERT_FALSE(r.err.empty());
-    EXPECT_EQ(r.err.rfind("facetween: error: ", 0), 0u) << r.err;
-    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "more than one line: " << r.err;
-    EXPECT_NE(r.err.find(needle), std::string::npos) << "no '" << needle << "' in: " << r.err;
-}
 
 std::uint32_t crc32(const std::string& bytes) {
     std::uint32_t crc = 0xffffffffu;

@@ -12,16 +12,11 @@
 namespace facetween {
 namespace {
 namespace fs = std::filesystem;
+using test::expect_one_error_line;
 using test::run_cli;
 
 fs::path photo(const std::string& relative) {
     return test::faces_dir() / relative;
-}
-
-void expect_single_error(const test::CliResult& r, const std::string& needle) {
-    EXPECT_EQ(r.err.rfind("facetween: error: ", 0), 0u) << r.err;
-    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
-    EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
 }
 
 TEST(MorphCli, HelpDescribesTheJob) {
@@ -51,7 +46,7 @@ TEST(MorphCli, WritesTheOutputFolder) {
     auto again =
         run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3"});
     EXPECT_EQ(again.exit_code, 6);
-    expect_single_error(again, "--force");
+    expect_one_error_line(again, "--force");
     again = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3",
                      "--size", "128", "--texture-size", "256", "--force", "--quiet"});
     EXPECT_EQ(again.exit_code, 0) << again.err;
@@ -65,7 +60,7 @@ TEST(MorphCli, NoFaceInBIsExit4WithNoOutput) {
     test::TempDir dir;
     const auto r = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string()});
     EXPECT_EQ(r.exit_code, 4);
-    expect_single_error(r, "no face found in " + b.string());
+    expect_one_error_line(r, "no face found in " + b.string());
     EXPECT_TRUE(fs::is_empty(dir.path())) << "partial output left behind";
 }
 
@@ -74,7 +69,7 @@ TEST(MorphCli, MissingPhotoIsExit3) {
     const auto r = run_cli(
         {"morph", "/nonexistent/a.jpg", "/nonexistent/b.jpg", "-o", (dir / "out").string()});
     EXPECT_EQ(r.exit_code, 3);
-    expect_single_error(r, "/nonexistent/a.jpg");
+    expect_one_error_line(r, "/nonexistent/a.jpg");
     EXPECT_TRUE(fs::is_empty(dir.path()));
 }
 
@@ -86,7 +81,7 @@ TEST(MorphCli, UnwritableOutIsExit6) {
     const auto r =
         run_cli({"morph", a.string(), a.string(), "-o", (dir / "file" / "out").string()});
     EXPECT_EQ(r.exit_code, 6);
-    expect_single_error(r, "file");
+    expect_one_error_line(r, "file");
 }
 
 TEST(MorphCli, MissingModelIsExit5) {
@@ -96,7 +91,7 @@ TEST(MorphCli, MissingModelIsExit5) {
     const auto r = run_cli({"morph", a.string(), a.string(), "-o", (dir / "out").string(),
                             "--model", (dir / "nothing-here").string()});
     EXPECT_EQ(r.exit_code, 5);
-    expect_single_error(r, "nothing-here");
+    expect_one_error_line(r, "nothing-here");
 }
 
 TEST(MorphCli, BadOptionValuesAreExit2) {

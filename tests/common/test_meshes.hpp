@@ -72,6 +72,22 @@ inline Mesh cube(float h = 1.0f) {
 
 /// A `columns` x `rows` grid of vertices in the plane z = 0 over [-1, 1]^2 with jittered
 /// interior points, triangles CCW seen from +z, uvs (x, y) -> ((x + 1) / 2, (1 - y) / 2).
+/// Triangles of an n x n vertex grid whose vertex y * n + x has v growing with y (rows from the
+/// top of the texture down): 2 (n - 1)^2 rows, counter-clockwise seen from +z when model y
+/// decreases with the row.
+inline MatrixX3i grid_triangles(int n) {
+    MatrixX3i triangles(2 * (n - 1) * (n - 1), 3);
+    int f = 0;
+    for (int y = 0; y + 1 < n; ++y) {
+        for (int x = 0; x + 1 < n; ++x) {
+            const int i = y * n + x;
+            triangles.row(f++) << i, i + n, i + 1;
+            triangles.row(f++) << i + 1, i + n, i + n + 1;
+        }
+    }
+    return triangles;
+}
+
 inline Mesh jittered_grid(int columns, int rows, unsigned seed, float jitter = 0.3f) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<float> d(-jitter, jitter);

@@ -82,6 +82,14 @@ CliResult run_cli(const std::vector<std::string>& args) {
     return result;
 }
 
+void expect_one_error_line(const CliResult& result, const std::string& needle) {
+    ASSERT_FALSE(result.err.empty());
+    EXPECT_EQ(result.err.rfind("facetween: error: ", 0), 0u) << result.err;
+    EXPECT_EQ(result.err.find('\n'), result.err.size() - 1) << "more than one line: " << result.err;
+    EXPECT_NE(result.err.find(needle), std::string::npos)
+        << "no '" << needle << "' in: " << result.err;
+}
+
 void write_bytes(const fs::path& path, const std::string& bytes) {
     std::ofstream(path, std::ios::binary) << bytes;
 }

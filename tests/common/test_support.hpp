@@ -43,6 +43,10 @@ struct CliResult {
 /// Runs the facetween CLI ($FACETWEEN_CLI, set by CTest) with `args`, capturing both streams.
 CliResult run_cli(const std::vector<std::string>& args);
 
+/// Expects exactly one line on stderr, starting with "facetween: error: " and mentioning
+/// `needle` (the CLI's error convention).
+void expect_one_error_line(const CliResult& result, const std::string& needle);
+
 /// Writes bytes to a file (test fixtures).
 void write_bytes(const std::filesystem::path& path, const std::string& bytes);
 std::string read_bytes(const std::filesystem::path& path);

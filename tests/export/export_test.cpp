@@ -21,6 +21,7 @@
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/obj.hpp"
 #include "facetween/model/morphable_model.hpp"
+#include "test_meshes.hpp"
 #include "test_support.hpp"
 
 namespace facetween::exporter {
@@ -62,15 +63,7 @@ Mesh grid_mesh(int n, float bulge) {
             mesh.uvs.row(y * n + x) << u, v;
         }
     }
-    mesh.triangles.resize(2 * (n - 1) * (n - 1), 3);
-    int f = 0;
-    for (int y = 0; y + 1 < n; ++y) {
-        for (int x = 0; x + 1 < n; ++x) {
-            const int i = y * n + x;
-            mesh.triangles.row(f++) << i, i + n, i + 1;
-            mesh.triangles.row(f++) << i + 1, i + n, i + n + 1;
-        }
-    }
+    mesh.triangles = test::grid_triangles(n);
     return mesh;
 }
 

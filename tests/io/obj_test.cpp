@@ -8,6 +8,7 @@
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/files.hpp"
+#include "test_meshes.hpp"
 #include "test_support.hpp"
 
 namespace facetween::io {
@@ -32,15 +33,7 @@ Mesh grid_mesh(int n) {
                 Eigen::Vector3f(std::sin(3.0f * u), std::cos(2.0f * v), 1.0f).normalized();
         }
     }
-    mesh.triangles.resize(2 * (n - 1) * (n - 1), 3);
-    int f = 0;
-    for (int y = 0; y + 1 < n; ++y) {
-        for (int x = 0; x + 1 < n; ++x) {
-            const int i = y * n + x;
-            mesh.triangles.row(f++) << i, i + n, i + 1;
-            mesh.triangles.row(f++) << i + 1, i + n, i + n + 1;
-        }
-    }
+    mesh.triangles = test::grid_triangles(n);
     return mesh;
 }
 
