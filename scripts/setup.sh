@@ -37,7 +37,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git clang-format
   # libraries
   libeigen3-dev libopencv-dev libdlib-dev libdlib-data libblas-dev liblapack-dev
-  libjpeg-dev libpng-dev libwebp-dev libtiff-dev libgif-dev libstb-dev
+  libjpeg-dev libpng-dev libwebp-dev libtiff-dev libgif-dev libstb-dev libdeflate-dev
   libcereal-dev libtoml11-dev nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev
   libtinygltf-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
   libegl-dev libopengl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libglfw3-dev libimgui-dev

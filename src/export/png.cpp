@@ -8,7 +8,6 @@ namespace facetween::exporter {
 std::vector<std::uint8_t> encode_png(const Image& image) {
     io::EncodeOptions options;
     options.png_compression = 1;
-    options.png_rle = true;
     return io::encode_image(image, "png", options);
 }
 

@@ -13,6 +13,7 @@
 #include "facetween/core/error.hpp"
 #include "facetween/io/cv_image.hpp"
 #include "facetween/io/files.hpp"
+#include "png_encoder.hpp"
 
 // stb_image is compiled here with only its GIF decoder, as private (static) functions: the other
 // decoders are never reachable from untrusted bytes, and the fuzzer and sanitizer builds
@@ -618,9 +619,7 @@ std::vector<std::uint8_t> encode_image(const Image& image, const std::string& ex
             fail(ErrorKind::internal, "cannot write a {}-channel image as JPEG", image.channels);
         params = {cv::IMWRITE_JPEG_QUALITY, std::clamp(options.jpeg_quality, 1, 100)};
     } else if (ext == "png") {
-        params = {cv::IMWRITE_PNG_COMPRESSION, std::clamp(options.png_compression, 0, 9)};
-        if (options.png_rle)
-            params.insert(params.end(), {cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_RLE});
+        return detail::encode_png(image, std::clamp(options.png_compression, 1, 9));
     } else {
         fail(ErrorKind::usage, "cannot write images as .{}: use .png or .jpg", ext);
     }

@@ -18,6 +18,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
 #include "image_fixtures.hpp"
 #include "test_support.hpp"
 
@@ -362,6 +363,44 @@ TEST(ImageLoad, SaveAndLoadRoundTrip) {
     Image inconsistent(4, 4, 3);
     inconsistent.pixels.resize(5);
     EXPECT_THROW(encode_image(inconsistent, "png"), Error);
+}
+
+// The PNG writer is our own (filtered rows deflated by libdeflate): every channel count, every
+// level and the edge sizes must decode, through OpenCV's libpng, to exactly the same pixels.
+TEST(ImageLoad, PngEncoderRoundTripsEveryChannelCountAndLevel) {
+    std::mt19937 random(7);
+    for (const int channels : {1, 3, 4}) {
+        for (const auto& [w, h] : {std::pair{1, 1}, {1, 9}, {9, 1}, {64, 33}, {257, 130}}) {
+            Image image(w, h, channels);
+            for (std::size_t i = 0; i < image.pixels.size(); ++i) {
+                // Half smooth, half noise: both the filter and the compressor are exercised.
+                image.pixels[i] = (i / 97) % 2 ? static_cast<std::uint8_t>(random())
+                                               : static_cast<std::uint8_t>(i / 5);
+            }
+            for (const int level : {0, 1, 6, 9, 42}) {
+                EncodeOptions options;
+                options.png_compression = level;
+                const std::vector<std::uint8_t> png = encode_image(image, "png", options);
+                const cv::Mat back = cv::imdecode(png, cv::IMREAD_UNCHANGED);
+                ASSERT_EQ(back.cols, w);
+                ASSERT_EQ(back.rows, h);
+                ASSERT_EQ(back.channels(), channels);
+                const Image decoded = decode_image(png, "round_trip.png");
+                ASSERT_EQ(decoded.width, w);
+                if (channels == 3) {
+                    EXPECT_EQ(decoded.pixels, image.pixels)
+                        << w << " x " << h << " level " << level;
+                }
+                cv::Mat expected = mat_view(image).clone();
+                if (channels == 3)
+                    cv::cvtColor(expected, expected, cv::COLOR_RGB2BGR);
+                else if (channels == 4)
+                    cv::cvtColor(expected, expected, cv::COLOR_RGBA2BGRA);
+                EXPECT_EQ(cv::norm(back, expected, cv::NORM_INF), 0.0)
+                    << channels << " channels, " << w << " x " << h << " level " << level;
+            }
+        }
+    }
 }
 
 // ---- EXIF orientation ------------------------------------------------------------------------

@@ -62,8 +62,7 @@ Image load_image(const std::filesystem::path& path, const LoadImageOptions& opti
 /// How encode_image compresses.
 struct EncodeOptions {
     int jpeg_quality = 92;    ///< 1..100 (clamped)
-    int png_compression = 3;  ///< zlib level 0..9 (clamped): 1 is fast, 9 small
-    bool png_rle = false;     ///< zlib's run-length strategy: faster on photos, a little larger
+    int png_compression = 3;  ///< deflate level 1..9 (clamped): 1 is fast, 9 small
 };
 
 /// Encodes an RGB, RGBA or grey image as PNG ("png") or JPEG ("jpg"/"jpeg"; RGB or grey only).
