@@ -1,13 +1,19 @@
 #include "facetween/pipeline/morph_job.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
 #include <future>
 #include <map>
 #include <mutex>
+#include <optional>
+#include <thread>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "facetween/animate/mesh_morph.hpp"
 #include "facetween/core/error.hpp"
@@ -19,6 +25,7 @@
 #include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
 #include "facetween/fit/overlay.hpp"
+#include "facetween/io/cv_image.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/overlay.hpp"
@@ -75,6 +82,131 @@ void place_side_by_side(const std::vector<Image>& views, Image& out) {
         }
     }
 }
+
+/// The texture size of the animation's frames: the smallest power of two at least as large as a
+/// rendered view (the face covers part of it, so this keeps about a texel per pixel), never more
+/// than the texture size asked for.
+int animation_texture_size(const MorphOptions& options) {
+    const auto size = static_cast<unsigned>(std::max(options.size, 256));
+    return std::min(options.texture_size, static_cast<int>(std::bit_ceil(size)));
+}
+
+/// `image` resampled to size x size (area averaging).
+Image downscaled(const Image& image, int size) {
+    Image out(size, size, image.channels);
+    cv::Mat target = io::mat_view(out);
+    cv::resize(io::mat_view(image), target, target.size(), 0, 0, cv::INTER_AREA);
+    return out;
+}
+
+/// The animation's frames encoded (MP4 and / or GIF) on a thread of their own while the next
+/// ones render, with at most `capacity` frames waiting between the two. An encoder error stops
+/// the producer at its next push() and comes out of push() or finish(); destroying the encoder
+/// without finish() stops the thread and leaves the writers unfinished (their temporary files are
+/// removed).
+class FrameEncoder {
+public:
+    FrameEncoder(std::unique_ptr<exporter::Mp4Writer> mp4, std::unique_ptr<exporter::GifWriter> gif,
+                 std::size_t capacity = 4)
+        : mp4_(std::move(mp4)), gif_(std::move(gif)), capacity_(capacity) {
+        thread_ = std::thread([this] { run(); });
+    }
+    ~FrameEncoder() { stop(); }
+    FrameEncoder(const FrameEncoder&) = delete;
+    FrameEncoder& operator=(const FrameEncoder&) = delete;
+
+    /// A frame buffer the encoder is done with (or an empty image), to fill and push().
+    Image recycled_frame() {
+        const std::lock_guard lock(mutex_);
+        if (spare_.empty())
+            return {};
+        Image frame = std::move(spare_.back());
+        spare_.pop_back();
+        return frame;
+    }
+
+    void push(Image frame) {
+        std::unique_lock lock(mutex_);
+        changed_.wait(lock, [&] { return queue_.size() < capacity_ || error_; });
+        if (error_)
+            std::rethrow_exception(error_);
+        queue_.push_back(std::move(frame));
+        changed_.notify_all();
+    }
+
+    /// Encodes what is queued, finishes the files; returns the milliseconds the encoder thread
+    /// spent working.
+    double finish() {
+        {
+            const std::lock_guard lock(mutex_);
+            closing_ = true;
+        }
+        changed_.notify_all();
+        thread_.join();
+        if (error_)
+            std::rethrow_exception(error_);
+        return busy_ms_;
+    }
+
+private:
+    void run() {
+        try {
+            for (;;) {
+                Image frame;
+                {
+                    std::unique_lock lock(mutex_);
+                    changed_.wait(lock, [&] { return !queue_.empty() || closing_ || stopping_; });
+                    if (stopping_)
+                        return;
+                    if (queue_.empty())
+                        break;
+                    frame = std::move(queue_.front());
+                    queue_.pop_front();
+                }
+                changed_.notify_all();
+                StageTimer timer(busy_ms_);
+                if (mp4_)
+                    mp4_->add(frame);
+                if (gif_)
+                    gif_->add(frame);
+                const std::lock_guard lock(mutex_);
+                spare_.push_back(std::move(frame));
+            }
+            StageTimer timer(busy_ms_);
+            if (mp4_)
+                mp4_->finish();
+            if (gif_)
+                gif_->finish();
+        } catch (...) {
+            const std::lock_guard lock(mutex_);
+            error_ = std::current_exception();
+            changed_.notify_all();
+        }
+    }
+
+    void stop() noexcept {
+        if (!thread_.joinable())
+            return;
+        {
+            const std::lock_guard lock(mutex_);
+            stopping_ = true;
+        }
+        changed_.notify_all();
+        thread_.join();
+    }
+
+    std::unique_ptr<exporter::Mp4Writer> mp4_;
+    std::unique_ptr<exporter::GifWriter> gif_;
+    const std::size_t capacity_;
+    std::mutex mutex_;
+    std::condition_variable changed_;
+    std::deque<Image> queue_;
+    std::vector<Image> spare_;
+    bool closing_ = false, stopping_ = false;
+    std::exception_ptr error_;
+    double busy_ms_ = 0;
+    std::thread thread_;
+};
 
 nlohmann::json pose_json(const fit::Pose& pose) {
     return {{"yaw", pose.yaw_deg}, {"pitch", pose.pitch_deg}, {"roll", pose.roll_deg}};
@@ -289,6 +421,14 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
 
     // 4. Morph and render: the sheet's key frames, then the animation.
     const morph::TextureMorph texture_morph(fused.a, fused.b, uv_marks[0], uv_marks[1]);
+    // The animation's frames pass by at `size` pixels: a texture much larger than the rendered
+    // face only costs morph and upload time, so they get one of about the rendered size.
+    const int animation_texture = animation_texture_size(options);
+    std::optional<morph::TextureMorph> animation_morph;
+    if (animation_texture < options.texture_size && (options.video || options.gif)) {
+        animation_morph.emplace(downscaled(fused.a, animation_texture),
+                                downscaled(fused.b, animation_texture), uv_marks[0], uv_marks[1]);
+    }
     const Mesh& mesh_a = fits[0].mesh;
     const animate::MeshMorph mesh_morph(mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles);
     render::RenderOptions render_options = options.render;
@@ -310,16 +450,18 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
 
     MatrixX3f vertices(mesh_a.vertex_count(), 3), normals(mesh_a.vertex_count(), 3);
     Image morphed(options.texture_size, options.texture_size, 3);
+    Image animation_texture_buffer(animation_texture, animation_texture, 3);
     std::vector<Image> views(options.views.size());
     // One frame at t: mesh, texture, every view.
-    const auto draw = [&](float t, render::Renderer& target) {
+    const auto draw = [&](float t, const morph::TextureMorph& tm, Image& texture,
+                          render::Renderer& target) {
         {
             StageTimer timer(timings.morph);
-            texture_morph.frame(t, morphed);
+            tm.frame(t, texture);
         }
         StageTimer timer(timings.render);
         mesh_morph.evaluate(t, vertices, normals);
-        target.set_texture(morphed);
+        target.set_texture(texture);
         for (std::size_t v = 0; v < options.views.size(); ++v) {
             target.render(vertices, normals, options.views[v], framing, views[v]);
         }
@@ -332,52 +474,20 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     std::vector<Image> key_textures, sheet_rows[2];
     for (int k = 0; k < options.sheet_frames; ++k) {
         key_t[k] = float(k) / float(options.sheet_frames - 1);
-        draw(key_t[k], renderer);
+        draw(key_t[k], texture_morph, morphed, renderer);
         key_textures.push_back(morphed);
         sheet_rows[0].push_back(views[0]);
         if (views.size() > 1)
             sheet_rows[1].push_back(views[1]);
         progress.update(double(++done) / total_frames);
     }
-    {
-        std::unique_ptr<exporter::Mp4Writer> mp4;
-        std::unique_ptr<exporter::GifWriter> gif;
-        const int width = options.size * int(options.views.size());
-        {
-            StageTimer timer(timings.encode);
-            if (options.video)
-                mp4 = std::make_unique<exporter::Mp4Writer>(dir / "morph.mp4", width, options.size,
-                                                            options.fps);
-            if (options.gif)
-                gif = std::make_unique<exporter::GifWriter>(dir / "morph.gif", width, options.size,
-                                                            options.fps);
-        }
-        Image frame;
-        if (mp4 || gif) {
-            for (const float t :
-                 animate::frame_times(options.frames, options.easing, options.ping_pong)) {
-                draw(t, animation_renderer ? *animation_renderer : renderer);
-                StageTimer timer(timings.encode);
-                place_side_by_side(views, frame);
-                if (mp4)
-                    mp4->add(frame);
-                if (gif)
-                    gif->add(frame);
-                progress.update(double(++done) / total_frames);
-            }
-        }
-        StageTimer timer(timings.encode);
-        if (mp4)
-            mp4->finish();
-        if (gif)
-            gif->finish();
-    }
-    progress.end_stage();
 
-    // 5. Everything else into OUT.
-    progress.begin_stage("encode");
-    {
-        StageTimer timer(timings.encode);
+    // 5. Everything else into OUT. The stills (sheet, overlays, GLB, meshes, the viewer's scene)
+    // need nothing more than the key frames: they are written on a thread of their own while the
+    // animation renders, and the animation's frames are encoded on another as they come.
+    double stills_ms = 0;
+    auto stills = std::async(std::launch::async, [&] {
+        StageTimer timer(stills_ms);
         exporter::write_png(dir / "sheet.png",
                             exporter::make_sheet(sheet_rows[0], sheet_rows[1], key_t));
         for (int i = 0; i < 2; ++i) {
@@ -403,7 +513,41 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         write_scene(dir / "viewer",
                     {mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles, mesh_a.uvs, fused.a,
                      fused.b, uv_marks[0], uv_marks[1], framing});
+    });
+    // Whatever happens below, the stills' thread is done with the locals before they go.
+    struct JoinStills {
+        std::future<void>& future;
+        ~JoinStills() {
+            if (future.valid())
+                future.wait();
+        }
+    } join_stills{stills};
+
+    if (options.video || options.gif) {
+        const int width = options.size * int(options.views.size());
+        FrameEncoder encoder(options.video
+                                 ? std::make_unique<exporter::Mp4Writer>(dir / "morph.mp4", width,
+                                                                         options.size, options.fps)
+                                 : nullptr,
+                             options.gif ? std::make_unique<exporter::GifWriter>(
+                                               dir / "morph.gif", width, options.size, options.fps)
+                                         : nullptr);
+        const morph::TextureMorph& tm = animation_morph ? *animation_morph : texture_morph;
+        Image& texture = animation_morph ? animation_texture_buffer : morphed;
+        for (const float t :
+             animate::frame_times(options.frames, options.easing, options.ping_pong)) {
+            draw(t, tm, texture, animation_renderer ? *animation_renderer : renderer);
+            Image frame = encoder.recycled_frame();
+            place_side_by_side(views, frame);
+            encoder.push(std::move(frame));
+            progress.update(double(++done) / total_frames);
+        }
+        timings.encode += encoder.finish();
     }
+    progress.end_stage();
+    progress.begin_stage("encode");
+    stills.get();
+    timings.encode += stills_ms;
     progress.end_stage();
 
     timings.total = ms_since(start);
