@@ -96,11 +96,12 @@ Image noise_texture(int size) {
     return image;
 }
 
-/// range(0): samples, range(1): yaw in degrees.
+/// range(0): samples, range(1): yaw in degrees, range(2): trilinear filtering (mipmaps).
 void BM_RenderFrame(benchmark::State& state) {
     const Scene& s = scene();
     render::RenderOptions options;
     options.samples = static_cast<int>(state.range(0));
+    options.mipmaps = state.range(2) != 0;
     render::Renderer renderer(options);
     renderer.set_topology(s.mesh.triangles, s.mesh.uvs);
     renderer.set_texture(noise_texture(512));
@@ -139,9 +140,11 @@ void BM_SetTexture(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_RenderFrame)
-    ->Args({4, 0})
-    ->Args({4, 60})
-    ->Args({1, 0})
+    ->ArgNames({"samples", "yaw", "mipmaps"})
+    ->Args({4, 0, 1})
+    ->Args({4, 60, 1})
+    ->Args({1, 0, 1})
+    ->Args({1, 0, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_SetTexture)

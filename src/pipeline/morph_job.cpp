@@ -439,9 +439,14 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     render::Renderer renderer(render_options);
     renderer.set_topology(resources.render_triangles(), mesh_a.uvs);
     std::unique_ptr<render::Renderer> animation_renderer;
-    if (options.animation_samples != render_options.samples && (options.video || options.gif)) {
-        render::RenderOptions animation_options = render_options;
-        animation_options.samples = options.animation_samples;
+    // They also do without mipmaps when their texture is no larger than a view (about a texel
+    // per pixel): trilinear filtering costs a third of a frame on llvmpipe.
+    render::RenderOptions animation_options = render_options;
+    animation_options.samples = options.animation_samples;
+    animation_options.mipmaps = render_options.mipmaps && animation_texture > options.size;
+    if ((animation_options.samples != render_options.samples ||
+         animation_options.mipmaps != render_options.mipmaps) &&
+        (options.video || options.gif)) {
         animation_renderer = std::make_unique<render::Renderer>(animation_options);
         animation_renderer->set_topology(resources.render_triangles(), mesh_a.uvs);
     }
