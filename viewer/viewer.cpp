@@ -249,7 +249,10 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
     Window window(options.width, options.height, !screenshot_mode);
 
     render::FaceDrawer drawer;
-    drawer.set_topology(scene.triangles, scene.uvs);
+    // The mouth cap closes the slit between the lips, as in `morph`'s frames.
+    MatrixX3i drawn(scene.triangles.rows() + scene.mouth_cap.rows(), 3);
+    drawn << scene.triangles, scene.mouth_cap;
+    drawer.set_topology(drawn, scene.uvs);
     // Still frames get the renderer's multisampling, frames while playing playback_samples (as
     // `morph` renders its animation frames: multisampling costs several times a frame on
     // llvmpipe).

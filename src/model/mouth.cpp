@@ -122,4 +122,30 @@ MatrixX3i hole_cap(const MatrixX3f& vertices, const MatrixX3i& triangles,
     return out;
 }
 
+std::optional<Eigen::Vector3f> inner_lip_centre(const FaceModel& face) {
+    const MorphableModel& m = face.model;
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+    int count = 0;
+    for (std::size_t k = 0; k < face.landmarks.landmark.size(); ++k) {
+        // Landmark numbers are 0-based here: ibug 61-68 are 60-67.
+        if (face.landmarks.landmark[k] >= 60 && face.landmarks.landmark[k] < 68) {
+            const Eigen::Index v = face.landmarks.vertex[k];
+            sum += Eigen::Vector3f(m.mean(3 * v), m.mean(3 * v + 1), m.mean(3 * v + 2));
+            ++count;
+        }
+    }
+    if (count == 0)
+        return std::nullopt;
+    return sum / float(count);
+}
+
+MatrixX3i mouth_cap(const FaceModel& face) {
+    const std::optional<Eigen::Vector3f> centre = inner_lip_centre(face);
+    if (!centre)
+        return MatrixX3i(0, 3);
+    const MorphableModel& m = face.model;
+    const MatrixX3f mean = Eigen::Map<const MatrixX3f>(m.mean.data(), m.vertex_count(), 3);
+    return hole_cap(mean, m.triangles, *centre);
+}
+
 }  // namespace facetween::model

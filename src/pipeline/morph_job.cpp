@@ -251,7 +251,7 @@ void MorphOptions::validate() const {
 
 struct Resources::Impl {
     landmarks::LandmarkDetector detector;
-    MatrixX3i render_triangles;
+    MatrixX3i render_triangles, mouth_cap;
     model::FaceModel face;
     std::unique_ptr<fit::Fitter> fitter;
     std::mutex mutex;
@@ -263,19 +263,9 @@ Resources::Resources(const fs::path& model_dir, const fit::FitOptions& fit_optio
     : impl_(std::make_unique<Impl>()) {
     impl_->face = model::load_face_model(model::find_model_dir(model_dir));
     impl_->fitter = std::make_unique<fit::Fitter>(impl_->face, fit_options);
-    // The mouth slit is the hole nearest to the inner-lip landmarks (ibug 61-68) of the mean.
     const model::MorphableModel& m = impl_->face.model;
-    const MatrixX3f mean = Eigen::Map<const MatrixX3f>(m.mean.data(), m.vertex_count(), 3);
-    Eigen::Vector3f mouth = Eigen::Vector3f::Zero();
-    int lips = 0;
-    for (std::size_t k = 0; k < impl_->face.landmarks.landmark.size(); ++k) {
-        if (impl_->face.landmarks.landmark[k] >= 60) {
-            mouth += mean.row(impl_->face.landmarks.vertex[k]).transpose();
-            ++lips;
-        }
-    }
-    const MatrixX3i cap =
-        lips > 0 ? model::hole_cap(mean, m.triangles, mouth / float(lips)) : MatrixX3i(0, 3);
+    impl_->mouth_cap = model::mouth_cap(impl_->face);
+    const MatrixX3i& cap = impl_->mouth_cap;
     impl_->render_triangles.resize(m.triangles.rows() + cap.rows(), 3);
     impl_->render_triangles << m.triangles, cap;
 }
@@ -292,6 +282,9 @@ const fit::Fitter& Resources::fitter() const {
 }
 const MatrixX3i& Resources::render_triangles() const {
     return impl_->render_triangles;
+}
+const MatrixX3i& Resources::mouth_cap() const {
+    return impl_->mouth_cap;
 }
 
 const texture::UvRaster& Resources::uv_raster(int size) {
@@ -515,9 +508,9 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         if (options.meshes)
             exporter::write_mesh_sequence(dir, mesh_a, fits[1].mesh.vertices, key_t, key_textures);
         // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
-        write_scene(dir / "viewer",
-                    {mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles, mesh_a.uvs, fused.a,
-                     fused.b, uv_marks[0], uv_marks[1], framing});
+        write_scene(dir / "viewer", {mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles,
+                                     resources.mouth_cap(), mesh_a.uvs, fused.a, fused.b,
+                                     uv_marks[0], uv_marks[1], framing});
     });
     // Whatever happens below, the stills' thread is done with the locals before they go.
     struct JoinStills {

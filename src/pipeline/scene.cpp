@@ -81,11 +81,13 @@ void write_scene(const fs::path& dir, const Scene& scene) {
     write_matrix(dir / "a.bin", scene.a);
     write_matrix(dir / "b.bin", scene.b);
     write_matrix(dir / "triangles.bin", scene.triangles);
+    if (scene.mouth_cap.rows() > 0)
+        write_matrix(dir / "mouth_cap.bin", scene.mouth_cap);
     write_matrix(dir / "uvs.bin", scene.uvs);
     io::save_image(dir / "texture_a.png", scene.texture_a);
     io::save_image(dir / "texture_b.png", scene.texture_b);
     const Eigen::Vector3f& c = scene.framing.center;
-    const nlohmann::json json = {
+    nlohmann::json json = {
         {"version", scene_version},
         {"vertices", n},
         {"triangles", scene.triangles.rows()},
@@ -99,6 +101,10 @@ void write_scene(const fs::path& dir, const Scene& scene) {
         {"uv_landmarks_a", points_json(scene.uv_landmarks_a)},
         {"uv_landmarks_b", points_json(scene.uv_landmarks_b)},
         {"framing", {{"center", {c.x(), c.y(), c.z()}}, {"radius", scene.framing.radius}}}};
+    if (scene.mouth_cap.rows() > 0) {
+        json["mouth_cap_triangles"] = scene.mouth_cap.rows();
+        json["files"]["mouth_cap"] = "mouth_cap.bin";
+    }
     io::write_text_atomic(dir / "scene.json", json.dump(1) + "\n");
 }
 
@@ -106,7 +112,7 @@ Scene read_scene(const fs::path& dir) {
     const fs::path json_path = dir / "scene.json";
     const std::vector<std::uint8_t> text = io::read_file(json_path, 16 << 20);
     Scene scene;
-    long n = 0, f = 0;
+    long n = 0, f = 0, caps = 0;
     try {
         const nlohmann::json json = nlohmann::json::parse(text.begin(), text.end());
         if (json.at("version").get<int>() != scene_version)
@@ -114,7 +120,9 @@ Scene read_scene(const fs::path& dir) {
                  json.at("version").dump(), scene_version);
         n = json.at("vertices").get<long>();
         f = json.at("triangles").get<long>();
-        if (n < 3 || n > max_count || f < 1 || f > max_count)
+        // Scenes without a mouth cap (older ones, models without a slit) have no count.
+        caps = json.value("mouth_cap_triangles", 0L);
+        if (n < 3 || n > max_count || f < 1 || f > max_count || caps < 0 || caps > max_count)
             fail(ErrorKind::input, "{}: {} vertices, {} triangles out of range", json_path.string(),
                  n, f);
         scene.uv_landmarks_a = points_from_json(json.at("uv_landmarks_a"), json_path);
@@ -144,6 +152,14 @@ Scene read_scene(const fs::path& dir) {
     if (scene.triangles.minCoeff() < 0 || scene.triangles.maxCoeff() >= n)
         fail(ErrorKind::input, "{}: a vertex index is outside [0, {})",
              (dir / "triangles.bin").string(), n);
+    if (caps > 0) {
+        scene.mouth_cap = read_matrix<MatrixX3i>(dir / "mouth_cap.bin", caps);
+        if (scene.mouth_cap.minCoeff() < 0 || scene.mouth_cap.maxCoeff() >= n)
+            fail(ErrorKind::input, "{}: a vertex index is outside [0, {})",
+                 (dir / "mouth_cap.bin").string(), n);
+    } else {
+        scene.mouth_cap.resize(0, 3);
+    }
 
     scene.texture_a = io::load_image(dir / "texture_a.png");
     scene.texture_b = io::load_image(dir / "texture_b.png");

@@ -20,17 +20,17 @@ TEST(MouthCap, ClosesTheSlitBetweenTheInnerLips) {
     const model::MorphableModel& m = face.model;
     const MatrixX3f mean = Eigen::Map<const MatrixX3f>(m.mean.data(), m.vertex_count(), 3);
     // The inner-lip landmarks (ibug 61-68) that the model maps to vertices.
-    Eigen::Vector3f mouth = Eigen::Vector3f::Zero();
     std::set<int> lip_vertices;
     for (std::size_t k = 0; k < face.landmarks.landmark.size(); ++k) {
-        if (face.landmarks.landmark[k] >= 60) {
-            mouth += mean.row(face.landmarks.vertex[k]).transpose();
+        if (face.landmarks.landmark[k] >= 60)
             lip_vertices.insert(face.landmarks.vertex[k]);
-        }
     }
     ASSERT_FALSE(lip_vertices.empty());
-    mouth /= float(lip_vertices.size());
-    const MatrixX3i cap = model::hole_cap(mean, m.triangles, mouth);
+    const std::optional<Eigen::Vector3f> centre = model::inner_lip_centre(face);
+    ASSERT_TRUE(centre.has_value());
+    const Eigen::Vector3f mouth = *centre;
+    const MatrixX3i cap = model::mouth_cap(face);
+    EXPECT_EQ(cap, model::hole_cap(mean, m.triangles, mouth));
     std::printf("mouth cap: %ld triangles\n", static_cast<long>(cap.rows()));
     ASSERT_GT(cap.rows(), 4);
     ASSERT_LT(cap.rows(), 200);

@@ -21,6 +21,8 @@ pipeline::Scene small_scene() {
     s.b = s.a * 1.5f;
     s.triangles.resize(4, 3);
     s.triangles << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3;
+    s.mouth_cap.resize(1, 3);
+    s.mouth_cap << 1, 2, 3;
     s.uvs.resize(4, 2);
     s.uvs << 0, 0, 1, 0, 0, 1, 0.5f, 0.5f;
     s.texture_a = Image(16, 16, 3, 10);
@@ -49,6 +51,7 @@ TEST(Scene, RoundTrip) {
     EXPECT_EQ(out.a, in.a);
     EXPECT_EQ(out.b, in.b);
     EXPECT_EQ(out.triangles, in.triangles);
+    EXPECT_EQ(out.mouth_cap, in.mouth_cap);
     EXPECT_EQ(out.uvs, in.uvs);
     EXPECT_EQ(out.texture_a.pixels, in.texture_a.pixels);
     EXPECT_EQ(out.texture_b.pixels, in.texture_b.pixels);
@@ -57,6 +60,13 @@ TEST(Scene, RoundTrip) {
     EXPECT_EQ(out.uv_landmarks_b[1], in.uv_landmarks_b[1]);
     EXPECT_EQ(out.framing.center, in.framing.center);
     EXPECT_EQ(out.framing.radius, in.framing.radius);
+
+    // Without a cap there is no mouth_cap.bin, and the scene reads back with an empty one.
+    pipeline::Scene uncapped = small_scene();
+    uncapped.mouth_cap.resize(0, 3);
+    pipeline::write_scene(dir / "uncapped", uncapped);
+    EXPECT_FALSE(fs::exists(dir / "uncapped" / "mouth_cap.bin"));
+    EXPECT_EQ(pipeline::read_scene(dir / "uncapped").mouth_cap.rows(), 0);
 }
 
 TEST(Scene, RefusesDamagedFolders) {
@@ -65,6 +75,7 @@ TEST(Scene, RefusesDamagedFolders) {
     pipeline::write_scene(v, small_scene());
     const std::string a = test::read_bytes(v / "a.bin");
     const std::string triangles = test::read_bytes(v / "triangles.bin");
+    const std::string cap = test::read_bytes(v / "mouth_cap.bin");
     const std::string json = test::read_bytes(v / "scene.json");
 
     test::write_bytes(v / "a.bin", a.substr(0, a.size() - 4));  // truncated
@@ -76,6 +87,14 @@ TEST(Scene, RefusesDamagedFolders) {
     test::write_bytes(v / "triangles.bin", bad);
     EXPECT_EQ(kind_of_read(v), ErrorKind::input);
     test::write_bytes(v / "triangles.bin", triangles);
+
+    bad = cap;
+    bad[4] = '\x04';  // vertex 4 of 4
+    test::write_bytes(v / "mouth_cap.bin", bad);
+    EXPECT_EQ(kind_of_read(v), ErrorKind::input);
+    fs::remove(v / "mouth_cap.bin");
+    EXPECT_EQ(kind_of_read(v), ErrorKind::input);
+    test::write_bytes(v / "mouth_cap.bin", cap);
 
     test::write_bytes(v / "scene.json", "{\"version\": 1, \"vertices\": 4");  // cut short
     EXPECT_EQ(kind_of_read(v), ErrorKind::input);

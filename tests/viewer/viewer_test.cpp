@@ -76,7 +76,10 @@ Image offscreen_frame(const pipeline::Scene& scene, float t, int size) {
     render::RenderOptions options;
     options.width = options.height = size;
     render::Renderer renderer(options);
-    renderer.set_topology(scene.triangles, scene.uvs);
+    // Drawn as `morph` and the viewer draw it: with the mouth cap.
+    MatrixX3i drawn(scene.triangles.rows() + scene.mouth_cap.rows(), 3);
+    drawn << scene.triangles, scene.mouth_cap;
+    renderer.set_topology(drawn, scene.uvs);
     renderer.set_texture(texture);
     Image frame;
     renderer.render(vertices, normals, render::front_view, scene.framing, frame);
@@ -89,6 +92,8 @@ TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
     EXPECT_EQ(scene.b.rows(), scene.a.rows());
     EXPECT_EQ(scene.uvs.rows(), scene.a.rows());
     EXPECT_GT(scene.triangles.rows(), 6000);
+    // The cap over the mouth slit travels with the scene, so the viewer closes the lips too.
+    EXPECT_GT(scene.mouth_cap.rows(), 4);
     EXPECT_EQ(scene.texture_a.width, 512);
     EXPECT_EQ(scene.uv_landmarks_a.size(), 68u);
     // A smile against a neutral face: the meshes differ, but by a fraction of the face's size.

@@ -1,9 +1,12 @@
 #pragma once
 // Closing the mouth opening of a face model for drawing.
 
+#include <optional>
+
 #include <Eigen/Core>
 
 #include "facetween/core/geometry.hpp"
+#include "facetween/model/face_model.hpp"
 
 namespace facetween::model {
 
@@ -15,5 +18,13 @@ namespace facetween::model {
 /// Returns #C x 3 (empty when no boundary loop other than the mesh's outer border exists).
 MatrixX3i hole_cap(const MatrixX3f& vertices, const MatrixX3i& triangles,
                    const Eigen::Vector3f& point);
+
+/// The centroid, on the mean shape, of the inner-lip landmarks (ibug 61-68) that `face` maps to
+/// vertices; nothing when it maps none.
+std::optional<Eigen::Vector3f> inner_lip_centre(const FaceModel& face);
+
+/// The cap of `face`'s mouth slit: hole_cap on the mean shape at inner_lip_centre (empty when
+/// the model maps no inner-lip landmark or has no hole there).
+MatrixX3i mouth_cap(const FaceModel& face);
 
 }  // namespace facetween::model

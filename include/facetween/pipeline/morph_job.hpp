@@ -70,6 +70,8 @@ public:
     /// The model's triangles plus a cap over the mouth slit (model::hole_cap), for drawing only:
     /// without it the background shows between the lips.
     const MatrixX3i& render_triangles() const;
+    /// The cap alone (the last rows of render_triangles()).
+    const MatrixX3i& mouth_cap() const;
 
 private:
     struct Impl;

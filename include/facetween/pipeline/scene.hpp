@@ -16,12 +16,15 @@ namespace facetween::pipeline {
 
 /// Both ends of one morph. a and b: #V x 3 vertices (model units) of the meshes of photo A and
 /// B on one topology: triangles #F x 3 (0-based, CCW), uvs #V x 2 (image convention, v = 0 at
-/// the top). texture_a / texture_b: the fused RGB textures (square, same size). uv_landmarks_a /
-/// _b: the 68 landmarks of each photo in uv (image convention, [0, 1]), the texture morph's
-/// control points. framing: the camera framing of both meshes (as in the rendered frames).
+/// the top). mouth_cap: triangles drawn over the mouth slit besides `triangles` (drawing only:
+/// normals come from `triangles`; may be empty). texture_a / texture_b: the fused RGB textures
+/// (square, same size). uv_landmarks_a / _b: the 68 landmarks of each photo in uv (image
+/// convention, [0, 1]), the texture morph's control points. framing: the camera framing of both
+/// meshes (as in the rendered frames).
 struct Scene {
     MatrixX3f a, b;
     MatrixX3i triangles;
+    MatrixX3i mouth_cap;
     MatrixX2f uvs;
     Image texture_a, texture_b;
     std::vector<Eigen::Vector2f> uv_landmarks_a, uv_landmarks_b;
@@ -29,8 +32,9 @@ struct Scene {
 };
 
 /// Writes `scene` into folder `dir` (created if missing): scene.json, a.bin, b.bin,
-/// triangles.bin, uvs.bin, texture_a.png, texture_b.png (docs/VIEWER.md). Throws Error(internal)
-/// for inconsistent shapes, Error(output) when a file cannot be written.
+/// triangles.bin, mouth_cap.bin (when there is a cap), uvs.bin, texture_a.png, texture_b.png
+/// (docs/VIEWER.md). Throws Error(internal) for inconsistent shapes, Error(output) when a file
+/// cannot be written.
 void write_scene(const std::filesystem::path& dir, const Scene& scene);
 
 /// Reads the scene written by write_scene. Every count, size and index is checked (the folder
