@@ -1,6 +1,6 @@
 pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil libswscale)
 find_package(TinyGLTF REQUIRED)
 facetween_add_module(export
-  SOURCES gif.cpp gltf.cpp mesh_checks.cpp mesh_sequence.cpp mp4.cpp png.cpp sheet.cpp
+  SOURCES frame_writer.cpp gif.cpp gltf.cpp mesh_checks.cpp mesh_sequence.cpp mp4.cpp png.cpp sheet.cpp
   PUBLIC facetween::core
   PRIVATE facetween::io facetween::model opencv_imgproc opencv_imgcodecs PkgConfig::LIBAV GIF::GIF TinyGLTF::TinyGLTF Threads::Threads)

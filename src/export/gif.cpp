@@ -125,57 +125,28 @@ int write_to_vector(GifFileType* gif, const GifByteType* bytes, int length) {
 }  // namespace
 
 struct GifWriter::State {
-    fs::path path;
-    int width = 0, height = 0, fps = 0;
     bool loop = true;
     GifOptions options;
     std::vector<std::uint8_t> rgb;  // all frames, width * height * 3 bytes each
-    int frames = 0;
-    bool finished = false;
-
-    std::size_t frame_bytes() const { return static_cast<std::size_t>(width) * height * 3; }
 };
 
 GifWriter::GifWriter(const fs::path& path, int width, int height, int fps, bool loop,
                      const GifOptions& options)
-    : state_(std::make_unique<State>()) {
-    if (width < 1 || height < 1 || width > 65535 || height > 65535)
-        fail(ErrorKind::internal, "{}: GIF size {} x {} is outside 1 .. 65535", path.string(),
-             width, height);
-    if (fps < 1 || fps > 100)
-        fail(ErrorKind::internal, "{}: {} frames per second is outside 1 .. 100", path.string(),
-             fps);
-    state_->path = path;
-    state_->width = width;
-    state_->height = height;
-    state_->fps = fps;
+    : FrameWriter(path, width, height, fps, 65535, 100, "GIF"), state_(std::make_unique<State>()) {
     state_->loop = loop;
     state_->options = options;
 }
 
 GifWriter::~GifWriter() = default;
 
-int GifWriter::frame_count() const noexcept {
-    return state_->frames;
-}
-
-void GifWriter::add(const Image& image) {
+void GifWriter::add_frame(const Image& image) {
     State& s = *state_;
-    if (s.finished)
-        fail(ErrorKind::internal, "{}: add() after finish()", s.path.string());
-    if (image.width != s.width || image.height != s.height)
-        fail(ErrorKind::internal, "{}: frame {} is {} x {}, the GIF is {} x {}", s.path.string(),
-             s.frames, image.width, image.height, s.width, s.height);
     const int c = image.channels;
-    if ((c != 1 && c != 3 && c != 4) ||
-        image.pixels.size() != static_cast<std::size_t>(image.width) * image.height * c)
-        fail(ErrorKind::internal, "{}: frame {} has {} channels (expected 1, 3 or 4)",
-             s.path.string(), s.frames, c);
+    const std::size_t n = static_cast<std::size_t>(width()) * height();
     const std::size_t offset = s.rgb.size();
-    s.rgb.resize(offset + s.frame_bytes());
+    s.rgb.resize(offset + n * 3);
     std::uint8_t* out = s.rgb.data() + offset;
     const std::uint8_t* in = image.pixels.data();
-    const std::size_t n = static_cast<std::size_t>(image.width) * image.height;
     if (c == 3) {
         std::memcpy(out, in, n * 3);
     } else {
@@ -185,17 +156,12 @@ void GifWriter::add(const Image& image) {
             out[2] = c == 1 ? in[0] : in[2];
         }
     }
-    ++s.frames;
 }
 
-void GifWriter::finish() {
+void GifWriter::finish_file() {
     State& s = *state_;
-    if (s.finished)
-        return;
-    if (s.frames == 0)
-        fail(ErrorKind::internal, "{}: finish() without any frame", s.path.string());
-    const std::size_t pixels_per_frame = static_cast<std::size_t>(s.width) * s.height;
-    const std::size_t total = pixels_per_frame * s.frames;
+    const std::size_t pixels_per_frame = static_cast<std::size_t>(width()) * height();
+    const std::size_t total = pixels_per_frame * frame_count();
 
     // Palette from an even sample of all pixels.
     Histogram histogram;
@@ -241,7 +207,7 @@ void GifWriter::finish() {
     int error = 0;
     GifFileType* gif = EGifOpen(&bytes, write_to_vector, &error);
     if (!gif)
-        fail(ErrorKind::output, "cannot write {}: {}", s.path.string(), GifErrorString(error));
+        fail(ErrorKind::output, "cannot write {}: {}", path().string(), GifErrorString(error));
     struct Closer {
         GifFileType*& gif;
         ~Closer() {
@@ -253,7 +219,7 @@ void GifWriter::finish() {
     } closer{gif};
     const auto check = [&](int rc, const char* what) {
         if (rc == GIF_ERROR)
-            fail(ErrorKind::output, "cannot write {}: {}: {}", s.path.string(), what,
+            fail(ErrorKind::output, "cannot write {}: {}: {}", path().string(), what,
                  GifErrorString(gif->Error));
     };
 
@@ -262,9 +228,9 @@ void GifWriter::finish() {
         colours[k] = {palette[k][0], palette[k][1], palette[k][2]};
     ColorMapObject* map = GifMakeMapObject(256, colours);
     if (!map)
-        fail(ErrorKind::output, "cannot write {}: out of memory", s.path.string());
+        fail(ErrorKind::output, "cannot write {}: out of memory", path().string());
     EGifSetGifVersion(gif, true);
-    const int screen = EGifPutScreenDesc(gif, s.width, s.height, 8, 0, map);
+    const int screen = EGifPutScreenDesc(gif, width(), height(), 8, 0, map);
     GifFreeMapObject(map);
     check(screen, "screen descriptor");
     if (s.loop) {
@@ -276,33 +242,33 @@ void GifWriter::finish() {
     }
 
     std::vector<std::uint8_t> indices(pixels_per_frame), previous(pixels_per_frame);
-    for (int f = 0; f < s.frames; ++f) {
+    for (int f = 0; f < frame_count(); ++f) {
         const std::uint8_t* frame = s.rgb.data() + pixels_per_frame * 3 * f;
-        for (int y = 0; y < s.height; ++y) {
+        for (int y = 0; y < height(); ++y) {
             const int* row_offset = offset.data() + (y & 7) * 8;
-            const std::uint8_t* p = frame + static_cast<std::size_t>(y) * s.width * 3;
-            std::uint8_t* out = indices.data() + static_cast<std::size_t>(y) * s.width;
-            for (int x = 0; x < s.width; ++x, p += 3) {
+            const std::uint8_t* p = frame + static_cast<std::size_t>(y) * width() * 3;
+            std::uint8_t* out = indices.data() + static_cast<std::size_t>(y) * width();
+            for (int x = 0; x < width(); ++x, p += 3) {
                 const int d = row_offset[x & 7];
                 out[x] = lookup(std::clamp(p[0] + d, 0, 255), std::clamp(p[1] + d, 0, 255),
                                 std::clamp(p[2] + d, 0, 255));
             }
         }
         // The rectangle that changed since the previous frame (the whole first frame).
-        int left = 0, top = 0, right = s.width - 1, bottom = s.height - 1;
+        int left = 0, top = 0, right = width() - 1, bottom = height() - 1;
         if (f > 0) {
-            left = s.width;
-            top = s.height;
+            left = width();
+            top = height();
             right = -1;
             bottom = -1;
-            for (int y = 0; y < s.height; ++y) {
-                const std::uint8_t* a = indices.data() + static_cast<std::size_t>(y) * s.width;
-                const std::uint8_t* b = previous.data() + static_cast<std::size_t>(y) * s.width;
-                if (std::memcmp(a, b, s.width) == 0)
+            for (int y = 0; y < height(); ++y) {
+                const std::uint8_t* a = indices.data() + static_cast<std::size_t>(y) * width();
+                const std::uint8_t* b = previous.data() + static_cast<std::size_t>(y) * width();
+                if (std::memcmp(a, b, width()) == 0)
                     continue;
                 top = std::min(top, y);
                 bottom = y;
-                int x0 = 0, x1 = s.width - 1;
+                int x0 = 0, x1 = width() - 1;
                 while (a[x0] == b[x0])
                     ++x0;
                 while (a[x1] == b[x1])
@@ -314,7 +280,7 @@ void GifWriter::finish() {
                 left = top = right = bottom = 0;  // unchanged: one pixel keeps the delay
         }
         const int delay =
-            static_cast<int>(std::lround(100.0 * (f + 1) / s.fps) - std::lround(100.0 * f / s.fps));
+            static_cast<int>(std::lround(100.0 * (f + 1) / fps()) - std::lround(100.0 * f / fps()));
         GraphicsControlBlock control{};
         control.DisposalMode = DISPOSE_DO_NOT;
         control.UserInputFlag = false;
@@ -328,16 +294,15 @@ void GifWriter::finish() {
         check(EGifPutImageDesc(gif, left, top, w, h, false, nullptr), "image descriptor");
         for (int y = top; y <= bottom; ++y)
             check(
-                EGifPutLine(gif, indices.data() + static_cast<std::size_t>(y) * s.width + left, w),
+                EGifPutLine(gif, indices.data() + static_cast<std::size_t>(y) * width() + left, w),
                 "pixels");
         std::swap(indices, previous);
     }
     const int rc = EGifCloseFile(gif, &error);
     gif = nullptr;
     if (rc == GIF_ERROR)
-        fail(ErrorKind::output, "cannot write {}: {}", s.path.string(), GifErrorString(error));
-    io::write_file_atomic(s.path, bytes);
-    s.finished = true;
+        fail(ErrorKind::output, "cannot write {}: {}", path().string(), GifErrorString(error));
+    io::write_file_atomic(path(), bytes);
     s.rgb.clear();
     s.rgb.shrink_to_fit();
 }

@@ -47,9 +47,7 @@ void quiet_ffmpeg_logs() {
 }  // namespace
 
 struct Mp4Writer::State {
-    fs::path path, temp;
-    int width = 0, height = 0;  // of the frames given to add()
-    int fps = 0;
+    fs::path path, temp;  // path: for messages
     AVFormatContext* format = nullptr;
     AVCodecContext* encoder = nullptr;
     AVStream* stream = nullptr;
@@ -60,7 +58,7 @@ struct Mp4Writer::State {
     std::vector<std::uint8_t> padded;  // frames padded to even size (odd sizes only)
     std::int64_t next_pts = 0;
     bool file_open = false;
-    bool finished = false;
+    bool finished = false;  // renamed into place
 
     ~State() {
         sws_freeContext(sws);
@@ -104,19 +102,11 @@ struct Mp4Writer::State {
 
 Mp4Writer::Mp4Writer(const fs::path& path, int width, int height, int fps,
                      const Mp4Options& options)
-    : state_(std::make_unique<State>()) {
-    if (width < 1 || height < 1 || width > 16384 || height > 16384)
-        fail(ErrorKind::internal, "{}: video size {} x {} is outside 1 .. 16384", path.string(),
-             width, height);
-    if (fps < 1 || fps > 240)
-        fail(ErrorKind::internal, "{}: {} frames per second is outside 1 .. 240", path.string(),
-             fps);
+    : FrameWriter(path, width, height, fps, 16384, 240, "video"),
+      state_(std::make_unique<State>()) {
     quiet_ffmpeg_logs();
     State& s = *state_;
     s.path = path;
-    s.width = width;
-    s.height = height;
-    s.fps = fps;
 
     const AVCodec* codec = avcodec_find_encoder_by_name("libx264");
     if (!codec)
@@ -189,23 +179,8 @@ Mp4Writer::Mp4Writer(const fs::path& path, int width, int height, int fps,
 
 Mp4Writer::~Mp4Writer() = default;
 
-int Mp4Writer::frame_count() const noexcept {
-    return static_cast<int>(state_->next_pts);
-}
-
-void Mp4Writer::add(const Image& image) {
+void Mp4Writer::add_frame(const Image& image) {
     State& s = *state_;
-    if (s.finished)
-        fail(ErrorKind::internal, "{}: add() after finish()", s.path.string());
-    if (image.width != s.width || image.height != s.height)
-        fail(ErrorKind::internal, "{}: frame {} is {} x {}, the video is {} x {}", s.path.string(),
-             s.next_pts, image.width, image.height, s.width, s.height);
-    if ((image.channels != 1 && image.channels != 3 && image.channels != 4) ||
-        image.pixels.size() !=
-            static_cast<std::size_t>(image.width) * image.height * image.channels)
-        fail(ErrorKind::internal, "{}: frame {} has {} channels (expected 1, 3 or 4)",
-             s.path.string(), s.next_pts, image.channels);
-
     const AVPixelFormat source_format = image.channels == 1   ? AV_PIX_FMT_GRAY8
                                         : image.channels == 3 ? AV_PIX_FMT_RGB24
                                                               : AV_PIX_FMT_RGBA;
@@ -241,12 +216,8 @@ void Mp4Writer::add(const Image& image) {
     s.encode(s.frame);
 }
 
-void Mp4Writer::finish() {
+void Mp4Writer::finish_file() {
     State& s = *state_;
-    if (s.finished)
-        return;
-    if (s.next_pts == 0)
-        fail(ErrorKind::internal, "{}: finish() without any frame", s.path.string());
     s.encode(nullptr);
     int rc = av_write_trailer(s.format);
     if (rc < 0)

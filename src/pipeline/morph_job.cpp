@@ -102,13 +102,12 @@ Image downscaled(const Image& image, int size) {
 /// The animation's frames encoded (MP4 and / or GIF) on a thread of their own while the next
 /// ones render, with at most `capacity` frames waiting between the two. An encoder error stops
 /// the producer at its next push() and comes out of push() or finish(); destroying the encoder
-/// without finish() stops the thread and leaves the writers unfinished (their temporary files are
-/// removed).
+/// without finish() stops the thread and leaves the writers unfinished (no file is left).
 class FrameEncoder {
 public:
-    FrameEncoder(std::unique_ptr<exporter::Mp4Writer> mp4, std::unique_ptr<exporter::GifWriter> gif,
-                 std::size_t capacity = 4)
-        : mp4_(std::move(mp4)), gif_(std::move(gif)), capacity_(capacity) {
+    explicit FrameEncoder(std::vector<std::unique_ptr<exporter::FrameWriter>> writers,
+                          std::size_t capacity = 4)
+        : writers_(std::move(writers)), capacity_(capacity) {
         thread_ = std::thread([this] { run(); });
     }
     ~FrameEncoder() { stop(); }
@@ -165,18 +164,14 @@ private:
                 }
                 changed_.notify_all();
                 StageTimer timer(busy_ms_);
-                if (mp4_)
-                    mp4_->add(frame);
-                if (gif_)
-                    gif_->add(frame);
+                for (const auto& writer : writers_)
+                    writer->add(frame);
                 const std::lock_guard lock(mutex_);
                 spare_.push_back(std::move(frame));
             }
             StageTimer timer(busy_ms_);
-            if (mp4_)
-                mp4_->finish();
-            if (gif_)
-                gif_->finish();
+            for (const auto& writer : writers_)
+                writer->finish();
         } catch (...) {
             const std::lock_guard lock(mutex_);
             error_ = std::current_exception();
@@ -195,8 +190,7 @@ private:
         thread_.join();
     }
 
-    std::unique_ptr<exporter::Mp4Writer> mp4_;
-    std::unique_ptr<exporter::GifWriter> gif_;
+    std::vector<std::unique_ptr<exporter::FrameWriter>> writers_;
     const std::size_t capacity_;
     std::mutex mutex_;
     std::condition_variable changed_;
@@ -523,13 +517,14 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
 
     if (options.video || options.gif) {
         const int width = options.size * int(options.views.size());
-        FrameEncoder encoder(options.video
-                                 ? std::make_unique<exporter::Mp4Writer>(dir / "morph.mp4", width,
-                                                                         options.size, options.fps)
-                                 : nullptr,
-                             options.gif ? std::make_unique<exporter::GifWriter>(
-                                               dir / "morph.gif", width, options.size, options.fps)
-                                         : nullptr);
+        std::vector<std::unique_ptr<exporter::FrameWriter>> writers;
+        if (options.video)
+            writers.push_back(std::make_unique<exporter::Mp4Writer>(dir / "morph.mp4", width,
+                                                                    options.size, options.fps));
+        if (options.gif)
+            writers.push_back(std::make_unique<exporter::GifWriter>(dir / "morph.gif", width,
+                                                                    options.size, options.fps));
+        FrameEncoder encoder(std::move(writers));
         const morph::TextureMorph& tm = animation_morph ? *animation_morph : texture_morph;
         Image& texture = animation_morph ? animation_texture_buffer : morphed;
         for (const float t :

@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "facetween/core/image.hpp"
+#include "facetween/export/frame_writer.hpp"
 
 namespace facetween::exporter {
 
@@ -27,30 +28,19 @@ struct GifOptions {
 /// in 1/100 s, rounded so that the total duration stays exact: 30 fps alternates 3 and 4).
 /// With `loop` the file carries the NETSCAPE2.0 extension with loop count 0 (forever).
 /// The palette needs every frame, so frames are kept in memory (RGB, width x height x 3 bytes
-/// each) and everything is written by finish(), atomically (temporary file + rename).
-/// Destroying the writer without finish() writes nothing. One writer is used from one thread at a
-/// time; separate writers may run on separate threads (finish() is the slow call: run it beside
-/// the MP4 encoder).
-class GifWriter {
+/// each) and everything is written by finish() (palette, encoding, the file), atomically
+/// (temporary file + rename): finish() is the slow call, run it beside the MP4 encoder.
+class GifWriter final : public FrameWriter {
 public:
     /// Throws Error(internal) for width / height outside [1, 65535] or fps outside [1, 100].
     GifWriter(const std::filesystem::path& path, int width, int height, int fps, bool loop = true,
               const GifOptions& options = {});
-    ~GifWriter();
-    GifWriter(const GifWriter&) = delete;
-    GifWriter& operator=(const GifWriter&) = delete;
-
-    /// Adds one frame: width x height as given to the constructor, grey, RGB or RGBA (alpha
-    /// ignored). Throws Error(internal) for another size or channel count or after finish().
-    void add(const Image& frame);
-
-    /// Builds the palette, encodes all frames and writes the file. Throws Error(output) naming
-    /// the file when it cannot be written, Error(internal) when no frame was added.
-    void finish();
-
-    int frame_count() const noexcept;
+    ~GifWriter() override;
 
 private:
+    void add_frame(const Image& frame) override;
+    void finish_file() override;
+
     struct State;
     std::unique_ptr<State> state_;
 };

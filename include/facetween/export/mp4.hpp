@@ -7,6 +7,7 @@
 #include <string>
 
 #include "facetween/core/image.hpp"
+#include "facetween/export/frame_writer.hpp"
 
 namespace facetween::exporter {
 
@@ -21,39 +22,26 @@ struct Mp4Options {
 };
 
 /// Writes an MP4 file of H.264 video, yuv420p (BT.601, limited range, as players expect), at
-/// `fps` frames per second; frame k is shown at k / fps seconds.
-/// The video is written to a temporary file beside `path` (`.NAME.tmp-XXXX`); finish() renames
-/// it to `path`. Destroying the writer without a successful finish() removes the temporary
-/// file, so a failed job never leaves a half-written video.
+/// `fps` frames per second; frame k is shown at k / fps seconds. Frames are encoded as they are
+/// added, into a temporary file beside `path` (`.NAME.tmp-XXXX`); finish() flushes the encoder,
+/// writes the index (moov atom first, for streaming) and renames the file to `path`.
+/// Destroying the writer without a successful finish() removes the temporary file, so a failed
+/// job never leaves a half-written video.
 /// Odd width / height: H.264 4:2:0 needs even sizes, so the frames are padded to the next even
 /// size by repeating their last column / row.
-/// One writer is used from one thread at a time; separate writers (an Mp4Writer and a
-/// GifWriter) may run on separate threads at the same time.
-class Mp4Writer {
+class Mp4Writer final : public FrameWriter {
 public:
     /// Opens the encoder and the temporary file. Throws Error(internal) for width / height
     /// outside [1, 16384] or fps outside [1, 240]; Error(output) naming `path` when the file
     /// cannot be created or FFmpeg has no H.264 encoder.
     Mp4Writer(const std::filesystem::path& path, int width, int height, int fps,
               const Mp4Options& options = {});
-    ~Mp4Writer();
-    Mp4Writer(const Mp4Writer&) = delete;
-    Mp4Writer& operator=(const Mp4Writer&) = delete;
-
-    /// Encodes one frame: width x height as given to the constructor, grey, RGB or RGBA (alpha
-    /// ignored). Throws Error(internal) for another size or channel count or after finish(),
-    /// Error(output) naming the file when encoding or writing fails.
-    void add(const Image& frame);
-
-    /// Flushes the encoder, writes the MP4 index (moov atom first, for streaming), closes the
-    /// file and renames it to `path`. Throws Error(output) naming `path` on failure (and removes
-    /// the temporary file), Error(internal) when no frame was added.
-    void finish();
-
-    /// Frames added so far.
-    int frame_count() const noexcept;
+    ~Mp4Writer() override;
 
 private:
+    void add_frame(const Image& frame) override;
+    void finish_file() override;
+
     struct State;
     std::unique_ptr<State> state_;
 };
