@@ -1,5 +1,6 @@
 #include "facetween/render/face_drawer.hpp"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,18 +48,29 @@ void main() {
 }
 )";
 
+/// The info log of a shader (or program) whose `status` query is not GL_TRUE, after deleting
+/// it; nothing when the status is GL_TRUE.
+template <typename GetIv, typename GetLog, typename Delete>
+std::optional<std::string> failure_log(GLuint object, GLenum status, GetIv get_iv, GetLog get_log,
+                                       Delete destroy) {
+    GLint ok = GL_FALSE;
+    get_iv(object, status, &ok);
+    if (ok == GL_TRUE)
+        return std::nullopt;
+    char log[1024] = {};
+    get_log(object, sizeof log, nullptr, log);
+    destroy(object);
+    return std::string(log);
+}
+
 GLuint compile(GLenum type, const char* source) {
     const GLuint shader = glCreateShader(type);
     glShaderSource(shader, 1, &source, nullptr);
     glCompileShader(shader);
-    GLint ok = GL_FALSE;
-    glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
-    if (ok != GL_TRUE) {
-        char log[1024] = {};
-        glGetShaderInfoLog(shader, sizeof log, nullptr, log);
-        glDeleteShader(shader);
+    if (const auto log = failure_log(shader, GL_COMPILE_STATUS, glGetShaderiv, glGetShaderInfoLog,
+                                     glDeleteShader)) {
         fail(ErrorKind::internal, "the {} shader does not compile: {}",
-             type == GL_VERTEX_SHADER ? "vertex" : "fragment", log);
+             type == GL_VERTEX_SHADER ? "vertex" : "fragment", *log);
     }
     return shader;
 }
@@ -78,13 +90,9 @@ GLuint link_program() {
     glLinkProgram(program);
     glDeleteShader(vertex);
     glDeleteShader(fragment);
-    GLint ok = GL_FALSE;
-    glGetProgramiv(program, GL_LINK_STATUS, &ok);
-    if (ok != GL_TRUE) {
-        char log[1024] = {};
-        glGetProgramInfoLog(program, sizeof log, nullptr, log);
-        glDeleteProgram(program);
-        fail(ErrorKind::internal, "the Phong shader program does not link: {}", log);
+    if (const auto log = failure_log(program, GL_LINK_STATUS, glGetProgramiv, glGetProgramInfoLog,
+                                     glDeleteProgram)) {
+        fail(ErrorKind::internal, "the Phong shader program does not link: {}", *log);
     }
     return program;
 }
