@@ -4,6 +4,14 @@
 #include <cmath>
 #include <cstring>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define FACETWEEN_WARP_AVX2 1  // an AVX2 span kernel, chosen at run time where the CPU has it
+#endif
+
 #include <Eigen/LU>
 #include <opencv2/core.hpp>
 
@@ -75,6 +83,259 @@ inline bool before(const Eigen::Vector2f& p, const Eigen::Vector2f& q) {
     return p.y() < q.y() || (p.y() == q.y() && p.x() < q.x());
 }
 
+/// One run of output pixels inside one triangle: where its first pixel samples a and b (16.16
+/// fixed point in the framed buffers) and how far each coordinate moves per pixel.
+struct Span {
+    int ax, ay, bx, by;  // 16.16 fixed point, frame-shifted
+    int step_ax, step_ay, step_bx, step_by;
+};
+
+/// Writes `count` pixels of a span (RGB, from `dst` on): a and b sampled bilinearly, blended
+/// with weight `blend` in [0, 256]; advances `s`. Every sample coordinate must lie in
+/// [0, (width + 1) << 16) x [0, (height + 1) << 16). Writes nothing past the last pixel.
+inline void span_scalar(const std::uint32_t* a, const std::uint32_t* b, int stride, Span& s,
+                        std::uint32_t blend, std::uint8_t* dst, int count) {
+    for (int k = 0; k < count; ++k, dst += 3) {
+        store(dst, lerp_rgbx(sample(a, stride, s.ax, s.ay), sample(b, stride, s.bx, s.by), blend));
+        s.ax += s.step_ax;
+        s.ay += s.step_ay;
+        s.bx += s.step_bx;
+        s.by += s.step_by;
+    }
+}
+
+#if defined(__SSE2__)
+/// Bilinear samples of 4 consecutive span pixels in one image: X, Y hold the 16.16 coordinates
+/// of the 4 pixels. Returns two registers of 16-bit channels (pixels 0-1 and 2-3, RGBX each).
+inline void sample4_sse2(const std::uint32_t* texels, int stride, __m128i X, __m128i Y,
+                         __m128i row_weight, __m128i& c01, __m128i& c23) {
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i low16 = _mm_set1_epi32(0xFFFF);
+    const __m128i frac_mask = _mm_set1_epi32(0xFF);
+    const __m128i full = _mm_set1_epi16(256);
+    const __m128i half = _mm_set1_epi16(128);
+    // Texel offsets y * stride + x through one 16-bit multiply-add per lane.
+    const __m128i xy = _mm_or_si128(_mm_and_si128(_mm_srai_epi32(X, 16), low16),
+                                    _mm_slli_epi32(_mm_srai_epi32(Y, 16), 16));
+    alignas(16) std::int32_t offset[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(offset), _mm_madd_epi16(xy, row_weight));
+    // Fractions (8 bits) broadcast per pixel: [fx0 x4, fx1 x4] and so on.
+    const __m128i f = _mm_packs_epi32(_mm_and_si128(_mm_srli_epi32(X, 8), frac_mask),
+                                      _mm_and_si128(_mm_srli_epi32(Y, 8), frac_mask));
+    const __m128i fx = _mm_unpacklo_epi16(f, f), fy = _mm_unpackhi_epi16(f, f);
+    const __m128i wx[2] = {_mm_unpacklo_epi32(fx, fx), _mm_unpackhi_epi32(fx, fx)};
+    const __m128i wy[2] = {_mm_unpacklo_epi32(fy, fy), _mm_unpackhi_epi32(fy, fy)};
+    __m128i result[2];
+    for (int pair = 0; pair < 2; ++pair) {
+        const std::uint32_t* p0 = texels + offset[2 * pair];
+        const std::uint32_t* p1 = texels + offset[2 * pair + 1];
+        // [left, left', right, right'] of the top and the bottom row, as 32-bit texels.
+        const __m128i top = _mm_shuffle_epi32(
+            _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p0)),
+                               _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p1))),
+            _MM_SHUFFLE(3, 1, 2, 0));
+        const __m128i bottom = _mm_shuffle_epi32(
+            _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p0 + stride)),
+                               _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p1 + stride))),
+            _MM_SHUFFLE(3, 1, 2, 0));
+        const __m128i w = wy[pair], iw = _mm_sub_epi16(full, w);
+        // Vertical, then horizontal: (p * (256 - w) + q * w + 128) >> 8 in 16-bit lanes (no
+        // overflow: at most 255 * 256 + 128).
+        const __m128i left = _mm_srli_epi16(
+            _mm_add_epi16(_mm_add_epi16(_mm_mullo_epi16(_mm_unpacklo_epi8(top, zero), iw),
+                                        _mm_mullo_epi16(_mm_unpacklo_epi8(bottom, zero), w)),
+                          half),
+            8);
+        const __m128i right = _mm_srli_epi16(
+            _mm_add_epi16(_mm_add_epi16(_mm_mullo_epi16(_mm_unpackhi_epi8(top, zero), iw),
+                                        _mm_mullo_epi16(_mm_unpackhi_epi8(bottom, zero), w)),
+                          half),
+            8);
+        const __m128i u = wx[pair], iu = _mm_sub_epi16(full, u);
+        result[pair] = _mm_srli_epi16(
+            _mm_add_epi16(_mm_add_epi16(_mm_mullo_epi16(left, iu), _mm_mullo_epi16(right, u)),
+                          half),
+            8);
+    }
+    c01 = result[0];
+    c23 = result[1];
+}
+
+/// The span in groups of 4 pixels while more than 4 remain (each group writes 4 bytes per pixel,
+/// the 4th byte lands on the next pixel of the span, rewritten later), the rest scalar.
+inline void span_sse2(const std::uint32_t* a, const std::uint32_t* b, int stride, Span& s,
+                      std::uint32_t blend, std::uint8_t* dst, int count) {
+    const __m128i row_weight = _mm_set1_epi32((stride << 16) | 1);
+    const __m128i wb = _mm_set1_epi16(static_cast<short>(blend));
+    const __m128i iwb = _mm_set1_epi16(static_cast<short>(256 - blend));
+    const __m128i half = _mm_set1_epi16(128);
+    auto ramp = [&](int v, int step) {
+        return _mm_setr_epi32(v, v + step, v + 2 * step, v + 3 * step);
+    };
+    __m128i AX = ramp(s.ax, s.step_ax), AY = ramp(s.ay, s.step_ay);
+    __m128i BX = ramp(s.bx, s.step_bx), BY = ramp(s.by, s.step_by);
+    const __m128i step4_ax = _mm_set1_epi32(4 * s.step_ax),
+                  step4_ay = _mm_set1_epi32(4 * s.step_ay);
+    const __m128i step4_bx = _mm_set1_epi32(4 * s.step_bx),
+                  step4_by = _mm_set1_epi32(4 * s.step_by);
+    int k = 0;
+    for (; count - k > 4; k += 4, dst += 12) {
+        __m128i a01, a23, b01, b23;
+        sample4_sse2(a, stride, AX, AY, row_weight, a01, a23);
+        sample4_sse2(b, stride, BX, BY, row_weight, b01, b23);
+        const __m128i c01 = _mm_srli_epi16(
+            _mm_add_epi16(_mm_add_epi16(_mm_mullo_epi16(a01, iwb), _mm_mullo_epi16(b01, wb)), half),
+            8);
+        const __m128i c23 = _mm_srli_epi16(
+            _mm_add_epi16(_mm_add_epi16(_mm_mullo_epi16(a23, iwb), _mm_mullo_epi16(b23, wb)), half),
+            8);
+        const __m128i c = _mm_packus_epi16(c01, c23);
+        const std::uint32_t p0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(c));
+        const std::uint32_t p1 =
+            static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_srli_si128(c, 4)));
+        const std::uint32_t p2 =
+            static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_srli_si128(c, 8)));
+        const std::uint32_t p3 =
+            static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_srli_si128(c, 12)));
+        std::memcpy(dst, &p0, 4);
+        std::memcpy(dst + 3, &p1, 4);
+        std::memcpy(dst + 6, &p2, 4);
+        std::memcpy(dst + 9, &p3, 4);
+        AX = _mm_add_epi32(AX, step4_ax);
+        AY = _mm_add_epi32(AY, step4_ay);
+        BX = _mm_add_epi32(BX, step4_bx);
+        BY = _mm_add_epi32(BY, step4_by);
+    }
+    s.ax += k * s.step_ax;
+    s.ay += k * s.step_ay;
+    s.bx += k * s.step_bx;
+    s.by += k * s.step_by;
+    span_scalar(a, b, stride, s, blend, dst, count - k);
+}
+#endif
+
+#if defined(FACETWEEN_WARP_AVX2)
+/// Two texel pairs (8 bytes each) into one register.
+__attribute__((target("avx2"), always_inline)) inline __m128i load_pair(const std::uint32_t* p,
+                                                                        const std::uint32_t* q) {
+    return _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)),
+                              _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)));
+}
+
+/// Bilinear samples of 4 consecutive span pixels in one image (X, Y: their 16.16 coordinates):
+/// 16-bit RGBX, [p0 p1 | p2 p3].
+__attribute__((target("avx2"), always_inline)) inline __m256i sample4_avx2(
+    const std::uint32_t* texels, int stride, __m128i X, __m128i Y) {
+    const __m128i row_weight = _mm_set1_epi32((stride << 16) | 1);
+    const __m128i low16 = _mm_set1_epi32(0xFFFF);
+    const __m128i frac_mask = _mm_set1_epi32(0xFF);
+    const __m256i zero = _mm256_setzero_si256();
+    const __m256i full = _mm256_set1_epi16(256);
+    const __m256i half = _mm256_set1_epi16(128);
+
+    const __m128i xy = _mm_or_si128(_mm_and_si128(_mm_srai_epi32(X, 16), low16),
+                                    _mm_slli_epi32(_mm_srai_epi32(Y, 16), 16));
+    const __m128i offset = _mm_madd_epi16(xy, row_weight);
+    const std::uint32_t* p0 = texels + _mm_cvtsi128_si32(offset);
+    const std::uint32_t* p1 = texels + _mm_extract_epi32(offset, 1);
+    const std::uint32_t* p2 = texels + _mm_extract_epi32(offset, 2);
+    const std::uint32_t* p3 = texels + _mm_extract_epi32(offset, 3);
+    // Per lane [left, left', right, right'] texels of the top and of the bottom row.
+    const __m256i top = _mm256_shuffle_epi32(
+        _mm256_inserti128_si256(_mm256_castsi128_si256(load_pair(p0, p1)), load_pair(p2, p3), 1),
+        _MM_SHUFFLE(3, 1, 2, 0));
+    const __m256i bottom = _mm256_shuffle_epi32(
+        _mm256_inserti128_si256(_mm256_castsi128_si256(load_pair(p0 + stride, p1 + stride)),
+                                load_pair(p2 + stride, p3 + stride), 1),
+        _MM_SHUFFLE(3, 1, 2, 0));
+    const __m128i f = _mm_packs_epi32(_mm_and_si128(_mm_srli_epi32(X, 8), frac_mask),
+                                      _mm_and_si128(_mm_srli_epi32(Y, 8), frac_mask));
+    const __m128i fx = _mm_unpacklo_epi16(f, f), fy = _mm_unpackhi_epi16(f, f);
+    const __m256i u = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_unpacklo_epi32(fx, fx)),
+                                              _mm_unpackhi_epi32(fx, fx), 1);
+    const __m256i w = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_unpacklo_epi32(fy, fy)),
+                                              _mm_unpackhi_epi32(fy, fy), 1);
+    const __m256i iw = _mm256_sub_epi16(full, w), iu = _mm256_sub_epi16(full, u);
+    const __m256i left = _mm256_srli_epi16(
+        _mm256_add_epi16(
+            _mm256_add_epi16(_mm256_mullo_epi16(_mm256_unpacklo_epi8(top, zero), iw),
+                             _mm256_mullo_epi16(_mm256_unpacklo_epi8(bottom, zero), w)),
+            half),
+        8);
+    const __m256i right = _mm256_srli_epi16(
+        _mm256_add_epi16(
+            _mm256_add_epi16(_mm256_mullo_epi16(_mm256_unpackhi_epi8(top, zero), iw),
+                             _mm256_mullo_epi16(_mm256_unpackhi_epi8(bottom, zero), w)),
+            half),
+        8);
+    return _mm256_srli_epi16(
+        _mm256_add_epi16(
+            _mm256_add_epi16(_mm256_mullo_epi16(left, iu), _mm256_mullo_epi16(right, u)), half),
+        8);
+}
+
+/// The span kernel of span_sse2 with 256-bit registers: the 4 pixels of a group in one register
+/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), so half the arithmetic.
+__attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std::uint32_t* b,
+                                               int stride, Span& s, std::uint32_t blend,
+                                               std::uint8_t* dst, int count) {
+    const __m256i half = _mm256_set1_epi16(128);
+    const __m256i wb = _mm256_set1_epi16(static_cast<short>(blend));
+    const __m256i iwb = _mm256_set1_epi16(static_cast<short>(256 - blend));
+    auto ramp = [](int v, int step) {
+        return _mm_setr_epi32(v, v + step, v + 2 * step, v + 3 * step);
+    };
+    __m128i AX = ramp(s.ax, s.step_ax), AY = ramp(s.ay, s.step_ay);
+    __m128i BX = ramp(s.bx, s.step_bx), BY = ramp(s.by, s.step_by);
+    const __m128i step4_ax = _mm_set1_epi32(4 * s.step_ax);
+    const __m128i step4_ay = _mm_set1_epi32(4 * s.step_ay);
+    const __m128i step4_bx = _mm_set1_epi32(4 * s.step_bx);
+    const __m128i step4_by = _mm_set1_epi32(4 * s.step_by);
+    int k = 0;
+    for (; count - k > 4; k += 4, dst += 12) {
+        const __m256i ca = sample4_avx2(a, stride, AX, AY), cb = sample4_avx2(b, stride, BX, BY);
+        const __m256i c = _mm256_srli_epi16(
+            _mm256_add_epi16(
+                _mm256_add_epi16(_mm256_mullo_epi16(ca, iwb), _mm256_mullo_epi16(cb, wb)), half),
+            8);
+        const __m256i packed = _mm256_packus_epi16(c, c);  // per lane: [p p' p p'] bytes
+        const __m128i low = _mm256_castsi256_si128(packed);
+        const __m128i high = _mm256_extracti128_si256(packed, 1);
+        const std::uint32_t q0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(low));
+        const std::uint32_t q1 = static_cast<std::uint32_t>(_mm_extract_epi32(low, 1));
+        const std::uint32_t q2 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(high));
+        const std::uint32_t q3 = static_cast<std::uint32_t>(_mm_extract_epi32(high, 1));
+        std::memcpy(dst, &q0, 4);
+        std::memcpy(dst + 3, &q1, 4);
+        std::memcpy(dst + 6, &q2, 4);
+        std::memcpy(dst + 9, &q3, 4);
+        AX = _mm_add_epi32(AX, step4_ax);
+        AY = _mm_add_epi32(AY, step4_ay);
+        BX = _mm_add_epi32(BX, step4_bx);
+        BY = _mm_add_epi32(BY, step4_by);
+    }
+    s.ax += k * s.step_ax;
+    s.ay += k * s.step_ay;
+    s.bx += k * s.step_bx;
+    s.by += k * s.step_by;
+    span_scalar(a, b, stride, s, blend, dst, count - k);
+}
+
+bool cpu_has_avx2() {
+    static const bool has = __builtin_cpu_supports("avx2");
+    return has;
+}
+#endif
+
+/// True when the triangle q has positive signed area, clearly away from degenerate (the same
+/// threshold as affine_from, so a positive triangle always gets its maps).
+inline bool positive(const Eigen::Vector2f q[3]) {
+    Eigen::Matrix2f from;
+    from << q[1] - q[0], q[2] - q[0];
+    const float scale = from.cwiseAbs().maxCoeff();
+    return from.determinant() > 1e-6f * scale * scale;
+}
+
 /// The affine map M (2 x 3) with M [q_k; 1] = p_k for the three corners; false if degenerate.
 /// Solved on edge vectors relative to the first corner, so that identical triangles give the
 /// identity to float precision (the morph then returns its input at t = 0 and t = 1).
@@ -130,6 +391,58 @@ PiecewiseAffineMorph::PiecewiseAffineMorph(const Image& a, const Image& b,
     stride_ = width_ + 2;
     a_ = padded_rgbx(a);
     b_ = padded_rgbx(b);
+    fixed_border_ = has_fixed_border();
+}
+
+bool PiecewiseAffineMorph::has_fixed_border() const {
+    // The triangles at the midway positions must all be positive and their outline (edges used
+    // by one triangle only) must run along the image frame [-0.5, width - 0.5] x [-0.5,
+    // height - 0.5] through points that do not move. Then, at any t where every triangle is still
+    // positive, the warp maps the frame onto itself one-to-one (its degree is 1 everywhere and no
+    // triangle counts negatively), so the triangles tile the image and cover every pixel once.
+    if (triangles_.rows() == 0)
+        return false;
+    const float left = -0.5f, top = -0.5f, right = width_ - 0.5f, bottom = height_ - 0.5f;
+    auto on_frame_side = [&](const Eigen::Vector2f& p, const Eigen::Vector2f& q) {
+        return (p.x() == left && q.x() == left) || (p.x() == right && q.x() == right) ||
+               (p.y() == top && q.y() == top) || (p.y() == bottom && q.y() == bottom);
+    };
+    std::vector<std::pair<int, int>> edges;
+    edges.reserve(static_cast<std::size_t>(triangles_.rows()) * 3);
+    double area = 0;
+    for (Eigen::Index f = 0; f < triangles_.rows(); ++f) {
+        Eigen::Vector2f q[3];
+        for (int k = 0; k < 3; ++k) {
+            const int i = triangles_(f, k);
+            q[k] = 0.5f * (points_a_[i] + points_b_[i]);
+        }
+        if (!positive(q))
+            return false;
+        const Eigen::Vector2f e1 = q[1] - q[0], e2 = q[2] - q[0];
+        area += 0.5 * (double(e1.x()) * e2.y() - double(e1.y()) * e2.x());
+        for (int k = 0; k < 3; ++k) {
+            const int i = triangles_(f, k), j = triangles_(f, (k + 1) % 3);
+            edges.emplace_back(std::min(i, j), std::max(i, j));
+        }
+    }
+    std::sort(edges.begin(), edges.end());
+    for (std::size_t e = 0; e < edges.size();) {
+        std::size_t same = e + 1;
+        while (same < edges.size() && edges[same] == edges[e])
+            ++same;
+        if (same - e > 2)
+            return false;  // an edge shared by three triangles: not a planar triangulation
+        if (same - e == 1) {
+            const auto [i, j] = edges[e];
+            if (points_a_[i] != points_b_[i] || points_a_[j] != points_b_[j] ||
+                !on_frame_side(points_a_[i], points_a_[j]))
+                return false;
+        }
+        e = same;
+    }
+    // The outline is on the frame; the triangles fill it exactly once.
+    const double frame_area = double(width_) * height_;
+    return std::abs(area - frame_area) <= 1e-4 * frame_area;
 }
 
 void PiecewiseAffineMorph::frame(float t, Image& out) const {
@@ -138,28 +451,51 @@ void PiecewiseAffineMorph::frame(float t, Image& out) const {
         fail(ErrorKind::usage, "morph: output buffer is {} x {} x {}, expected {} x {} x 3",
              out.width, out.height, out.channels, width_, height_);
     t = std::isfinite(t) ? std::clamp(t, 0.0f, 1.0f) : 0.0f;
+    const bool tiles = tiles_at(t);
     const int bands = (height_ + band_rows - 1) / band_rows;
     cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
         for (int band = range.start; band < range.end; ++band)
-            render_band(t, band * band_rows, std::min(height_, (band + 1) * band_rows), out);
+            render_band(t, tiles, band * band_rows, std::min(height_, (band + 1) * band_rows), out);
     });
 }
 
-void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& out) const {
-    const std::uint32_t blend = static_cast<std::uint32_t>(std::lround(t * 256.0f));
-    // Pixels no triangle covers at this t (where landmarks cross and a triangle folds over) get
-    // the plain cross-fade of the two images instead of black.
-    for (int y = y_begin; y < y_end; ++y) {
-        const std::uint32_t* row_a = a_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
-        const std::uint32_t* row_b = b_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
-        std::uint8_t* dst = out.at(0, y);
-        for (int x = 0; x < width_; ++x, dst += 3)
-            store(dst, lerp_rgbx(row_a[x], row_b[x], blend));
+bool PiecewiseAffineMorph::tiles_at(float t) const {
+    if (!fixed_border_)
+        return false;
+    for (Eigen::Index f = 0; f < triangles_.rows(); ++f) {
+        Eigen::Vector2f q[3];
+        for (int k = 0; k < 3; ++k) {
+            const int i = triangles_(f, k);
+            q[k] = (1.0f - t) * points_a_[i] + t * points_b_[i];
+        }
+        if (!positive(q))
+            return false;
     }
-    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is
-    // safe.
+    return true;
+}
+
+void PiecewiseAffineMorph::render_band(float t, bool tiles, int y_begin, int y_end,
+                                       Image& out) const {
+    const std::uint32_t blend = static_cast<std::uint32_t>(std::lround(t * 256.0f));
+    if (!tiles) {
+        // Some triangle folds over at this t (landmarks cross), so some pixels may be covered by
+        // no triangle: they get the plain cross-fade of the two images instead of black.
+        for (int y = y_begin; y < y_end; ++y) {
+            const std::uint32_t* row_a = a_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
+            const std::uint32_t* row_b = b_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
+            std::uint8_t* dst = out.at(0, y);
+            for (int x = 0; x < width_; ++x, dst += 3)
+                store(dst, lerp_rgbx(row_a[x], row_b[x], blend));
+        }
+    }
+    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
     const int max_x = ((width_ + 1) << 16) - 1, max_y = ((height_ + 1) << 16) - 1;
     constexpr float fixed = 65536.0f;
+    // The SIMD kernels form texel offsets with 16-bit multiplies.
+    [[maybe_unused]] const bool simd = stride_ < 32768 && height_ + 2 < 32768;
+#if defined(FACETWEEN_WARP_AVX2)
+    const bool avx2 = simd && cpu_has_avx2();
+#endif
 
     for (Eigen::Index f = 0; f < triangles_.rows(); ++f) {
         Eigen::Vector2f q[3], pa[3], pb[3];
@@ -180,18 +516,18 @@ void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& o
         if (!affine_from(q, pa, to_a) || !affine_from(q, pb, to_b))
             continue;
 
-        // Sort corners top to bottom (ties by x) so shared edges are evaluated
-        // identically.
+        // Sort corners top to bottom (ties by x) so shared edges are evaluated identically.
         int order[3] = {0, 1, 2};
         std::sort(order, order + 3, [&](int i, int j) { return before(q[i], q[j]); });
         const Eigen::Vector2f& v0 = q[order[0]];
         const Eigen::Vector2f& v1 = q[order[1]];
         const Eigen::Vector2f& v2 = q[order[2]];
 
-        const int step_ax = static_cast<int>(std::lround(to_a(0, 0) * fixed));
-        const int step_ay = static_cast<int>(std::lround(to_a(1, 0) * fixed));
-        const int step_bx = static_cast<int>(std::lround(to_b(0, 0) * fixed));
-        const int step_by = static_cast<int>(std::lround(to_b(1, 0) * fixed));
+        Span span{};
+        span.step_ax = static_cast<int>(std::lround(to_a(0, 0) * fixed));
+        span.step_ay = static_cast<int>(std::lround(to_a(1, 0) * fixed));
+        span.step_bx = static_cast<int>(std::lround(to_b(0, 0) * fixed));
+        span.step_by = static_cast<int>(std::lround(to_b(1, 0) * fixed));
 
         for (int y = row_first; y < row_last; ++y) {
             const float yf = static_cast<float>(y);
@@ -203,44 +539,51 @@ void PiecewiseAffineMorph::render_band(float t, int y_begin, int y_end, Image& o
             if (x_first >= x_last)
                 continue;
             const float xf = static_cast<float>(x_first);
-            int ax = static_cast<int>(
+            span.ax = static_cast<int>(
                 std::lround((to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2) + 1.0f) * fixed));
-            int ay = static_cast<int>(
+            span.ay = static_cast<int>(
                 std::lround((to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2) + 1.0f) * fixed));
-            int bx = static_cast<int>(
+            span.bx = static_cast<int>(
                 std::lround((to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2) + 1.0f) * fixed));
-            int by = static_cast<int>(
+            span.by = static_cast<int>(
                 std::lround((to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2) + 1.0f) * fixed));
             std::uint8_t* dst = out.at(x_first, y);
-            const int n = x_last - x_first - 1;
-            const bool inside = in_range(ax, max_x) && in_range(ay, max_y) && in_range(bx, max_x) &&
-                                in_range(by, max_y) && in_range(ax + n * step_ax, max_x) &&
-                                in_range(ay + n * step_ay, max_y) &&
-                                in_range(bx + n * step_bx, max_x) &&
-                                in_range(by + n * step_by, max_y);
-            if (inside) {  // coordinates are linear along the span: both ends inside =
-                           // all inside
-                for (int x = x_first; x < x_last; ++x) {
-                    store(dst, lerp_rgbx(sample(a_.data(), stride_, ax, ay),
-                                         sample(b_.data(), stride_, bx, by), blend));
-                    dst += 3;
-                    ax += step_ax;
-                    ay += step_ay;
-                    bx += step_bx;
-                    by += step_by;
+            const int count = x_last - x_first, n = count - 1;
+            // Coordinates are linear along the span: both ends inside means all inside.
+            const bool inside = in_range(span.ax, max_x) && in_range(span.ay, max_y) &&
+                                in_range(span.bx, max_x) && in_range(span.by, max_y) &&
+                                in_range(span.ax + n * span.step_ax, max_x) &&
+                                in_range(span.ay + n * span.step_ay, max_y) &&
+                                in_range(span.bx + n * span.step_bx, max_x) &&
+                                in_range(span.by + n * span.step_by, max_y);
+            if (inside) {
+#if defined(FACETWEEN_WARP_AVX2)
+                if (avx2) {
+                    span_avx2(a_.data(), b_.data(), stride_, span, blend, dst, count);
+                    continue;
                 }
+#endif
+#if defined(__SSE2__)
+                if (simd) {
+                    span_sse2(a_.data(), b_.data(), stride_, span, blend, dst, count);
+                    continue;
+                }
+#endif
+                span_scalar(a_.data(), b_.data(), stride_, span, blend, dst, count);
             } else {
                 for (int x = x_first; x < x_last; ++x) {
-                    const std::uint32_t ca = sample(a_.data(), stride_, std::clamp(ax, 0, max_x),
-                                                    std::clamp(ay, 0, max_y));
-                    const std::uint32_t cb = sample(b_.data(), stride_, std::clamp(bx, 0, max_x),
-                                                    std::clamp(by, 0, max_y));
+                    const std::uint32_t ca =
+                        sample(a_.data(), stride_, std::clamp(span.ax, 0, max_x),
+                               std::clamp(span.ay, 0, max_y));
+                    const std::uint32_t cb =
+                        sample(b_.data(), stride_, std::clamp(span.bx, 0, max_x),
+                               std::clamp(span.by, 0, max_y));
                     store(dst, lerp_rgbx(ca, cb, blend));
                     dst += 3;
-                    ax += step_ax;
-                    ay += step_ay;
-                    bx += step_bx;
-                    by += step_by;
+                    span.ax += span.step_ax;
+                    span.ay += span.step_ay;
+                    span.bx += span.step_bx;
+                    span.by += span.step_by;
                 }
             }
         }

@@ -147,12 +147,17 @@ TEST(TextureMorph, CoversEveryTexelAtEveryT) {
     for (std::size_t i = 0; i < moved.size(); ++i)
         moved[i] += Eigen::Vector2f(0.02f * (i % 3), -0.015f * (i % 4));
     const TextureMorph morph(white, white, inner_grid_uv({0, 0}, size), moved);
-    Image out(size, size);
     for (float t : {0.0f, 0.3f, 0.5f, 0.77f, 1.0f}) {
+        Image out(size, size, 3, 0);  // black before every frame: an uncovered texel stays black
         morph.frame(t, out);
         int black = 0;
-        for (std::uint8_t v : out.pixels)
-            black += v < 250;
+        for (std::size_t i = 0; i < out.pixels.size(); ++i)
+            if (out.pixels[i] < 250) {
+                if (black++ < 5)
+                    ADD_FAILURE() << "t = " << t << ": texel " << (i / 3) % size << ", "
+                                  << (i / 3) / size << " channel " << i % 3 << " is "
+                                  << int(out.pixels[i]);
+            }
         EXPECT_EQ(black, 0) << "t = " << t;
     }
 }

@@ -18,7 +18,10 @@ namespace facetween::morph {
 /// `a` and in `b`, both are sampled bilinearly and blended (1 - t, t).
 /// Points are in pixels, 0-based (the centre of the top-left pixel is (0, 0)); for full coverage
 /// the triangulation must cover the whole image at every t (put points on the image border, see
-/// TextureMorph / PhotoMorph). Pixels no triangle covers at some t (a fold-over) get the plain cross-fade.
+/// TextureMorph / PhotoMorph). Pixels no triangle covers at some t (a fold-over) get the plain
+/// cross-fade; that pass over the whole image is skipped when the triangles provably tile it
+/// (their outline runs along the image frame through fixed points and every triangle keeps its
+/// orientation at t).
 /// The constructor precomputes everything that does not depend on t (padded 32-bit copies of
 /// both images); frame() allocates nothing.
 class PiecewiseAffineMorph {
@@ -30,7 +33,8 @@ public:
 
     /// Writes the frame at `t` (clamped to [0, 1]) into `out`, which the caller allocates with
     /// the size of `a` and 3 channels (Error(usage) otherwise). Uses all cores (cv::parallel_for_
-    /// over bands of rows). Safe to call from several threads with different `out`.
+    /// over bands of rows); the per-pixel sampling and blending is SSE2 on x86-64. Safe to call
+    /// from several threads with different `out`.
     void frame(float t, Image& out) const;
 
     int width() const noexcept { return width_; }
@@ -40,7 +44,9 @@ public:
     const MatrixX3i& triangles() const noexcept { return triangles_; }
 
 private:
-    void render_band(float t, int y_begin, int y_end, Image& out) const;
+    bool has_fixed_border() const;
+    bool tiles_at(float t) const;
+    void render_band(float t, bool tiles, int y_begin, int y_end, Image& out) const;
 
     int width_ = 0;
     int height_ = 0;
@@ -50,6 +56,7 @@ private:
     std::vector<Eigen::Vector2f> points_a_;
     std::vector<Eigen::Vector2f> points_b_;
     MatrixX3i triangles_;
+    bool fixed_border_ = false;  // see has_fixed_border(): lets frame() skip the cross-fade pass
 };
 
 }  // namespace facetween::morph
