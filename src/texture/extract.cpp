@@ -2,6 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <limits>
 
 #include <Eigen/Geometry>
@@ -58,12 +63,218 @@ std::vector<float> facing_cosines(const Mesh& mesh, const ScaledOrthoCamera& cam
     return cosines;
 }
 
+/// Linear blend of two RGBX texels with weight w in [0, 256] (two channels per multiply).
+inline std::uint32_t lerp_rgbx(std::uint32_t p, std::uint32_t q, std::uint32_t w) {
+    const std::uint32_t iw = 256 - w;
+    const std::uint32_t rb =
+        (((p & 0x00FF00FFu) * iw + (q & 0x00FF00FFu) * w + 0x00800080u) >> 8) & 0x00FF00FFu;
+    const std::uint32_t gx =
+        ((((p >> 8) & 0x00FF00FFu) * iw + ((q >> 8) & 0x00FF00FFu) * w + 0x00800080u) >> 8) &
+        0x00FF00FFu;
+    return rb | (gx << 8);
+}
+
+/// Bilinear sample of RGBX texels: p[0], p[1] (top), p[stride], p[stride + 1] (bottom), with
+/// weights fx, fy in [0, 256] towards the right and the bottom.
+inline std::uint32_t bilinear_rgbx(const std::uint32_t* p, std::size_t stride, std::uint32_t fx,
+                                   std::uint32_t fy) {
+#if defined(__SSE2__)
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i top =
+        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), zero);
+    const __m128i bottom =
+        _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + stride)), zero);
+    const __m128i wy = _mm_set1_epi16(static_cast<short>(fy));
+    const __m128i iwy = _mm_set1_epi16(static_cast<short>(256 - fy));
+    const __m128i half = _mm_set1_epi16(128);
+    // [left, right] 16-bit after the vertical blend (at most 255 * 256 + 128: no overflow).
+    const __m128i v = _mm_srli_epi16(
+        _mm_add_epi16(_mm_add_epi16(_mm_mullo_epi16(top, iwy), _mm_mullo_epi16(bottom, wy)), half),
+        8);
+    const __m128i wx = _mm_unpacklo_epi64(_mm_set1_epi16(static_cast<short>(256 - fx)),
+                                          _mm_set1_epi16(static_cast<short>(fx)));
+    const __m128i h = _mm_mullo_epi16(v, wx);
+    const __m128i sum =
+        _mm_srli_epi16(_mm_add_epi16(_mm_add_epi16(h, _mm_srli_si128(h, 8)), half), 8);
+    return static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_packus_epi16(sum, sum)));
+#else
+    return lerp_rgbx(lerp_rgbx(p[0], p[1], fx), lerp_rgbx(p[stride], p[stride + 1], fx), fy);
+#endif
+}
+
+/// Per triangle, the plane equations value = a x + b y + c over texel coordinates (x, y) of the
+/// projected x, y, depth and the facing cosine: #F x 12 floats. Built from the mesh's uvs; empty
+/// when the mesh has none or they are not the ones the raster was built from (checked on a
+/// sample of texels against the raster's barycentrics), in which case the caller interpolates
+/// with the barycentrics.
+std::vector<float> texel_planes(const Mesh& mesh, const UvRaster& raster, const Projected& p,
+                                const std::vector<float>& cosines) {
+    if (mesh.uvs.rows() != mesh.vertices.rows() || !mesh.uvs.allFinite())
+        return {};
+    const MatrixX3i& tris = mesh.triangles;
+    const std::size_t count = static_cast<std::size_t>(tris.rows());
+    const float size = static_cast<float>(raster.size);
+    std::vector<float> planes(count * 12, 0.0f);
+    for (std::size_t f = 0; f < count; ++f) {
+        const int v[3] = {tris(f, 0), tris(f, 1), tris(f, 2)};
+        Eigen::Vector2f q[3];
+        for (int k = 0; k < 3; ++k)
+            q[k] = mesh.uvs.row(v[k]).transpose() * size - Eigen::Vector2f::Constant(0.5f);
+        const float area = (q[1].x() - q[0].x()) * (q[2].y() - q[0].y()) -
+                           (q[1].y() - q[0].y()) * (q[2].x() - q[0].x());
+        if (!(std::abs(area) > 1e-12f))
+            continue;  // covers no texel of the raster
+        const float inv = 1.0f / area;
+        // Barycentric weight k = ax_k x + ay_k y + c_k (the raster's scan conversion).
+        float ax[3], ay[3], c[3];
+        for (int k = 0; k < 3; ++k) {
+            const Eigen::Vector2f& s = q[(k + 1) % 3];
+            const Eigen::Vector2f& e = q[(k + 2) % 3];
+            ax[k] = (s.y() - e.y()) * inv;
+            ay[k] = (e.x() - s.x()) * inv;
+            c[k] = (s.x() * e.y() - s.y() * e.x()) * inv;
+        }
+        const std::vector<float>* values[4] = {&p.x, &p.y, &p.z, &cosines};
+        float* out = planes.data() + 12 * f;
+        for (int j = 0; j < 4; ++j) {
+            const std::vector<float>& val = *values[j];
+            for (int k = 0; k < 3; ++k) {
+                const float w = val[static_cast<std::size_t>(v[k])];
+                out[3 * j] += ax[k] * w;
+                out[3 * j + 1] += ay[k] * w;
+                out[3 * j + 2] += c[k] * w;
+            }
+        }
+    }
+    // The uvs must be the raster's: compare with its barycentrics on a sample of face texels.
+    const std::size_t texels = raster.triangle.size();
+    const std::size_t stride = std::max<std::size_t>(1, texels / 257);
+    for (std::size_t i = stride / 2; i < texels; i += stride) {
+        const std::int32_t f = raster.triangle[i];
+        if (f < 0)
+            continue;
+        const float x = static_cast<float>(i % raster.size),
+                    y = static_cast<float>(i / raster.size);
+        const float* e = planes.data() + 12 * static_cast<std::size_t>(f);
+        float from_bary = 0;
+        for (int k = 0; k < 3; ++k)
+            from_bary += raster.bary[3 * i + k] * p.x[static_cast<std::size_t>(tris(f, k))];
+        if (!(std::abs(e[0] * x + e[1] * y + e[2] - from_bary) < 0.05f))
+            return {};
+    }
+    return planes;
+}
+
 void check_mesh(const Mesh& mesh, const char* what) {
     const Eigen::Index n = mesh.vertices.rows();
     if (n == 0 || mesh.triangles.rows() == 0)
         fail(ErrorKind::model, "{}: the mesh is empty", what);
     if (mesh.triangles.minCoeff() < 0 || mesh.triangles.maxCoeff() >= n)
         fail(ErrorKind::model, "{}: a triangle refers to a vertex outside 0..{}", what, n - 1);
+}
+
+/// Everything the per-texel pass reads, as plain values and pointers: sample_rows takes it by
+/// value, so the compiler keeps it in registers instead of reloading it after every byte store.
+struct TexelPass {
+    int size = 0;
+    const std::int32_t* triangle = nullptr;  // the raster's
+    const float* bary = nullptr;
+    const float* planes = nullptr;  // texel_planes(), or nullptr: use bary
+    const int* tris = nullptr;      // #F x 3
+    const float *px = nullptr, *py = nullptr, *pz = nullptr, *cosines = nullptr;
+    const float* depth = nullptr;     // box, bw x bh
+    const float* distance = nullptr;  // box at half size, in half-size pixels
+    std::size_t box_stride = 0, half_stride = 0;
+    int bx0 = 0, by0 = 0, bw = 0, bh = 0;
+    float tolerance = 0, inv_fade = 0;
+    const std::uint32_t* box_rgbx = nullptr;  // the photo over the box, bw x bh, RGBX
+    float max_x = 0, max_y = 0;               // photo width - 1, height - 1
+    std::uint8_t* color = nullptr;            // size x size RGB
+    float* confidence = nullptr;              // size x size
+};
+
+void sample_rows(const TexelPass c, int row_begin, int row_end) {
+    for (int ty = row_begin; ty < row_end; ++ty) {
+        const std::size_t row = static_cast<std::size_t>(ty) * c.size;
+        std::int32_t current = -1;
+        float px = 0, py = 0, pz = 0, facing = 0;
+        float d[4] = {0, 0, 0, 0};  // per-texel steps of px, py, pz, facing along the run
+        for (int tx = 0; tx < c.size; ++tx) {
+            const std::size_t i = row + tx;
+            const std::int32_t f = c.triangle[i];
+            if (f < 0) {
+                current = -1;
+                continue;
+            }
+            if (f != current) {
+                // First texel of a run of one triangle. Position, depth and facing are affine
+                // in the texel coordinates inside a triangle: from its plane equations where
+                // the mesh's uvs are the raster's, else from the raster's barycentrics; then
+                // stepped along the run instead of being gathered per texel.
+                if (c.planes != nullptr) {
+                    const float* e = c.planes + 12 * static_cast<std::size_t>(f);
+                    const float x = static_cast<float>(tx), y = static_cast<float>(ty);
+                    px = e[0] * x + e[1] * y + e[2];
+                    py = e[3] * x + e[4] * y + e[5];
+                    pz = e[6] * x + e[7] * y + e[8];
+                    facing = e[9] * x + e[10] * y + e[11];
+                    d[0] = e[0];
+                    d[1] = e[3];
+                    d[2] = e[6];
+                    d[3] = e[9];
+                } else {
+                    const float* w = c.bary + 3 * i;
+                    const int i0 = c.tris[3 * f], i1 = c.tris[3 * f + 1], i2 = c.tris[3 * f + 2];
+                    px = w[0] * c.px[i0] + w[1] * c.px[i1] + w[2] * c.px[i2];
+                    py = w[0] * c.py[i0] + w[1] * c.py[i1] + w[2] * c.py[i2];
+                    pz = w[0] * c.pz[i0] + w[1] * c.pz[i1] + w[2] * c.pz[i2];
+                    facing = w[0] * c.cosines[i0] + w[1] * c.cosines[i1] + w[2] * c.cosines[i2];
+                    if (tx + 1 < c.size && c.triangle[i + 1] == f) {
+                        const float e0 = w[3] - w[0], e1 = w[4] - w[1], e2 = w[5] - w[2];
+                        d[0] = e0 * c.px[i0] + e1 * c.px[i1] + e2 * c.px[i2];
+                        d[1] = e0 * c.py[i0] + e1 * c.py[i1] + e2 * c.py[i2];
+                        d[2] = e0 * c.pz[i0] + e1 * c.pz[i1] + e2 * c.pz[i2];
+                        d[3] = e0 * c.cosines[i0] + e1 * c.cosines[i1] + e2 * c.cosines[i2];
+                    }
+                }
+                current = f;
+            } else {
+                px += d[0];
+                py += d[1];
+                pz += d[2];
+                facing += d[3];
+            }
+            // Nearest box pixel, clamped so that the lookups below are always valid; the
+            // tests are folded into one branch (visibility changes rarely along a run).
+            const float rx = px - c.bx0 + 0.5f, ry = py - c.by0 + 0.5f;
+            const bool inside = rx >= 1 && ry >= 1 && rx < c.bw - 1 && ry < c.bh - 1;
+            const std::size_t ix =
+                static_cast<std::size_t>(std::clamp(rx, 1.0f, static_cast<float>(c.bw - 2)));
+            const std::size_t iy =
+                static_cast<std::size_t>(std::clamp(ry, 1.0f, static_cast<float>(c.bh - 2)));
+            const bool front = pz >= c.depth[iy * c.box_stride + ix] - c.tolerance;
+            const float fade =
+                std::min(1.0f, c.distance[(iy >> 1) * c.half_stride + (ix >> 1)] * c.inv_fade);
+            const float confidence =
+                facing * fade * fade * (3.0f - 2.0f * fade);  // smoothstep fade
+            if (!(inside & front & (facing > 0) & (confidence > 0)))
+                continue;  // outside the photo, hidden behind other surface, or turned away
+            // Bilinear sample of the photo (its RGBX copy over the box), 8-bit weights.
+            const float sx = std::clamp(px, 0.0f, c.max_x) - c.bx0;
+            const float sy = std::clamp(py, 0.0f, c.max_y) - c.by0;
+            const int x0 = static_cast<int>(sx), y0 = static_cast<int>(sy);  // both >= 0
+            const std::uint32_t fx = std::min(static_cast<std::uint32_t>((sx - x0) * 256.0f), 256u);
+            const std::uint32_t fy = std::min(static_cast<std::uint32_t>((sy - y0) * 256.0f), 256u);
+            const std::uint32_t rgb =
+                bilinear_rgbx(c.box_rgbx + static_cast<std::size_t>(y0) * c.box_stride + x0,
+                              c.box_stride, fx, fy);
+            std::uint8_t* out = c.color + 3 * i;
+            out[0] = static_cast<std::uint8_t>(rgb);
+            out[1] = static_cast<std::uint8_t>(rgb >> 8);
+            out[2] = static_cast<std::uint8_t>(rgb >> 16);
+            c.confidence[i] = confidence;
+        }
+    }
 }
 
 }  // namespace
@@ -151,13 +362,25 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
                                   covered.at<std::uint8_t>(y, x) = 255;
                               });
     }
-    cv::Mat silhouette_distance;
-    cv::distanceTransform(covered, silhouette_distance, cv::DIST_L2, cv::DIST_MASK_3);
+    // Distance to the silhouette at half resolution (a half-size pixel counts as covered when
+    // all four of its pixels are): the fade spans some 20 pixels, so a pixel of error does not
+    // matter, and this is a quarter of the work.
+    const int hw = (bw + 1) / 2, hh = (bh + 1) / 2;
+    cv::Mat covered_half(hh, hw, CV_8U, cv::Scalar(0));
+    for (int y = 0; y + 1 < bh; y += 2) {
+        const std::uint8_t* r0 = covered.ptr<std::uint8_t>(y);
+        const std::uint8_t* r1 = covered.ptr<std::uint8_t>(y + 1);
+        std::uint8_t* out = covered_half.ptr<std::uint8_t>(y / 2);
+        for (int x = 0; x + 1 < bw; x += 2)
+            out[x / 2] = r0[x] & r0[x + 1] & r1[x] & r1[x + 1];
+    }
+    cv::Mat silhouette_distance;  // in half-size pixels
+    cv::distanceTransform(covered_half, silhouette_distance, cv::DIST_L2, cv::DIST_MASK_3);
 
     const std::vector<float> cosines = facing_cosines(fitted, camera);
     const float tolerance = options.depth_tolerance * std::hypot(box_w, box_h);
-    const float inv_fade =
-        options.silhouette_fade > 0 ? 1.0f / (options.silhouette_fade * box_w) : 1e30f;
+    const float inv_fade =  // per half-size pixel of distance
+        options.silhouette_fade > 0 ? 2.0f / (options.silhouette_fade * box_w) : 1e30f;
 
     const int size = raster.size;
     ExtractedTexture result;
@@ -166,56 +389,50 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     const float max_x = photo.width - 1.0f, max_y = photo.height - 1.0f;
     const MatrixX3i& tris = fitted.triangles;
 
-    cv::parallel_for_(cv::Range(0, size), [&](const cv::Range& rows) {
-        for (int ty = rows.start; ty < rows.end; ++ty) {
-            for (int tx = 0; tx < size; ++tx) {
-                const std::size_t i = static_cast<std::size_t>(ty) * size + tx;
-                const std::int32_t f = raster.triangle[i];
-                if (f < 0)
-                    continue;
-                const float b0 = raster.bary[3 * i], b1 = raster.bary[3 * i + 1],
-                            b2 = raster.bary[3 * i + 2];
-                const int i0 = tris(f, 0), i1 = tris(f, 1), i2 = tris(f, 2);
-                const float facing = b0 * cosines[i0] + b1 * cosines[i1] + b2 * cosines[i2];
-                if (facing <= 0)
-                    continue;
-                const float px = b0 * p.x[i0] + b1 * p.x[i1] + b2 * p.x[i2];
-                const float py = b0 * p.y[i0] + b1 * p.y[i1] + b2 * p.y[i2];
-                const float pz = b0 * p.z[i0] + b1 * p.z[i1] + b2 * p.z[i2];
-                const int ix = static_cast<int>(std::lround(px)) - bx0,
-                          iy = static_cast<int>(std::lround(py)) - by0;
-                if (ix < 1 || iy < 1 || ix > bw - 2 || iy > bh - 2)
-                    continue;
-                if (pz < depth.at<float>(iy, ix) - tolerance)
-                    continue;  // hidden behind other surface
-                const float fade = std::min(1.0f, silhouette_distance.at<float>(iy, ix) * inv_fade);
-                const float confidence =
-                    facing * fade * fade * (3.0f - 2.0f * fade);  // smoothstep fade
-                if (confidence <= 0)
-                    continue;
-                // Bilinear sample of the photo.
-                const float sx = std::clamp(px, 0.0f, max_x), sy = std::clamp(py, 0.0f, max_y);
-                const int x0 =
-                    std::min(static_cast<int>(sx), photo.width - 2 < 0 ? 0 : photo.width - 2);
-                const int y0 =
-                    std::min(static_cast<int>(sy), photo.height - 2 < 0 ? 0 : photo.height - 2);
-                const int x1 = std::min(x0 + 1, photo.width - 1),
-                          y1 = std::min(y0 + 1, photo.height - 1);
-                const float fx = sx - x0, fy = sy - y0;
-                const std::uint8_t* c00 = photo.at(x0, y0);
-                const std::uint8_t* c01 = photo.at(x1, y0);
-                const std::uint8_t* c10 = photo.at(x0, y1);
-                const std::uint8_t* c11 = photo.at(x1, y1);
-                std::uint8_t* out = result.color.at(tx, ty);
-                for (int c = 0; c < 3; ++c) {
-                    const float top = c00[c] + fx * (c01[c] - c00[c]);
-                    const float bottom = c10[c] + fx * (c11[c] - c10[c]);
-                    out[c] = static_cast<std::uint8_t>(top + fy * (bottom - top) + 0.5f);
-                }
-                result.confidence[i] = confidence;
-            }
+    const std::vector<float> planes = texel_planes(fitted, raster, p, cosines);
+    const float* depth_data = depth.ptr<float>();
+    const float* distance_data = silhouette_distance.ptr<float>();
+    const std::size_t box_stride = static_cast<std::size_t>(bw);
+    const std::size_t half_stride = static_cast<std::size_t>(hw);
+    // The photo over the box as RGBX (edge pixels repeated outside the photo): texels inside the
+    // box sample it bilinearly with aligned 32-bit loads and no clamping.
+    std::vector<std::uint32_t> box_rgbx(static_cast<std::size_t>(bw) * bh);
+    for (int y = 0; y < bh; ++y) {
+        const std::uint8_t* src = photo.at(0, std::clamp(by0 + y, 0, photo.height - 1));
+        std::uint32_t* dst = box_rgbx.data() + static_cast<std::size_t>(y) * bw;
+        for (int x = 0; x < bw; ++x) {
+            const std::uint8_t* q = src + 3 * std::clamp(bx0 + x, 0, photo.width - 1);
+            dst[x] = std::uint32_t(q[0]) | (std::uint32_t(q[1]) << 8) | (std::uint32_t(q[2]) << 16);
         }
-    });
+    }
+
+    TexelPass pass;
+    pass.size = size;
+    pass.triangle = raster.triangle.data();
+    pass.bary = raster.bary.data();
+    pass.planes = planes.empty() ? nullptr : planes.data();
+    pass.tris = tris.data();
+    pass.px = p.x.data();
+    pass.py = p.y.data();
+    pass.pz = p.z.data();
+    pass.cosines = cosines.data();
+    pass.depth = depth_data;
+    pass.distance = distance_data;
+    pass.box_stride = box_stride;
+    pass.half_stride = half_stride;
+    pass.bx0 = bx0;
+    pass.by0 = by0;
+    pass.bw = bw;
+    pass.bh = bh;
+    pass.tolerance = tolerance;
+    pass.inv_fade = inv_fade;
+    pass.box_rgbx = box_rgbx.data();
+    pass.max_x = max_x;
+    pass.max_y = max_y;
+    pass.color = result.color.pixels.data();
+    pass.confidence = result.confidence.data();
+    cv::parallel_for_(cv::Range(0, size),
+                      [&](const cv::Range& rows) { sample_rows(pass, rows.start, rows.end); });
     return result;
 }
 

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <numeric>
+#include <utility>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -42,6 +44,229 @@ void sample_weighted(const std::vector<float>& premultiplied, const std::vector<
     }
 }
 
+/// The weights of this photo's and the other photo's sample at one texel (see FuseOptions).
+inline std::pair<float, float> photo_weights(float own, float other, float inv_full) {
+    const float w_own = std::min(1.0f, own * inv_full);
+    return {w_own, (1.0f - w_own) * std::min(1.0f, other * inv_full)};
+}
+
+inline std::uint8_t to_byte(float v) {
+    return static_cast<std::uint8_t>(std::clamp(v + 0.5f, 0.0f, 255.0f));
+}
+
+/// Weight with which a face texel keeps its own (photo or mirrored) colour in the hole filling:
+/// 1 from inpaint_below up, ramping smoothly to 0 below (so that filled regions blend into seen
+/// ones without a seam); 0 outside the face.
+inline float keep_weight(float w, bool face, float inpaint_below) {
+    if (!face)
+        return 0.0f;
+    if (inpaint_below <= 0 || w >= inpaint_below)
+        return 1.0f;
+    const float s = std::max(0.0f, w / inpaint_below);
+    return s * s * (3.0f - 2.0f * s);
+}
+
+/// One level of the pull-push pyramid: premultiplied RGB and weight per texel, n x n.
+struct Level {
+    int n = 0;
+    std::vector<float> rgbw;  // n * n * 4
+};
+
+/// Pull: each coarse texel sums its (up to) 2 x 2 children; the sum of weights is clipped to 1
+/// and the colour renormalised, so a coarse texel with any fully known child is fully known.
+void pull(const Level& fine, Level& coarse) {
+    coarse.n = (fine.n + 1) / 2;
+    coarse.rgbw.assign(static_cast<std::size_t>(coarse.n) * coarse.n * 4, 0.0f);
+    for (int y = 0; y < coarse.n; ++y)
+        for (int x = 0; x < coarse.n; ++x) {
+            float sum[4] = {0, 0, 0, 0};
+            for (int dy = 0; dy < 2; ++dy)
+                for (int dx = 0; dx < 2; ++dx) {
+                    const int fx = 2 * x + dx, fy = 2 * y + dy;
+                    if (fx >= fine.n || fy >= fine.n)
+                        continue;
+                    const float* c =
+                        fine.rgbw.data() + 4 * (static_cast<std::size_t>(fy) * fine.n + fx);
+                    for (int k = 0; k < 4; ++k)
+                        sum[k] += c[k];
+                }
+            float* out = coarse.rgbw.data() + 4 * (static_cast<std::size_t>(y) * coarse.n + x);
+            if (sum[3] > 1.0f) {
+                const float scale = 1.0f / sum[3];
+                for (int k = 0; k < 4; ++k)
+                    out[k] = sum[k] * scale;
+            } else {
+                std::copy_n(sum, 4, out);
+            }
+        }
+}
+
+/// The colour of `coarse` (already complete: weight 1 everywhere) at fine texel (x, y) of a
+/// level twice its size, bilinearly (texel centres: fine x maps to coarse (x + 0.5) / 2 - 0.5).
+inline void upsample(const Level& coarse, int x, int y, float rgb[3]) {
+    const float cx = std::clamp((x + 0.5f) * 0.5f - 0.5f, 0.0f, coarse.n - 1.0f);
+    const float cy = std::clamp((y + 0.5f) * 0.5f - 0.5f, 0.0f, coarse.n - 1.0f);
+    const int x0 = std::min(static_cast<int>(cx), std::max(0, coarse.n - 2));
+    const int y0 = std::min(static_cast<int>(cy), std::max(0, coarse.n - 2));
+    const int x1 = std::min(x0 + 1, coarse.n - 1), y1 = std::min(y0 + 1, coarse.n - 1);
+    const float fx = cx - x0, fy = cy - y0;
+    const float k[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+    const std::size_t at[4] = {
+        static_cast<std::size_t>(y0) * coarse.n + x0, static_cast<std::size_t>(y0) * coarse.n + x1,
+        static_cast<std::size_t>(y1) * coarse.n + x0, static_cast<std::size_t>(y1) * coarse.n + x1};
+    rgb[0] = rgb[1] = rgb[2] = 0;
+    for (int n = 0; n < 4; ++n)
+        for (int c = 0; c < 3; ++c)
+            rgb[c] += k[n] * coarse.rgbw[4 * at[n] + c];
+}
+
+/// Push: completes `fine` from the complete coarser level: colour = w c + (1 - w) up(coarse).
+void push(const Level& coarse, Level& fine) {
+    for (int y = 0; y < fine.n; ++y)
+        for (int x = 0; x < fine.n; ++x) {
+            float* c = fine.rgbw.data() + 4 * (static_cast<std::size_t>(y) * fine.n + x);
+            const float w = std::min(1.0f, c[3]);
+            if (w >= 1.0f) {
+                const float scale = 1.0f / c[3];
+                for (int k = 0; k < 3; ++k)
+                    c[k] *= scale;
+            } else {
+                float up[3];
+                upsample(coarse, x, y, up);
+                for (int k = 0; k < 3; ++k)
+                    c[k] = c[k] + (1.0f - w) * up[k];
+            }
+            c[3] = 1.0f;
+        }
+}
+
+/// Hole filling by a pull-push pyramid (Gortler et al., The Lumigraph, 1996): the known colours
+/// are averaged down to 1 x 1, then every level fills what it does not know from the bilinear
+/// upsampling of the level below. Known face texels keep their colour; weak ones blend into the
+/// fill; the result is smooth across hole borders. Linear in the texel count.
+Image pull_push_fill(const std::vector<float>& colour, const std::vector<float>& weight,
+                     const UvRaster& raster, const FuseOptions& options) {
+    const int size = raster.size;
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    // Level 0 stays implicit (colour + keep weight); level 1 is pulled from it directly.
+    std::vector<float> keep(texels);
+    for (std::size_t i = 0; i < texels; ++i)
+        keep[i] = keep_weight(weight[i], raster.triangle[i] >= 0, options.inpaint_below);
+    std::vector<Level> levels(1);
+    Level& first = levels[0];
+    first.n = (size + 1) / 2;
+    first.rgbw.assign(static_cast<std::size_t>(first.n) * first.n * 4, 0.0f);
+    for (int y = 0; y < size; ++y) {
+        float* row = first.rgbw.data() + 4 * static_cast<std::size_t>(y / 2) * first.n;
+        for (int x = 0; x < size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * size + x;
+            const float w = keep[i];
+            if (w <= 0)
+                continue;
+            float* c = row + 4 * (x / 2);
+            for (int k = 0; k < 3; ++k)
+                c[k] += w * colour[3 * i + k];
+            c[3] += w;
+        }
+    }
+    for (std::size_t i = 0; i < first.rgbw.size(); i += 4)
+        if (first.rgbw[i + 3] > 1.0f) {
+            const float scale = 1.0f / first.rgbw[i + 3];
+            for (int k = 0; k < 4; ++k)
+                first.rgbw[i + k] *= scale;
+        }
+    while (levels.back().n > 1) {
+        Level coarse;
+        pull(levels.back(), coarse);
+        levels.push_back(std::move(coarse));
+    }
+    // The 1 x 1 level is the weighted mean of all known colours: complete it, then push up.
+    {
+        float* c = levels.back().rgbw.data();
+        if (c[3] > 0)
+            for (int k = 0; k < 3; ++k)
+                c[k] /= c[3];
+        c[3] = 1.0f;
+    }
+    for (std::size_t l = levels.size() - 1; l-- > 0;)
+        push(levels[l + 1], levels[l]);
+
+    Image result(size, size, 3, 0);
+    cv::parallel_for_(cv::Range(0, size), [&](const cv::Range& rows) {
+        for (int y = rows.start; y < rows.end; ++y)
+            for (int x = 0; x < size; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * size + x;
+                const float w = keep[i];
+                float rgb[3] = {colour[3 * i], colour[3 * i + 1], colour[3 * i + 2]};
+                if (w < 1.0f) {
+                    float up[3];
+                    upsample(levels[0], x, y, up);
+                    for (int k = 0; k < 3; ++k)
+                        rgb[k] = w * rgb[k] + (1.0f - w) * up[k];
+                }
+                std::uint8_t* out = result.pixels.data() + 3 * i;
+                for (int k = 0; k < 3; ++k)
+                    out[k] = to_byte(rgb[k]);
+            }
+    });
+    return result;
+}
+
+/// The former hole filling: nearest valid colour everywhere (distance transform with labels),
+/// then OpenCV's Telea inpainting of the face's holes. Kept as an option (HoleFill::telea).
+Image telea_fill(const std::vector<float>& mirrored, const std::vector<float>& weight2,
+                 const UvRaster& raster, const FuseOptions& options) {
+    const int size = raster.size;
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    cv::Mat invalid(size, size, CV_8U);
+    std::int64_t holes = 0;
+    for (std::size_t i = 0; i < texels; ++i) {
+        const bool valid = raster.triangle[i] >= 0 && weight2[i] >= options.inpaint_below;
+        invalid.data[i] = valid ? 0 : 255;  // distanceTransform measures to the zeros
+        holes += raster.triangle[i] >= 0 && !valid;
+    }
+    const std::int64_t valid_count =
+        std::count_if(invalid.data, invalid.data + texels, [](std::uint8_t v) { return v == 0; });
+    cv::Mat distance, labels;
+    cv::distanceTransform(invalid, distance, labels, cv::DIST_L2, cv::DIST_MASK_3,
+                          cv::DIST_LABEL_PIXEL);
+    std::vector<std::int32_t> texel_of_label(static_cast<std::size_t>(valid_count) + 1, 0);
+    for (std::size_t i = 0; i < texels; ++i)
+        if (invalid.data[i] == 0) {
+            const std::int32_t label = labels.ptr<std::int32_t>()[i];
+            if (label >= 0 && static_cast<std::size_t>(label) < texel_of_label.size())
+                texel_of_label[static_cast<std::size_t>(label)] = static_cast<std::int32_t>(i);
+        }
+    Image result(size, size, 3, 0);
+    for (std::size_t i = 0; i < texels; ++i) {
+        const std::size_t from =
+            invalid.data[i] == 0
+                ? i
+                : static_cast<std::size_t>(texel_of_label[static_cast<std::size_t>(
+                      std::clamp<std::int32_t>(labels.ptr<std::int32_t>()[i], 0,
+                                               static_cast<std::int32_t>(valid_count)))]);
+        for (int c = 0; c < 3; ++c)
+            result.pixels[3 * i + c] = to_byte(mirrored[3 * from + c]);
+    }
+    if (holes > 0) {
+        cv::Mat mask(size, size, CV_8U, cv::Scalar(0));
+        for (std::size_t i = 0; i < texels; ++i)
+            mask.data[i] = raster.triangle[i] >= 0 && invalid.data[i] != 0 ? 255 : 0;
+        const int radius = std::max(1, options.inpaint_radius * size / 1024);
+        cv::Rect box = cv::boundingRect(mask);
+        box.x -= 2 * radius;
+        box.y -= 2 * radius;
+        box.width += 4 * radius;
+        box.height += 4 * radius;
+        box &= cv::Rect(0, 0, size, size);
+        cv::Mat color = io::mat_view(result);
+        cv::Mat patch;
+        cv::inpaint(color(box), mask(box), patch, radius, cv::INPAINT_TELEA);
+        patch.copyTo(color(box), mask(box));
+    }
+    return result;
+}
+
 Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, const UvRaster& raster,
                 const std::vector<int>& symmetry, const Mesh& mesh, const FuseOptions& options) {
     const int size = raster.size;
@@ -54,8 +279,8 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
     for (std::size_t i = 0; i < texels; ++i) {
         if (raster.triangle[i] < 0)
             continue;
-        const float w_own = std::min(1.0f, own.confidence[i] * inv_full);
-        const float w_other = (1.0f - w_own) * std::min(1.0f, other.confidence[i] * inv_full);
+        const auto [w_own, w_other] =
+            photo_weights(own.confidence[i], other.confidence[i], inv_full);
         const float w = w_own + w_other;
         if (w <= 0)
             continue;
@@ -97,62 +322,23 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         weight2[i] = w;
     }
 
-    // 3. Nearest valid colour everywhere else (also outside the face, so that texture filtering
-    //    at the UV border and the inpainting below never see black), then inpainting of the
-    //    face's remaining holes.
-    cv::Mat invalid(size, size, CV_8U);
-    std::int64_t holes = 0;
+    // 3. Holes: face texels whose photo + mirror weight stays below inpaint_below, and (for
+    //    texture filtering at the UV border) everything outside the face.
+    std::int64_t holes = 0, valid_count = 0;
     for (std::size_t i = 0; i < texels; ++i) {
-        const bool valid = raster.triangle[i] >= 0 && weight2[i] >= options.inpaint_below;
-        invalid.data[i] =
-            valid ? 255 : 0;  // distanceTransform measures to the zeros: the valid texels
-        holes += raster.triangle[i] >= 0 && !valid;
+        const bool face = raster.triangle[i] >= 0;
+        const bool valid = face && weight2[i] >= options.inpaint_below;
+        holes += face && !valid;
+        valid_count += valid;
     }
-    Filled result;
-    result.color = Image(size, size, 3, 0);
-    const std::int64_t valid_count =
-        std::count_if(invalid.data, invalid.data + texels, [](std::uint8_t v) { return v == 255; });
     if (valid_count == 0)
         fail(ErrorKind::input,
              "texture fusion: neither photo nor its mirror gives any texel of the face");
-    cv::bitwise_not(invalid, invalid);  // now 0 = valid
-    cv::Mat distance, labels;
-    cv::distanceTransform(invalid, distance, labels, cv::DIST_L2, cv::DIST_MASK_3,
-                          cv::DIST_LABEL_PIXEL);
-    std::vector<std::int32_t> texel_of_label(static_cast<std::size_t>(valid_count) + 1, 0);
-    for (std::size_t i = 0; i < texels; ++i)
-        if (invalid.data[i] == 0) {
-            const std::int32_t label = labels.ptr<std::int32_t>()[i];
-            if (label >= 0 && static_cast<std::size_t>(label) < texel_of_label.size())
-                texel_of_label[static_cast<std::size_t>(label)] = static_cast<std::int32_t>(i);
-        }
-    for (std::size_t i = 0; i < texels; ++i) {
-        const std::size_t from =
-            invalid.data[i] == 0
-                ? i
-                : static_cast<std::size_t>(texel_of_label[static_cast<std::size_t>(
-                      std::clamp<std::int32_t>(labels.ptr<std::int32_t>()[i], 0,
-                                               static_cast<std::int32_t>(valid_count)))]);
-        for (int c = 0; c < 3; ++c)
-            result.color.pixels[3 * i + c] =
-                static_cast<std::uint8_t>(std::clamp(mirrored[3 * from + c] + 0.5f, 0.0f, 255.0f));
-    }
-    if (holes > 0) {
-        cv::Mat mask(size, size, CV_8U, cv::Scalar(0));
-        for (std::size_t i = 0; i < texels; ++i)
-            mask.data[i] = raster.triangle[i] >= 0 && invalid.data[i] != 0 ? 255 : 0;
-        const int radius = std::max(1, options.inpaint_radius * size / 1024);
-        cv::Rect box = cv::boundingRect(mask);
-        box.x -= 2 * radius;
-        box.y -= 2 * radius;
-        box.width += 4 * radius;
-        box.height += 4 * radius;
-        box &= cv::Rect(0, 0, size, size);
-        cv::Mat color = io::mat_view(result.color);
-        cv::Mat patch;
-        cv::inpaint(color(box), mask(box), patch, radius, cv::INPAINT_TELEA);
-        patch.copyTo(color(box), mask(box));
-    }
+    Filled result;
+    if (options.hole_fill == HoleFill::pull_push)
+        result.color = pull_push_fill(mirrored, weight2, raster, options);
+    else
+        result.color = telea_fill(mirrored, weight2, raster, options);
     if (!options.fill_outside)
         for (std::size_t i = 0; i < texels; ++i)
             if (raster.triangle[i] < 0)
@@ -215,6 +401,22 @@ std::vector<int> build_symmetry_map(const Mesh& mean_shape) {
     return mirror;
 }
 
+std::vector<float> photo_weight(const ExtractedTexture& own, const ExtractedTexture& other,
+                                const UvRaster& raster, const FuseOptions& options) {
+    options.validate();
+    check_texture(own, raster.size, "own");
+    check_texture(other, raster.size, "other");
+    const float inv_full = 1.0f / options.full_confidence;
+    std::vector<float> weight(raster.triangle.size(), 0.0f);
+    for (std::size_t i = 0; i < weight.size(); ++i)
+        if (raster.triangle[i] >= 0) {
+            const auto [w_own, w_other] =
+                photo_weights(own.confidence[i], other.confidence[i], inv_full);
+            weight[i] = w_own + w_other;
+        }
+    return weight;
+}
+
 void FuseOptions::validate() const {
     if (!(full_confidence > 0 && full_confidence <= 1))
         fail(ErrorKind::usage, "texture fusion: full_confidence {} is outside (0, 1]",
@@ -246,8 +448,24 @@ FusedTextures fuse_textures(const ExtractedTexture& a, const ExtractedTexture& b
             fail(ErrorKind::usage, "texture fusion: the symmetry map refers to vertex {}", s);
 
     FusedTextures result;
-    Filled fa = fill_one(a, b, raster, symmetry, mesh, options);
-    Filled fb = fill_one(b, a, raster, symmetry, mesh, options);
+    // The two textures are independent: one per core (exceptions carried out of the workers).
+    Filled filled[2];
+    std::exception_ptr error[2];
+    cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) {
+            try {
+                filled[k] = k == 0 ? fill_one(a, b, raster, symmetry, mesh, options)
+                                   : fill_one(b, a, raster, symmetry, mesh, options);
+            } catch (...) {
+                error[k] = std::current_exception();
+            }
+        }
+    });
+    for (const std::exception_ptr& e : error)
+        if (e)
+            std::rethrow_exception(e);
+    Filled& fa = filled[0];
+    Filled& fb = filled[1];
     result.a = std::move(fa.color);
     result.b = std::move(fb.color);
     result.coverage_a = fa.coverage;

@@ -4,8 +4,10 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <numbers>
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include "facetween/fit/fit.hpp"
@@ -68,6 +70,64 @@ Eigen::Vector3d seen_mean(const Image& texture, const std::vector<float>& confid
     return n > 0 ? Eigen::Vector3d(sum / n) : sum;
 }
 
+/// Per face texel, the angle in degrees between the mean face's surface normal (interpolated
+/// vertex normals) and the frontal view direction (+z, towards the camera of a frontal photo).
+const std::vector<float>& frontal_angle() {
+    static const std::vector<float> angles = [] {
+        const Shared& s = shared();
+        MatrixX3f normals = MatrixX3f::Zero(s.mean.vertices.rows(), 3);
+        for (Eigen::Index f = 0; f < s.mean.triangles.rows(); ++f) {
+            const Eigen::Vector3f v0 = s.mean.vertices.row(s.mean.triangles(f, 0)).transpose();
+            const Eigen::Vector3f v1 = s.mean.vertices.row(s.mean.triangles(f, 1)).transpose();
+            const Eigen::Vector3f v2 = s.mean.vertices.row(s.mean.triangles(f, 2)).transpose();
+            const Eigen::Vector3f n = (v1 - v0).cross(v2 - v0);
+            for (int k = 0; k < 3; ++k)
+                normals.row(s.mean.triangles(f, k)) += n.transpose();
+        }
+        std::vector<float> result(s.raster.triangle.size(), -1.0f);
+        for (std::size_t i = 0; i < result.size(); ++i) {
+            const int f = s.raster.triangle[i];
+            if (f < 0)
+                continue;
+            Eigen::Vector3f n = Eigen::Vector3f::Zero();
+            for (int k = 0; k < 3; ++k)
+                n += s.raster.bary[3 * i + k] * normals.row(s.mean.triangles(f, k)).transpose();
+            result[i] = std::acos(std::clamp(n.normalized().z(), -1.0f, 1.0f)) * 180.0f /
+                        std::numbers::pi_v<float>;
+        }
+        return result;
+    }();
+    return angles;
+}
+
+/// Coverage per band of frontal angle: band k holds the face texels with angle in
+/// [edges[k], edges[k + 1]).
+struct RegionCoverage {
+    static constexpr float edges[6] = {0, 30, 60, 75, 90, 181};
+    double area[5] = {}, weight[5] = {};
+    double visible_coverage() const {  // the face texels a frontal photo can see: angle < 90
+        double a = 0, w = 0;
+        for (int k = 0; k < 4; ++k)
+            a += area[k], w += weight[k];
+        return w / std::max(1.0, a);
+    }
+};
+
+RegionCoverage region_coverage(const std::vector<float>& photo_weight) {
+    const std::vector<float>& angle = frontal_angle();
+    RegionCoverage r;
+    for (std::size_t i = 0; i < angle.size(); ++i) {
+        if (angle[i] < 0)
+            continue;
+        int k = 0;
+        while (k < 4 && angle[i] >= RegionCoverage::edges[k + 1])
+            ++k;
+        r.area[k] += 1;
+        r.weight[k] += photo_weight[i];
+    }
+    return r;
+}
+
 void run_pair(const std::string& name_a, const std::string& name_b, bool assert_quality) {
     const fs::path dir = test::faces_dir() / "pairs";
     FACETWEEN_REQUIRE_DATA(dir / name_a);
@@ -91,10 +151,29 @@ void run_pair(const std::string& name_a, const std::string& name_b, bool assert_
                                     landmarks_in_uv(lb, fb.mesh, fb.camera));
     Image frame(1024, 1024);
 
+    // Where the coverage is lost: per band of the angle between the mean face's normal and the
+    // frontal direction, the share of the face UV area and the mean photo weight there.
+    const std::vector<float> weight_a = photo_weight(ta, tb, s.raster);
+    double mean_weight = 0;
+    for (float w : weight_a)
+        mean_weight += w;
+    EXPECT_NEAR(mean_weight / s.raster.face_texels, fused.coverage_a, 1e-6);
+    const RegionCoverage regions = region_coverage(weight_a);
+    const double face = static_cast<double>(s.raster.face_texels);
+    std::printf(
+        "%s: coverage %.3f of the face UV area, %.3f of the part a frontal photo can see "
+        "(angle < 90)\n",
+        name_a.c_str(), fused.coverage_a, regions.visible_coverage());
+    for (int k = 0; k < 5; ++k)
+        std::printf("  angle %3.0f-%3.0f: %5.1f %% of the face UV area, coverage %.3f\n",
+                    RegionCoverage::edges[k], std::min(180.0f, RegionCoverage::edges[k + 1]),
+                    100.0 * regions.area[k] / face,
+                    regions.weight[k] / std::max(1.0, regions.area[k]));
+
     if (assert_quality) {
-        // Measured 0.75-0.83 on these frontal pairs: the SFM UV map reaches round the sides of
-        // the face, which a frontal photo sees at grazing angles or not at all (the target of
-        // 0.9 is not met yet).
+        // Measured 0.72-0.82 on these frontal pairs: the SFM UV map reaches round the sides of
+        // the face and under the chin, which a frontal photo sees at grazing angles or not at all
+        // (see the printed bands; the target of 0.9 of the whole UV area is not met).
         EXPECT_GE(fused.coverage_a, 0.7) << name_a;
         EXPECT_GE(fused.coverage_b, 0.7) << name_b;
         // No background inside the face: the seen texels have the colour of the face.
