@@ -82,10 +82,14 @@ void BM_FuseTextures(benchmark::State& state) {
     turned.rotation = Eigen::AngleAxisf(0.4f, Eigen::Vector3f::UnitY()).toRotationMatrix();
     const texture::ExtractedTexture b = texture::extract_texture(s.photo, s.mean, turned, raster);
     const std::vector<int> symmetry = texture::build_symmetry_map(s.mean);
+    texture::FuseOptions options;
+    options.hole_fill =
+        state.range(0) == 0 ? texture::HoleFill::pull_push : texture::HoleFill::telea;
     for (auto _ : state)
-        benchmark::DoNotOptimize(texture::fuse_textures(a, b, raster, symmetry, s.mean));
+        benchmark::DoNotOptimize(texture::fuse_textures(a, b, raster, symmetry, s.mean, options));
 }
-BENCHMARK(BM_FuseTextures)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Argument: 0 = pull-push hole filling (default), 1 = Telea inpainting.
+BENCHMARK(BM_FuseTextures)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_TextureMorphFrame(benchmark::State& state) {
     const Scene& s = scene();
@@ -128,6 +132,14 @@ void BM_OneThread_ExtractTexture(benchmark::State& state) {
     cv::setNumThreads(threads);
 }
 BENCHMARK(BM_OneThread_ExtractTexture)->Arg(1024)->Unit(benchmark::kMillisecond);
+
+void BM_OneThread_FuseTextures(benchmark::State& state) {
+    const int threads = cv::getNumThreads();
+    cv::setNumThreads(1);
+    BM_FuseTextures(state);
+    cv::setNumThreads(threads);
+}
+BENCHMARK(BM_OneThread_FuseTextures)->Arg(0)->Unit(benchmark::kMillisecond);
 
 void BM_OneThread_TextureMorphFrame(benchmark::State& state) {
     const int threads = cv::getNumThreads();

@@ -176,6 +176,12 @@ void run_pair(const std::string& name_a, const std::string& name_b, bool assert_
         // (see the printed bands; the target of 0.9 of the whole UV area is not met).
         EXPECT_GE(fused.coverage_a, 0.7) << name_a;
         EXPECT_GE(fused.coverage_b, 0.7) << name_b;
+        // Where the surface faces a frontal camera within 60 degrees (60 % of the UV area), at
+        // least 0.9 of it comes from the photos (measured 0.95-0.99).
+        for (int k = 0; k < 2; ++k)
+            EXPECT_GE(regions.weight[k] / regions.area[k], 0.9)
+                << name_a << ": angle " << RegionCoverage::edges[k] << "-"
+                << RegionCoverage::edges[k + 1];
         // No background inside the face: the seen texels have the colour of the face.
         for (int k = 0; k < 2; ++k) {
             const Eigen::Vector3d texture_mean =

@@ -2,6 +2,7 @@
 // known camera (exact ray casting), its texture extracted, fused and compared with the truth.
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -326,9 +327,13 @@ TEST(FuseTextures, TwoSideViewsFillEachOther) {
     }
 }
 
-TEST(FuseTextures, MirrorAndInpaintingFillWhatNoPhotoSaw) {
+class FuseHoleFill : public ::testing::TestWithParam<HoleFill> {};
+
+TEST_P(FuseHoleFill, MirrorAndInpaintingFillWhatNoPhotoSaw) {
     // Both photos from the same side: the far side comes from the mirror (the surface colour is
-    // left/right symmetric here), the rim that no view reaches from inpainting.
+    // left/right symmetric here), the rim that no view reaches from the hole filling.
+    FuseOptions fill;
+    fill.hole_fill = GetParam();
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
     ExtractOptions options;
@@ -336,8 +341,9 @@ TEST(FuseTextures, MirrorAndInpaintingFillWhatNoPhotoSaw) {
     const ScaledOrthoCamera camera = camera_with_yaw(50);
     const ExtractedTexture a =
         extract_texture(photograph(camera, true), mesh, camera, raster, options);
-    const FusedTextures fused = fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh);
-    EXPECT_LT(fused.coverage_a, 0.85);  // a real part of the face was synthesised
+    const FusedTextures fused = fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh, fill);
+    EXPECT_LT(fused.coverage_a, 0.85);    // a real part of the face was synthesised
+    EXPECT_GT(fused.inpainted_a, 0.002);  // the rim no view reaches
     EXPECT_GT(fused.coverage_a, 0.4);
     const Comparison all = compare(fused.a, nullptr, 0, raster, true);
     EXPECT_LT(all.mean_error, 6.0);
@@ -351,7 +357,30 @@ TEST(FuseTextures, MirrorAndInpaintingFillWhatNoPhotoSaw) {
     bad.full_confidence = 0;
     EXPECT_THROW(fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh, bad), Error);
     EXPECT_THROW(fuse_textures(a, a, raster, {1, 2, 3}, mesh), Error);
+    // No seam where the pull-push fill meets the seen texels: neighbouring face texels differ
+    // little more than the surface colour itself does (its steepest step is about 14 grey
+    // levels per texel). Telea inpainting leaves steps of 45 here.
+    int worst = 0;
+    for (int y = 1; y < texture_size; ++y)
+        for (int x = 1; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            if (!raster.covers(i) || !raster.covers(i - 1) || !raster.covers(i - texture_size))
+                continue;
+            for (int c = 0; c < 3; ++c)
+                worst = std::max({worst, std::abs(fused.a.at(x, y)[c] - fused.a.at(x - 1, y)[c]),
+                                  std::abs(fused.a.at(x, y)[c] - fused.a.at(x, y - 1)[c])});
+        }
+    std::printf("largest step between neighbouring face texels: %d\n", worst);
+    if (GetParam() == HoleFill::pull_push) {
+        EXPECT_LT(worst, 24);
+    }
 }
+
+INSTANTIATE_TEST_SUITE_P(Methods, FuseHoleFill,
+                         ::testing::Values(HoleFill::pull_push, HoleFill::telea),
+                         [](const auto& info) {
+                             return info.param == HoleFill::pull_push ? "PullPush" : "Telea";
+                         });
 
 TEST(LandmarksInUv, RecoversTheUvOfProjectedSurfacePoints) {
     const Mesh mesh = hemisphere();
