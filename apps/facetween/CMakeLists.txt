@@ -8,3 +8,5 @@ target_link_libraries(facetween_cli PRIVATE facetween::facetween CLI11::CLI11
                       nlohmann_json::nlohmann_json opencv_core)
 facetween_warnings(facetween_cli)
 install(TARGETS facetween_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# `facetween bench` measures on the London pair 001 of the shared data folder by default.
+target_compile_definitions(facetween_cli PRIVATE FACETWEEN_SHARED_DIR="${FACETWEEN_SHARED_DIR}")

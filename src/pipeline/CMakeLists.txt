@@ -1,5 +1,5 @@
 facetween_add_module(pipeline
-  SOURCES morph_job.cpp scene.cpp
+  SOURCES morph_job.cpp scene.cpp bench.cpp
   PUBLIC facetween::landmarks facetween::model facetween::fit facetween::texture facetween::animate
-         facetween::render
-  PRIVATE facetween::io facetween::morph facetween::export nlohmann_json::nlohmann_json Threads::Threads)
+         facetween::render facetween::morph
+  PRIVATE facetween::io facetween::export nlohmann_json::nlohmann_json Threads::Threads)
