@@ -87,8 +87,8 @@ std::string format_spread(const bench::Spread& s) {
 struct Row {
     Eigen::Index vertices = 0, triangles = 0;
     std::string source;
-    bench::Spread interpolation_ms, memcpy_ms, ratio;            // CPU time
-    bench::Spread normals_ms, normals_memcpy_ms, normals_ratio;  // CPU time
+    bench::Spread interpolation_ms, memcpy_ms, ratio;            // CPU time of this thread
+    bench::Spread normals_ms, normals_memcpy_ms, normals_ratio;  // CPU time of this thread
     bench::Timing frame;                                         // wall and CPU
 };
 
@@ -102,8 +102,8 @@ void time_against_memcpy(Work&& work, std::size_t traffic, int repetitions, benc
     bound.run();
     std::vector<double> w, m, r;
     for (int i = 0; i < repetitions; ++i) {
-        const double work_cpu = bench::time_batch(work, batch_seconds)[1];
-        const double copy_cpu = bench::time_batch([&] { bound.run(); }, batch_seconds)[1];
+        const double work_cpu = bench::time_batch(work, batch_seconds)[2];
+        const double copy_cpu = bench::time_batch([&] { bound.run(); }, batch_seconds)[2];
         w.push_back(work_cpu);
         m.push_back(copy_cpu);
         r.push_back(copy_cpu > 0 ? work_cpu / copy_cpu : 0.0);

@@ -31,6 +31,9 @@ inline constexpr std::array<Eigen::Index, 3> table1_vertex_counts{3448, 16759, 2
 
 /// CPU seconds used so far by the whole process (all threads, llvmpipe's and OpenCV's included).
 double process_cpu_seconds();
+/// CPU seconds used so far by the calling thread (the figure for single-threaded work: other
+/// threads of the process, e.g. a thread pool still spinning, do not count).
+double thread_cpu_seconds();
 
 /// Median, smallest and largest of a set of samples (all 0 for none).
 struct Spread {
@@ -45,12 +48,12 @@ struct Timing {
 };
 
 /// One repetition: calls `fn` until at least `min_seconds` of wall time have passed (at least
-/// once) and returns {wall ms, CPU ms} per call.
+/// once) and returns {wall ms, process CPU ms, calling thread's CPU ms} per call.
 template <typename F>
-std::array<double, 2> time_batch(F&& fn, double min_seconds) {
+std::array<double, 3> time_batch(F&& fn, double min_seconds) {
     using Clock = std::chrono::steady_clock;
     const auto start = Clock::now();
-    const double cpu_start = process_cpu_seconds();
+    const double cpu_start = process_cpu_seconds(), thread_start = thread_cpu_seconds();
     long calls = 0;
     double elapsed = 0;
     do {
@@ -58,8 +61,9 @@ std::array<double, 2> time_batch(F&& fn, double min_seconds) {
         ++calls;
         elapsed = std::chrono::duration<double>(Clock::now() - start).count();
     } while (elapsed < min_seconds);
-    return {1e3 * elapsed / double(calls),
-            1e3 * (process_cpu_seconds() - cpu_start) / double(calls)};
+    const double n = double(calls);
+    return {1e3 * elapsed / n, 1e3 * (process_cpu_seconds() - cpu_start) / n,
+            1e3 * (thread_cpu_seconds() - thread_start) / n};
 }
 
 /// `repetitions` batches of time_batch after one warm-up call.
@@ -68,7 +72,7 @@ Timing time_calls(F&& fn, int repetitions, double min_seconds) {
     fn();
     std::vector<double> wall, cpu;
     for (int r = 0; r < repetitions; ++r) {
-        const auto [w, c] = time_batch(fn, min_seconds);
+        const auto [w, c, unused] = time_batch(fn, min_seconds);
         wall.push_back(w);
         cpu.push_back(c);
     }

@@ -1,0 +1,187 @@
+// The paper's Table 1 (docs/BENCHMARKS.md, "Table 1"): one interpolated mesh at the Surrey
+// model's 3448, 16759 and 29587 vertices (vertices; vertices + normals), each against a memcpy of
+// the same memory traffic measured in the same benchmark, and the whole frame (interpolation +
+// normals + texture morph at 1024 + render at 512) at each resolution.
+//   build/bench/facetween_table1_bench --benchmark_repetitions=5
+//   --benchmark_report_aggregates_only=true
+// Inputs: the London pair 001 through the job's stages (detection, joint fit, textures) with the
+// model of ../shared/models/sfm (FACETWEEN_SHARED_DIR); the finer models are its
+// sfm_shape_<N>.bin where present, else model::subdivide of the 3448-vertex model (the same
+// code as `facetween bench`: pipeline/bench.hpp).
+// Counters: ratio_to_memcpy = CPU time per frame / CPU time of a memcpy moving the same bytes
+// (reads + writes); ratio_to_output_copy = the same against a memcpy of the output only (the
+// in-between vertices: a stricter bound that ignores the second input).
+
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "facetween/io/image_io.hpp"
+#include "facetween/pipeline/bench.hpp"
+#include "facetween/pipeline/morph_job.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+using namespace facetween;
+namespace fb = pipeline::bench;
+
+const fs::path shared = FACETWEEN_SHARED_DIR;
+
+struct Setup {
+    std::unique_ptr<pipeline::Resources> resources;
+    fb::PreparedPair pair;
+    std::map<Eigen::Index, std::unique_ptr<fb::FrameWorkload>> workloads;
+};
+
+Setup& setup() {
+    static Setup s = [] {
+        Setup s;
+        s.resources = std::make_unique<pipeline::Resources>(shared / "models" / "sfm");
+        const fs::path dir = shared / "faces" / "pairs";
+        const std::array<std::string, 2> names{(dir / "london_001_neutral.jpg").string(),
+                                               (dir / "london_001_smile.jpg").string()};
+        const std::array<Image, 2> photos{io::load_image(names[0]), io::load_image(names[1])};
+        s.pair =
+            fb::prepare_pair(*s.resources, photos, names, pipeline::MorphOptions{}.texture_size);
+        return s;
+    }();
+    return s;
+}
+
+/// The frame workload at `vertices` (made on first use), with the job's animation render
+/// settings (512 x 512, 1 sample).
+fb::FrameWorkload& workload(Eigen::Index vertices) {
+    Setup& s = setup();
+    auto it = s.workloads.find(vertices);
+    if (it == s.workloads.end()) {
+        const fb::ModelAtResolution model =
+            fb::model_at_resolution(s.resources->face_model(), vertices);
+        const pipeline::MorphOptions job;
+        render::RenderOptions options = job.render;
+        options.width = options.height = job.size;
+        options.samples = job.animation_samples;
+        it = s.workloads
+                 .emplace(vertices, std::make_unique<fb::FrameWorkload>(
+                                        fb::frame_inputs(s.pair, model.model), options))
+                 .first;
+    }
+    return *it->second;
+}
+
+/// CPU ms (this thread) of one memcpy moving `traffic` bytes: median of 5 batches of 10 ms.
+double memcpy_cpu_ms(std::size_t traffic) {
+    fb::MemcpyBound bound(traffic);
+    bound.run();
+    std::vector<double> samples;
+    for (int r = 0; r < 5; ++r)
+        samples.push_back(fb::time_batch([&] { bound.run(); }, 0.01)[2]);
+    return fb::spread_of(samples).median;
+}
+
+/// CPU ms (this thread) per iteration of the loop that started at `thread_start`.
+double cpu_ms_per_iteration(const benchmark::State& state, double thread_start) {
+    return 1e3 * (fb::thread_cpu_seconds() - thread_start) / double(state.iterations());
+}
+
+float next_t(float& t) {
+    t = t >= 1.0f ? 0.0f : t + 1.0f / 64.0f;
+    return t;
+}
+
+void BM_Interpolate(benchmark::State& state) {
+    fb::FrameWorkload& work = workload(state.range(0));
+    const std::size_t traffic = fb::interpolation_bytes(work.vertex_count());
+    const double bound = memcpy_cpu_ms(traffic);
+    const double output_copy = memcpy_cpu_ms(2 * std::size_t(work.vertex_count()) * 12);
+    float t = 0;
+    const double start = fb::thread_cpu_seconds();
+    for (auto _ : state) {
+        work.interpolate(next_t(t));
+        benchmark::ClobberMemory();
+    }
+    const double ms = cpu_ms_per_iteration(state, start);
+    state.counters["memcpy_us"] = 1e3 * bound;
+    state.counters["ratio_to_memcpy"] = ms / bound;
+    state.counters["ratio_to_output_copy"] = ms / output_copy;
+    state.SetBytesProcessed(state.iterations() * int64_t(traffic));
+}
+
+void BM_InterpolateWithNormals(benchmark::State& state) {
+    fb::FrameWorkload& work = workload(state.range(0));
+    const std::size_t traffic =
+        fb::interpolation_with_normals_bytes(work.vertex_count(), work.triangle_count());
+    const double bound = memcpy_cpu_ms(traffic);
+    float t = 0;
+    const double start = fb::thread_cpu_seconds();
+    for (auto _ : state) {
+        work.interpolate_with_normals(next_t(t));
+        benchmark::ClobberMemory();
+    }
+    state.counters["memcpy_us"] = 1e3 * bound;
+    state.counters["ratio_to_memcpy"] = cpu_ms_per_iteration(state, start) / bound;
+}
+
+/// The bound itself: a memcpy moving an interpolation frame's bytes.
+void BM_MemcpyBound(benchmark::State& state) {
+    const std::size_t traffic = fb::interpolation_bytes(state.range(0));
+    fb::MemcpyBound bound(traffic);
+    for (auto _ : state)
+        bound.run();
+    state.SetBytesProcessed(state.iterations() * int64_t(traffic));
+}
+
+/// Process CPU per iteration (llvmpipe's and OpenCV's threads included) as a counter.
+void report_process_cpu(benchmark::State& state, double cpu_start) {
+    state.counters["process_cpu_ms"] =
+        1e3 * (fb::process_cpu_seconds() - cpu_start) / double(state.iterations());
+}
+
+void BM_TextureMorph1024(benchmark::State& state) {
+    fb::FrameWorkload& work = workload(3448);
+    float t = 0;
+    const double cpu = fb::process_cpu_seconds();
+    for (auto _ : state)
+        work.morph_texture(next_t(t));
+    report_process_cpu(state, cpu);
+}
+
+void BM_Render512(benchmark::State& state) {
+    fb::FrameWorkload& work = workload(state.range(0));
+    work.render();
+    const double cpu = fb::process_cpu_seconds();
+    for (auto _ : state)
+        work.render();
+    report_process_cpu(state, cpu);
+    state.SetLabel(work.gl_renderer());
+}
+
+void BM_WholeFrame(benchmark::State& state) {
+    fb::FrameWorkload& work = workload(state.range(0));
+    float t = 0;
+    work.frame(t);
+    const double cpu = fb::process_cpu_seconds();
+    for (auto _ : state)
+        work.frame(next_t(t));
+    report_process_cpu(state, cpu);
+    state.counters["fps"] =
+        benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void table1_sizes(benchmark::internal::Benchmark* b) {
+    for (const Eigen::Index n : fb::table1_vertex_counts)
+        b->Arg(n);
+}
+
+}  // namespace
+
+BENCHMARK(BM_Interpolate)->Apply(table1_sizes)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_MemcpyBound)->Apply(table1_sizes)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_InterpolateWithNormals)->Apply(table1_sizes)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_TextureMorph1024)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Render512)->Apply(table1_sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_WholeFrame)->Apply(table1_sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+BENCHMARK_MAIN();
