@@ -56,6 +56,7 @@ public:
                 fail(ErrorKind::model, "subdivide: triangle {} repeats a vertex ({} {} {})", f,
                      t[0], t[1], t[2]);
             triangles_.push_back(t);
+            origin_.push_back(static_cast<int>(f));
             for (int k = 0; k < 3; ++k)
                 add_face(t[k], t[(k + 1) % 3], static_cast<int>(f), true);
         }
@@ -79,6 +80,8 @@ public:
 
     const std::vector<std::array<int, 2>>& parents() const { return parents_; }
     const std::vector<Triangle>& triangles() const { return triangles_; }
+    /// The input triangle each triangle came from.
+    const std::vector<int>& origin() const { return origin_; }
 
 private:
     void push(int a, int b) {
@@ -121,6 +124,7 @@ private:
             const int g = static_cast<int>(triangles_.size());
             triangles_[std::size_t(f)] = {p, m, r};
             triangles_.push_back({m, q, r});
+            origin_.push_back(origin_[std::size_t(f)]);
             replace_face(q, r, f, g);
             if (add_face(p, m, f, false))
                 push(p, m);
@@ -134,6 +138,7 @@ private:
 
     std::vector<Eigen::Vector3d> positions_;
     std::vector<Triangle> triangles_;
+    std::vector<int> origin_;
     std::unordered_map<std::uint64_t, std::array<int, 2>> edges_;
     std::priority_queue<QueuedEdge> queue_;
     std::vector<std::array<int, 2>> parents_;  ///< end vertices of new vertex V + i
@@ -154,10 +159,20 @@ EdgeSplits split_longest_edges(const MatrixX3f& vertices, const MatrixX3i& trian
     }
     EdgeSplits splits;
     splits.parents = refiner.parents();
+    // The pieces of each input triangle next to each other, in the input's order: the mesh
+    // keeps the input's locality (renderers process triangles in order).
     const auto& refined = refiner.triangles();
+    const auto& origin = refiner.origin();
+    std::vector<std::size_t> order(refined.size());
+    for (std::size_t f = 0; f < order.size(); ++f)
+        order[f] = f;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t x, std::size_t y) { return origin[x] < origin[y]; });
     splits.triangles.resize(Eigen::Index(refined.size()), 3);
-    for (std::size_t f = 0; f < refined.size(); ++f)
-        splits.triangles.row(Eigen::Index(f)) << refined[f][0], refined[f][1], refined[f][2];
+    for (std::size_t f = 0; f < order.size(); ++f) {
+        const Triangle& t = refined[order[f]];
+        splits.triangles.row(Eigen::Index(f)) << t[0], t[1], t[2];
+    }
     return splits;
 }
 

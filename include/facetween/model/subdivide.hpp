@@ -20,7 +20,7 @@ struct EdgeSplits {
     /// New vertex V + i is the midpoint of parents[i][0] and parents[i][1]; both are below V + i
     /// (they may be new vertices themselves), so one pass in order computes any per-vertex array.
     std::vector<std::array<int, 2>> parents;
-    MatrixX3i triangles;  ///< #F' x 3, counter-clockwise like the input
+    MatrixX3i triangles;  ///< #F' x 3, counter-clockwise like the input, grouped by input triangle
 };
 
 /// The edge splits that take the mesh (`vertices` #V x 3, `triangles` #F x 3, 0-based, CCW) to
@@ -46,10 +46,11 @@ EdgeSplits split_longest_edges(const MatrixX3f& vertices, const MatrixX3i& trian
 /// basis column, every blendshape, uvs), so every shape instance of the result is the subdivision
 /// of the same instance of `model` (instance(alpha, psi) at the new vertices is the average of
 /// its end vertices). The eigenvalues and names are unchanged; the basis columns are no longer
-/// orthonormal (interpolated rows). Triangles stay counter-clockwise; a triangle keeps its index
-/// for its first half and its second half is appended. Boundary edges stay boundary edges, so
-/// the number of boundary loops (the outline, the mouth slit) and the Euler characteristic are
-/// unchanged.
+/// orthonormal (interpolated rows). Triangles stay counter-clockwise and the pieces of each input
+/// triangle are stored together, in the input's triangle order (so the mesh keeps the input's
+/// locality, which renderers that process triangles in order benefit from). Boundary edges stay
+/// boundary edges, so the number of boundary loops (the outline, the mouth slit) and the Euler
+/// characteristic are unchanged.
 ///
 /// Throws Error(usage) when vertex_count < model.vertex_count(); Error(model) when the mesh
 /// has an edge shared by more than two triangles, a triangle with a repeated vertex, or
