@@ -2,7 +2,8 @@
 // with the defaults (every output: 60 frames at 512 x 512 in MP4 and GIF, sheet, GLB, OBJ key
 // frames), and the 60-frame animation at 512 alone (MP4 only). The resources (predictor, model,
 // fitter precomputation) are loaded once, outside the timing, as a long-running process would.
-// Counters: the job's own stage timings (ms, wall).
+// Counters: the job's own stage timings (ms, wall) and the CPU time of all the process's threads
+// (the encoders', OpenCV's and llvmpipe's included).
 //   build/bench/facetween_job_bench --benchmark_repetitions=5
 //   --benchmark_report_aggregates_only=true
 
@@ -11,6 +12,7 @@
 
 #include <filesystem>
 
+#include "facetween/pipeline/bench.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 
 namespace {
@@ -29,6 +31,7 @@ void run_job(benchmark::State& state, const pipeline::MorphOptions& options) {
     const fs::path out =
         fs::temp_directory_path() / ("facetween_job_bench_" + std::to_string(getpid()));
     pipeline::Timings sum;
+    const double cpu_start = pipeline::bench::process_cpu_seconds();
     for (auto _ : state) {
         const pipeline::MorphResult result =
             pipeline::run_morph(resources(), dir / "london_001_neutral.jpg",
@@ -38,8 +41,10 @@ void run_job(benchmark::State& state, const pipeline::MorphOptions& options) {
         sum.fit += t.fit, sum.texture += t.texture, sum.morph += t.morph;
         sum.render += t.render, sum.encode += t.encode, sum.total += t.total;
     }
-    fs::remove_all(out);
     const double n = double(state.iterations());
+    state.counters["process_cpu_ms"] =
+        1e3 * (pipeline::bench::process_cpu_seconds() - cpu_start) / n;
+    fs::remove_all(out);
     for (const auto& [name, value] : {std::pair{"load_ms", sum.load},
                                       {"detect_ms", sum.detect},
                                       {"landmarks_ms", sum.landmarks},

@@ -260,20 +260,26 @@ int run_bench(const BenchArgs& args, const GlobalOptions& global) {
     fmt::print("photos: {} and {}\n\n", photo_paths[0].string(), photo_paths[1].string());
     fmt::print(
         "Table 1: one interpolated mesh (CPU ms; memcpy bound: a copy of the same traffic)\n");
-    fmt::print("{:>8}  {:<28} {:>10}  {:<24} {:<26} {:<24}\n", "vertices", "ms per frame",
-               "frames/s", "ratio to memcpy", "+ normals ms", "whole frame ms (wall)");
+    fmt::print("{:>8}  {:<28} {:>9}  {:<26} {:<28} {:<10}\n", "vertices", "ms per frame",
+               "frames/s", "ratio to memcpy", "+ normals: ms per frame", "ratio");
     for (const Row& row : rows) {
         const double ms = row.interpolation_ms.median;
-        fmt::print("{:>8}  {:<28} {:>10.0f}  {:<24} {:<26} {:<24} {:.1f} fps\n", row.vertices,
+        fmt::print("{:>8}  {:<28} {:>9.0f}  {:<26} {:<28} {:.1f}\n", row.vertices,
                    format_spread(row.interpolation_ms), ms > 0 ? 1e3 / ms : 0.0,
                    format_spread(row.ratio), format_spread(row.normals_ms),
-                   format_spread(row.frame.wall_ms),
-                   row.frame.wall_ms.median > 0 ? 1e3 / row.frame.wall_ms.median : 0.0);
+                   row.normals_ratio.median);
     }
     for (const Row& row : rows)
-        fmt::print("  {} vertices: {}\n", row.vertices, row.source);
-    fmt::print("\nWhole frame: interpolation + normals + texture morph at {} + render at {}.\n",
+        fmt::print("  {} vertices ({} triangles): {}\n", row.vertices, row.triangles, row.source);
+    fmt::print("\nWhole frame: interpolation + normals + texture morph at {} + render at {}\n",
                job.texture_size, job.size);
+    fmt::print("{:>8}  {:<28} {:<28} {}\n", "vertices", "wall ms", "CPU ms, all threads",
+               "frames/s (wall)");
+    for (const Row& row : rows) {
+        fmt::print("{:>8}  {:<28} {:<28} {:.1f}\n", row.vertices, format_spread(row.frame.wall_ms),
+                   format_spread(row.frame.cpu_ms),
+                   row.frame.wall_ms.median > 0 ? 1e3 / row.frame.wall_ms.median : 0.0);
+    }
     fmt::print("\nStages (ms per call)        {:<28} {:<28}\n", "wall", "CPU, all threads");
     for (const auto& [name, timing] : stages) {
         fmt::print("  {:<25} {:<28} {:<28}{}\n", name, format_spread(timing.wall_ms),
