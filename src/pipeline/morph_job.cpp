@@ -244,7 +244,7 @@ void MorphOptions::validate() const {
 // --- Resources ------------------------------------------------------------------------------
 
 struct Resources::Impl {
-    landmarks::LandmarkDetector detector;
+    std::optional<landmarks::LandmarkDetector> detector;
     MatrixX3i render_triangles, mouth_cap;
     model::FaceModel face;
     std::unique_ptr<fit::Fitter> fitter;
@@ -255,18 +255,29 @@ struct Resources::Impl {
 
 Resources::Resources(const fs::path& model_dir, const fit::FitOptions& fit_options)
     : impl_(std::make_unique<Impl>()) {
-    impl_->face = model::load_face_model(model::find_model_dir(model_dir));
-    impl_->fitter = std::make_unique<fit::Fitter>(impl_->face, fit_options);
+    // The predictor (about a second) loads on another thread while the model is read and the
+    // fitter makes its precomputation here. A missing predictor is reported first, as it would be
+    // if they loaded one after the other.
+    auto detector = std::async(std::launch::async, [] { return landmarks::LandmarkDetector(); });
+    try {
+        impl_->face = model::load_face_model(model::find_model_dir(model_dir));
+        impl_->fitter = std::make_unique<fit::Fitter>(impl_->face, fit_options);
+    } catch (...) {
+        detector.get();
+        throw;
+    }
+    impl_->detector.emplace(detector.get());
     const model::MorphableModel& m = impl_->face.model;
     impl_->mouth_cap = model::mouth_cap(impl_->face);
     const MatrixX3i& cap = impl_->mouth_cap;
     impl_->render_triangles.resize(m.triangles.rows() + cap.rows(), 3);
     impl_->render_triangles << m.triangles, cap;
 }
+
 Resources::~Resources() = default;
 
 const landmarks::LandmarkDetector& Resources::detector() const {
-    return impl_->detector;
+    return *impl_->detector;
 }
 const model::FaceModel& Resources::face_model() const {
     return impl_->face;
