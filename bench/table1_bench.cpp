@@ -1,7 +1,8 @@
 // The paper's Table 1 (docs/BENCHMARKS.md, "Table 1"): one interpolated mesh at the Surrey
 // model's 3448, 16759 and 29587 vertices (vertices; vertices + normals), each against a memcpy of
 // the same memory traffic measured in the same benchmark, and the whole frame (interpolation +
-// normals + texture morph at 1024 + render at 512) at each resolution.
+// normals + texture morph at 1024 + render at 512) at each resolution; the render alone at 512
+// and 1024.
 //   build/bench/facetween_table1_bench --benchmark_repetitions=5
 //   --benchmark_report_aggregates_only=true
 // Inputs: the London pair 001 through the job's stages (detection, joint fit, textures) with the
@@ -33,7 +34,7 @@ const fs::path shared = FACETWEEN_SHARED_DIR;
 struct Setup {
     std::unique_ptr<pipeline::Resources> resources;
     fb::PreparedPair pair;
-    std::map<Eigen::Index, std::unique_ptr<fb::FrameWorkload>> workloads;
+    std::map<Eigen::Index, std::unique_ptr<fb::FrameWorkload>> workloads;  ///< by vertices, size
 };
 
 Setup& setup() {
@@ -51,21 +52,22 @@ Setup& setup() {
     return s;
 }
 
-/// The frame workload at `vertices` (made on first use), with the job's animation render
-/// settings (512 x 512, 1 sample).
-fb::FrameWorkload& workload(Eigen::Index vertices) {
+/// The frame workload at `vertices` rendered at `size` x `size` (made on first use), with the
+/// job's animation render settings (1 sample per pixel).
+fb::FrameWorkload& workload(Eigen::Index vertices, int size = pipeline::MorphOptions{}.size) {
     Setup& s = setup();
-    auto it = s.workloads.find(vertices);
+    const Eigen::Index key = vertices * 100000 + size;
+    auto it = s.workloads.find(key);
     if (it == s.workloads.end()) {
         const fb::ModelAtResolution model =
             fb::model_at_resolution(s.resources->face_model(), vertices);
         const pipeline::MorphOptions job;
         render::RenderOptions options = job.render;
-        options.width = options.height = job.size;
+        options.width = options.height = size;
         options.samples = job.animation_samples;
         it = s.workloads
-                 .emplace(vertices, std::make_unique<fb::FrameWorkload>(
-                                        fb::frame_inputs(s.pair, model.model), options))
+                 .emplace(key, std::make_unique<fb::FrameWorkload>(
+                                   fb::frame_inputs(s.pair, model.model), options))
                  .first;
     }
     return *it->second;
@@ -148,8 +150,9 @@ void BM_TextureMorph1024(benchmark::State& state) {
     report_process_cpu(state, cpu);
 }
 
-void BM_Render512(benchmark::State& state) {
-    fb::FrameWorkload& work = workload(state.range(0));
+/// range(0): vertices, range(1): frame width and height.
+void BM_Render(benchmark::State& state) {
+    fb::FrameWorkload& work = workload(state.range(0), int(state.range(1)));
     work.render();
     const double cpu = fb::process_cpu_seconds();
     for (auto _ : state)
@@ -181,7 +184,14 @@ BENCHMARK(BM_Interpolate)->Apply(table1_sizes)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_MemcpyBound)->Apply(table1_sizes)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_InterpolateWithNormals)->Apply(table1_sizes)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_TextureMorph1024)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Render512)->Apply(table1_sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Render)
+    ->Args({3448, 512})
+    ->Args({16759, 512})
+    ->Args({29587, 512})
+    ->Args({3448, 1024})
+    ->Args({29587, 1024})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_WholeFrame)->Apply(table1_sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();
