@@ -122,7 +122,7 @@ int run_bench(const BenchArgs& args, const GlobalOptions& global) {
                                 : default_photos();
     std::array<Image, 2> photos{io::load_image(photo_paths[0]), io::load_image(photo_paths[1])};
     const int reps = args.repetitions;
-    const pipeline::MorphOptions job;  // the job's defaults: texture 1024, frames 512
+    const pipeline::MorphOptions job;  // the job's defaults: textures of 1024, frames of 512
 
     // Stages, on the photos, as the job runs them (one photo where the job runs two in parallel).
     detail(global, "loading the detector and the model");
