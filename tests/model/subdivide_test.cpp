@@ -10,8 +10,8 @@
 #include <random>
 #include <set>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "facetween/core/error.hpp"
 #include "facetween/model/face_model.hpp"
