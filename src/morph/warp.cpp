@@ -488,105 +488,141 @@ void PiecewiseAffineMorph::render_band(float t, bool tiles, int y_begin, int y_e
                 store(dst, lerp_rgbx(row_a[x], row_b[x], blend));
         }
     }
-    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
-    const int max_x = ((width_ + 1) << 16) - 1, max_y = ((height_ + 1) << 16) - 1;
-    constexpr float fixed = 65536.0f;
-    // The SIMD kernels form texel offsets with 16-bit multiplies.
-    [[maybe_unused]] const bool simd = stride_ < 32768 && height_ + 2 < 32768;
-#if defined(FACETWEEN_WARP_AVX2)
-    const bool avx2 = simd && cpu_has_avx2();
-#endif
-
+    const SpanContext context = span_context();
+    // The band's triangles are set up once, then drawn row by row in order of their left end:
+    // each row then reads both images left to right, which the hardware prefetcher follows
+    // (triangle by triangle, every span would start with cache misses). A band that meets more
+    // triangles than the table holds draws the rest triangle by triangle.
+    constexpr int table_size = 256;
+    TriangleSetup table[table_size];
+    int used = 0;
     for (Eigen::Index f = 0; f < triangles_.rows(); ++f) {
-        Eigen::Vector2f q[3], pa[3], pb[3];
-        for (int k = 0; k < 3; ++k) {
-            const int i = triangles_(f, k);
-            pa[k] = points_a_[i];
-            pb[k] = points_b_[i];
-            q[k] = (1.0f - t) * pa[k] + t * pb[k];
+        TriangleSetup setup;
+        if (!set_up(static_cast<int>(f), t, y_begin, y_end, setup))
+            continue;
+        if (used < table_size) {
+            // Insertion by left end (bands meet a few hundred triangles at most).
+            int k = used++;
+            for (; k > 0 && table[k - 1].x_min > setup.x_min; --k)
+                table[k] = table[k - 1];
+            table[k] = setup;
+        } else {
+            for (int y = setup.row_first; y < setup.row_last; ++y)
+                draw_span(setup, y, blend, context, out);
         }
-        const float y_min = std::min({q[0].y(), q[1].y(), q[2].y()});
-        const float y_max = std::max({q[0].y(), q[1].y(), q[2].y()});
-        // Rows whose pixel centre y satisfies y_min <= y < y_max.
-        const int row_first = std::max(y_begin, static_cast<int>(std::ceil(y_min)));
-        const int row_last = std::min(y_end, static_cast<int>(std::ceil(y_max)));
-        if (row_first >= row_last)
-            continue;
-        Eigen::Matrix<float, 2, 3> to_a, to_b;
-        if (!affine_from(q, pa, to_a) || !affine_from(q, pb, to_b))
-            continue;
+    }
+    for (int y = y_begin; y < y_end; ++y)
+        for (int k = 0; k < used; ++k)
+            if (y >= table[k].row_first && y < table[k].row_last)
+                draw_span(table[k], y, blend, context, out);
+}
 
-        // Sort corners top to bottom (ties by x) so shared edges are evaluated identically.
-        int order[3] = {0, 1, 2};
-        std::sort(order, order + 3, [&](int i, int j) { return before(q[i], q[j]); });
-        const Eigen::Vector2f& v0 = q[order[0]];
-        const Eigen::Vector2f& v1 = q[order[1]];
-        const Eigen::Vector2f& v2 = q[order[2]];
-
-        Span span{};
-        span.step_ax = static_cast<int>(std::lround(to_a(0, 0) * fixed));
-        span.step_ay = static_cast<int>(std::lround(to_a(1, 0) * fixed));
-        span.step_bx = static_cast<int>(std::lround(to_b(0, 0) * fixed));
-        span.step_by = static_cast<int>(std::lround(to_b(1, 0) * fixed));
-
-        for (int y = row_first; y < row_last; ++y) {
-            const float yf = static_cast<float>(y);
-            const float x_long = edge_x(v0, v2, yf);
-            const float x_short = yf < v1.y() ? edge_x(v0, v1, yf) : edge_x(v1, v2, yf);
-            const int x_first = std::max(0, static_cast<int>(std::ceil(std::min(x_long, x_short))));
-            const int x_last =
-                std::min(width_, static_cast<int>(std::ceil(std::max(x_long, x_short))));
-            if (x_first >= x_last)
-                continue;
-            const float xf = static_cast<float>(x_first);
-            span.ax = static_cast<int>(
-                std::lround((to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2) + 1.0f) * fixed));
-            span.ay = static_cast<int>(
-                std::lround((to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2) + 1.0f) * fixed));
-            span.bx = static_cast<int>(
-                std::lround((to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2) + 1.0f) * fixed));
-            span.by = static_cast<int>(
-                std::lround((to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2) + 1.0f) * fixed));
-            std::uint8_t* dst = out.at(x_first, y);
-            const int count = x_last - x_first, n = count - 1;
-            // Coordinates are linear along the span: both ends inside means all inside.
-            const bool inside = in_range(span.ax, max_x) && in_range(span.ay, max_y) &&
-                                in_range(span.bx, max_x) && in_range(span.by, max_y) &&
-                                in_range(span.ax + n * span.step_ax, max_x) &&
-                                in_range(span.ay + n * span.step_ay, max_y) &&
-                                in_range(span.bx + n * span.step_bx, max_x) &&
-                                in_range(span.by + n * span.step_by, max_y);
-            if (inside) {
+PiecewiseAffineMorph::SpanContext PiecewiseAffineMorph::span_context() const {
+    SpanContext c;
+    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
+    c.max_x = ((width_ + 1) << 16) - 1;
+    c.max_y = ((height_ + 1) << 16) - 1;
+    // The SIMD kernels form texel offsets with 16-bit multiplies.
+    c.simd = stride_ < 32768 && height_ + 2 < 32768;
 #if defined(FACETWEEN_WARP_AVX2)
-                if (avx2) {
-                    span_avx2(a_.data(), b_.data(), stride_, span, blend, dst, count);
-                    continue;
-                }
+    c.avx2 = c.simd && cpu_has_avx2();
+#endif
+    return c;
+}
+
+bool PiecewiseAffineMorph::set_up(int f, float t, int y_begin, int y_end,
+                                  TriangleSetup& setup) const {
+    Eigen::Vector2f q[3], pa[3], pb[3];
+    for (int k = 0; k < 3; ++k) {
+        const int i = triangles_(f, k);
+        pa[k] = points_a_[i];
+        pb[k] = points_b_[i];
+        q[k] = (1.0f - t) * pa[k] + t * pb[k];
+    }
+    const float y_min = std::min({q[0].y(), q[1].y(), q[2].y()});
+    const float y_max = std::max({q[0].y(), q[1].y(), q[2].y()});
+    // Rows whose pixel centre y satisfies y_min <= y < y_max.
+    setup.row_first = std::max(y_begin, static_cast<int>(std::ceil(y_min)));
+    setup.row_last = std::min(y_end, static_cast<int>(std::ceil(y_max)));
+    if (setup.row_first >= setup.row_last)
+        return false;
+    if (!affine_from(q, pa, setup.to_a) || !affine_from(q, pb, setup.to_b))
+        return false;
+    // Sort corners top to bottom (ties by x) so shared edges are evaluated identically.
+    int order[3] = {0, 1, 2};
+    std::sort(order, order + 3, [&](int i, int j) { return before(q[i], q[j]); });
+    for (int k = 0; k < 3; ++k)
+        setup.v[k] = q[order[k]];
+    setup.x_min = std::min({q[0].x(), q[1].x(), q[2].x()});
+    constexpr float fixed = 65536.0f;
+    setup.step_ax = static_cast<int>(std::lround(setup.to_a(0, 0) * fixed));
+    setup.step_ay = static_cast<int>(std::lround(setup.to_a(1, 0) * fixed));
+    setup.step_bx = static_cast<int>(std::lround(setup.to_b(0, 0) * fixed));
+    setup.step_by = static_cast<int>(std::lround(setup.to_b(1, 0) * fixed));
+    return true;
+}
+
+void PiecewiseAffineMorph::draw_span(const TriangleSetup& setup, int y, std::uint32_t blend,
+                                     const SpanContext& c, Image& out) const {
+    const Eigen::Vector2f &v0 = setup.v[0], &v1 = setup.v[1], &v2 = setup.v[2];
+    const float yf = static_cast<float>(y);
+    const float x_long = edge_x(v0, v2, yf);
+    const float x_short = yf < v1.y() ? edge_x(v0, v1, yf) : edge_x(v1, v2, yf);
+    const int x_first = std::max(0, static_cast<int>(std::ceil(std::min(x_long, x_short))));
+    const int x_last = std::min(width_, static_cast<int>(std::ceil(std::max(x_long, x_short))));
+    if (x_first >= x_last)
+        return;
+    constexpr float fixed = 65536.0f;
+    const Eigen::Matrix<float, 2, 3>& to_a = setup.to_a;
+    const Eigen::Matrix<float, 2, 3>& to_b = setup.to_b;
+    const float xf = static_cast<float>(x_first);
+    // Rounded to nearest (all values are positive inside the frame; clamped below otherwise).
+    auto fixed_point = [](float v) { return static_cast<int>(std::floor(v * fixed + 0.5f)); };
+    Span span{};
+    span.step_ax = setup.step_ax;
+    span.step_ay = setup.step_ay;
+    span.step_bx = setup.step_bx;
+    span.step_by = setup.step_by;
+    span.ax = fixed_point(to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2) + 1.0f);
+    span.ay = fixed_point(to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2) + 1.0f);
+    span.bx = fixed_point(to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2) + 1.0f);
+    span.by = fixed_point(to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2) + 1.0f);
+    std::uint8_t* dst = out.at(x_first, y);
+    const int count = x_last - x_first, n = count - 1;
+    const int max_x = c.max_x, max_y = c.max_y;
+    // Coordinates are linear along the span: both ends inside means all inside.
+    const bool inside =
+        in_range(span.ax, max_x) && in_range(span.ay, max_y) && in_range(span.bx, max_x) &&
+        in_range(span.by, max_y) && in_range(span.ax + n * span.step_ax, max_x) &&
+        in_range(span.ay + n * span.step_ay, max_y) &&
+        in_range(span.bx + n * span.step_bx, max_x) && in_range(span.by + n * span.step_by, max_y);
+    if (inside) {
+#if defined(FACETWEEN_WARP_AVX2)
+        if (c.avx2) {
+            span_avx2(a_.data(), b_.data(), stride_, span, blend, dst, count);
+            return;
+        }
 #endif
 #if defined(__SSE2__)
-                if (simd) {
-                    span_sse2(a_.data(), b_.data(), stride_, span, blend, dst, count);
-                    continue;
-                }
-#endif
-                span_scalar(a_.data(), b_.data(), stride_, span, blend, dst, count);
-            } else {
-                for (int x = x_first; x < x_last; ++x) {
-                    const std::uint32_t ca =
-                        sample(a_.data(), stride_, std::clamp(span.ax, 0, max_x),
-                               std::clamp(span.ay, 0, max_y));
-                    const std::uint32_t cb =
-                        sample(b_.data(), stride_, std::clamp(span.bx, 0, max_x),
-                               std::clamp(span.by, 0, max_y));
-                    store(dst, lerp_rgbx(ca, cb, blend));
-                    dst += 3;
-                    span.ax += span.step_ax;
-                    span.ay += span.step_ay;
-                    span.bx += span.step_bx;
-                    span.by += span.step_by;
-                }
-            }
+        if (c.simd) {
+            span_sse2(a_.data(), b_.data(), stride_, span, blend, dst, count);
+            return;
         }
+#endif
+        span_scalar(a_.data(), b_.data(), stride_, span, blend, dst, count);
+        return;
+    }
+    for (int x = x_first; x < x_last; ++x) {
+        const std::uint32_t ca = sample(a_.data(), stride_, std::clamp(span.ax, 0, max_x),
+                                        std::clamp(span.ay, 0, max_y));
+        const std::uint32_t cb = sample(b_.data(), stride_, std::clamp(span.bx, 0, max_x),
+                                        std::clamp(span.by, 0, max_y));
+        store(dst, lerp_rgbx(ca, cb, blend));
+        dst += 3;
+        span.ax += span.step_ax;
+        span.ay += span.step_ay;
+        span.bx += span.step_bx;
+        span.by += span.step_by;
     }
 }
 

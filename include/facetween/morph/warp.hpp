@@ -44,9 +44,25 @@ public:
     const MatrixX3i& triangles() const noexcept { return triangles_; }
 
 private:
+    /// One triangle placed at t, ready to draw rows of (see render_band).
+    struct TriangleSetup {
+        Eigen::Vector2f v[3];  // corners at t, top to bottom
+        Eigen::Matrix<float, 2, 3> to_a, to_b;
+        int step_ax = 0, step_ay = 0, step_bx = 0, step_by = 0;  // 16.16 per pixel in x
+        int row_first = 0, row_last = 0;
+        float x_min = 0;
+    };
+    struct SpanContext {
+        int max_x = 0, max_y = 0;
+        bool simd = false, avx2 = false;
+    };
     bool has_fixed_border() const;
     bool tiles_at(float t) const;
     void render_band(float t, bool tiles, int y_begin, int y_end, Image& out) const;
+    SpanContext span_context() const;
+    bool set_up(int f, float t, int y_begin, int y_end, TriangleSetup& setup) const;
+    void draw_span(const TriangleSetup& setup, int y, std::uint32_t blend, const SpanContext& c,
+                   Image& out) const;
 
     int width_ = 0;
     int height_ = 0;
