@@ -275,10 +275,12 @@ __attribute__((target("avx2"), always_inline)) inline __m256i sample4_avx2(
 }
 
 /// The span kernel of span_sse2 with 256-bit registers: the 4 pixels of a group in one register
-/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), so half the arithmetic.
+/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), so half the arithmetic. The last
+/// 1-4 pixels are a group too, with the coordinates of the lanes past the span's end clamped
+/// into [0, max_x] x [0, max_y] and only the span's pixels stored.
 __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std::uint32_t* b,
-                                               int stride, Span& s, std::uint32_t blend,
-                                               std::uint8_t* dst, int count) {
+                                               int stride, int max_x, int max_y, Span& s,
+                                               std::uint32_t blend, std::uint8_t* dst, int count) {
     const __m256i half = _mm256_set1_epi16(128);
     const __m256i wb = _mm256_set1_epi16(static_cast<short>(blend));
     const __m256i iwb = _mm256_set1_epi16(static_cast<short>(256 - blend));
@@ -291,8 +293,16 @@ __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std
     const __m128i step4_ay = _mm_set1_epi32(4 * s.step_ay);
     const __m128i step4_bx = _mm_set1_epi32(4 * s.step_bx);
     const __m128i step4_by = _mm_set1_epi32(4 * s.step_by);
-    int k = 0;
-    for (; count - k > 4; k += 4, dst += 12) {
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i limit_x = _mm_set1_epi32(max_x), limit_y = _mm_set1_epi32(max_y);
+    for (int k = 0; k < count; k += 4, dst += 12) {
+        const bool last = count - k <= 4;
+        if (last) {  // lanes past the span's end may leave the frame: keep their reads inside
+            AX = _mm_min_epi32(_mm_max_epi32(AX, zero), limit_x);
+            AY = _mm_min_epi32(_mm_max_epi32(AY, zero), limit_y);
+            BX = _mm_min_epi32(_mm_max_epi32(BX, zero), limit_x);
+            BY = _mm_min_epi32(_mm_max_epi32(BY, zero), limit_y);
+        }
         const __m256i ca = sample4_avx2(a, stride, AX, AY), cb = sample4_avx2(b, stride, BX, BY);
         const __m256i c = _mm256_srli_epi16(
             _mm256_add_epi16(
@@ -301,24 +311,25 @@ __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std
         const __m256i packed = _mm256_packus_epi16(c, c);  // per lane: [p p' p p'] bytes
         const __m128i low = _mm256_castsi256_si128(packed);
         const __m128i high = _mm256_extracti128_si256(packed, 1);
-        const std::uint32_t q0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(low));
-        const std::uint32_t q1 = static_cast<std::uint32_t>(_mm_extract_epi32(low, 1));
-        const std::uint32_t q2 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(high));
-        const std::uint32_t q3 = static_cast<std::uint32_t>(_mm_extract_epi32(high, 1));
-        std::memcpy(dst, &q0, 4);
-        std::memcpy(dst + 3, &q1, 4);
-        std::memcpy(dst + 6, &q2, 4);
-        std::memcpy(dst + 9, &q3, 4);
+        const std::uint32_t q[4] = {static_cast<std::uint32_t>(_mm_cvtsi128_si32(low)),
+                                    static_cast<std::uint32_t>(_mm_extract_epi32(low, 1)),
+                                    static_cast<std::uint32_t>(_mm_cvtsi128_si32(high)),
+                                    static_cast<std::uint32_t>(_mm_extract_epi32(high, 1))};
+        if (!last) {
+            // 4 bytes per pixel: the 4th lands on the next pixel of the span, rewritten next.
+            std::memcpy(dst, &q[0], 4);
+            std::memcpy(dst + 3, &q[1], 4);
+            std::memcpy(dst + 6, &q[2], 4);
+            std::memcpy(dst + 9, &q[3], 4);
+        } else {
+            for (int j = 0; j < count - k; ++j)
+                store(dst + 3 * j, q[j]);
+        }
         AX = _mm_add_epi32(AX, step4_ax);
         AY = _mm_add_epi32(AY, step4_ay);
         BX = _mm_add_epi32(BX, step4_bx);
         BY = _mm_add_epi32(BY, step4_by);
     }
-    s.ax += k * s.step_ax;
-    s.ay += k * s.step_ay;
-    s.bx += k * s.step_bx;
-    s.by += k * s.step_by;
-    span_scalar(a, b, stride, s, blend, dst, count - k);
 }
 
 bool cpu_has_avx2() {
@@ -599,7 +610,7 @@ void PiecewiseAffineMorph::draw_span(const TriangleSetup& setup, int y, std::uin
     if (inside) {
 #if defined(FACETWEEN_WARP_AVX2)
         if (c.avx2) {
-            span_avx2(a_.data(), b_.data(), stride_, span, blend, dst, count);
+            span_avx2(a_.data(), b_.data(), stride_, max_x, max_y, span, blend, dst, count);
             return;
         }
 #endif

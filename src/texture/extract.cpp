@@ -248,10 +248,11 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             // tests are folded into one branch (visibility changes rarely along a run).
             const float rx = px - c.bx0 + 0.5f, ry = py - c.by0 + 0.5f;
             const bool inside = rx >= 1 && ry >= 1 && rx < c.bw - 1 && ry < c.bh - 1;
-            const std::size_t ix =
-                static_cast<std::size_t>(std::clamp(rx, 1.0f, static_cast<float>(c.bw - 2)));
-            const std::size_t iy =
-                static_cast<std::size_t>(std::clamp(ry, 1.0f, static_cast<float>(c.bh - 2)));
+            // (Converted through int: float to 64-bit unsigned is a branchy sequence on x86.)
+            const std::size_t ix = static_cast<std::size_t>(
+                static_cast<int>(std::clamp(rx, 1.0f, static_cast<float>(c.bw - 2))));
+            const std::size_t iy = static_cast<std::size_t>(
+                static_cast<int>(std::clamp(ry, 1.0f, static_cast<float>(c.bh - 2))));
             const bool front = pz >= c.depth[iy * c.box_stride + ix] - c.tolerance;
             const float fade =
                 std::min(1.0f, c.distance[(iy >> 1) * c.half_stride + (ix >> 1)] * c.inv_fade);
@@ -263,8 +264,10 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             const float sx = std::clamp(px, 0.0f, c.max_x) - c.bx0;
             const float sy = std::clamp(py, 0.0f, c.max_y) - c.by0;
             const int x0 = static_cast<int>(sx), y0 = static_cast<int>(sy);  // both >= 0
-            const std::uint32_t fx = std::min(static_cast<std::uint32_t>((sx - x0) * 256.0f), 256u);
-            const std::uint32_t fy = std::min(static_cast<std::uint32_t>((sy - y0) * 256.0f), 256u);
+            const std::uint32_t fx =
+                static_cast<std::uint32_t>(std::min(static_cast<int>((sx - x0) * 256.0f), 256));
+            const std::uint32_t fy =
+                static_cast<std::uint32_t>(std::min(static_cast<int>((sy - y0) * 256.0f), 256));
             const std::uint32_t rgb =
                 bilinear_rgbx(c.box_rgbx + static_cast<std::size_t>(y0) * c.box_stride + x0,
                               c.box_stride, fx, fy);
