@@ -6,6 +6,7 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#include <xmmintrin.h>
 #endif
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
@@ -21,6 +22,7 @@ namespace facetween::morph {
 namespace {
 
 constexpr int band_rows = 32;
+constexpr int prefetch_rows = 4;  // how far ahead render_band prefetches source rows
 
 /// Linear blend of two RGBX texels with weight w in [0, 256] (two channels per multiply).
 inline std::uint32_t lerp_rgbx(std::uint32_t p, std::uint32_t q, std::uint32_t w) {
@@ -45,8 +47,8 @@ inline std::uint32_t sample(const std::uint32_t* texels, int stride, int x, int 
 }
 
 /// RGBX copy with a one-texel replicated frame on every side: texel (x, y) is at
-/// (y + 1) * (width + 2) + x + 1, so bilinear samples anywhere in [-1, width] x [-1, height] are
-/// valid without clamping.
+/// guard + (y + 1) * (width + 2) + x + 1, so bilinear samples anywhere in [-1, width] x
+/// [-1, height] are valid without clamping.
 inline bool in_range(int v, int max) {
     return v >= 0 && v <= max;
 }
@@ -57,18 +59,25 @@ inline void store(std::uint8_t* dst, std::uint32_t c) {
     dst[2] = static_cast<std::uint8_t>(c >> 16);
 }
 
+/// Texels kept before and after the framed buffer (copies of its first and last texel), so that
+/// the AVX2 kernel may load 16 bytes from 2 texels before to 3 texels after any sample's texel.
+constexpr std::size_t guard = 4;
+
 std::vector<std::uint32_t> padded_rgbx(const Image& image) {
     const int stride = image.width + 2;
-    std::vector<std::uint32_t> texels(static_cast<std::size_t>(stride) * (image.height + 2));
+    std::vector<std::uint32_t> texels(static_cast<std::size_t>(stride) * (image.height + 2) +
+                                      2 * guard);
     for (int y = -1; y <= image.height; ++y) {
         const std::uint8_t* row = image.at(0, std::clamp(y, 0, image.height - 1));
-        std::uint32_t* dst = texels.data() + static_cast<std::size_t>(y + 1) * stride;
+        std::uint32_t* dst = texels.data() + guard + static_cast<std::size_t>(y + 1) * stride;
         for (int x = 0; x < image.width; ++x)
             dst[x + 1] = std::uint32_t(row[3 * x]) | (std::uint32_t(row[3 * x + 1]) << 8) |
                          (std::uint32_t(row[3 * x + 2]) << 16);
         dst[0] = dst[1];
         dst[image.width + 1] = dst[image.width];
     }
+    std::fill_n(texels.begin(), guard, texels[guard]);
+    std::fill_n(texels.end() - guard, guard, texels[texels.size() - guard - 1]);
     return texels;
 }
 
@@ -105,6 +114,19 @@ inline void span_scalar(const std::uint32_t* a, const std::uint32_t* b, int stri
 }
 
 #if defined(__SSE2__)
+/// Per 128-bit lane [left, right, left', right'] texels of pixels (0, 1) and (2, 3) at texel
+/// offsets o[0..3] from `base`: 16-byte loads, the second pixel's from 2 texels before its own.
+__attribute__((target("avx2"), always_inline)) inline __m256i pair_rows(const std::uint32_t* base,
+                                                                        const std::int32_t o[4]) {
+    const __m256i first = _mm256_inserti128_si256(
+        _mm256_castsi128_si256(_mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[0]))),
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[2])), 1);
+    const __m256i second = _mm256_inserti128_si256(
+        _mm256_castsi128_si256(_mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[1] - 2))),
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[3] - 2)), 1);
+    return _mm256_blend_epi32(first, second, 0b11001100);
+}
+
 /// Bilinear samples of 4 consecutive span pixels in one image: X, Y hold the 16.16 coordinates
 /// of the 4 pixels. Returns two registers of 16-bit channels (pixels 0-1 and 2-3, RGBX each).
 inline void sample4_sse2(const std::uint32_t* texels, int stride, __m128i X, __m128i Y,
@@ -215,75 +237,55 @@ inline void span_sse2(const std::uint32_t* a, const std::uint32_t* b, int stride
 #endif
 
 #if defined(FACETWEEN_WARP_AVX2)
-/// Two texel pairs (8 bytes each) into one register.
-__attribute__((target("avx2"), always_inline)) inline __m128i load_pair(const std::uint32_t* p,
-                                                                        const std::uint32_t* q) {
-    return _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)),
-                              _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)));
-}
-
-/// Bilinear samples of 4 consecutive span pixels in one image (X, Y: their 16.16 coordinates):
-/// 16-bit RGBX, [p0 p1 | p2 p3].
+/// Bilinear samples of 4 consecutive span pixels in one image (X, Y: their 16.16 coordinates),
+/// with 6-bit fractions: 16-bit RGBX in units of 1/64 grey level, [p0 p1 | p2 p3]. Built to keep
+/// the shuffle port free: texel pairs are gathered by 16-byte loads and blends (a second pixel's
+/// pair is loaded from 2 texels before it, so that it lands in the upper half), the horizontal
+/// step is a multiply-add of interleaved bytes, the vertical one a rounded high multiply.
 __attribute__((target("avx2"), always_inline)) inline __m256i sample4_avx2(
     const std::uint32_t* texels, int stride, __m128i X, __m128i Y) {
-    const __m128i row_weight = _mm_set1_epi32((stride << 16) | 1);
     const __m128i low16 = _mm_set1_epi32(0xFFFF);
-    const __m128i frac_mask = _mm_set1_epi32(0xFF);
-    const __m256i zero = _mm256_setzero_si256();
-    const __m256i full = _mm256_set1_epi16(256);
-    const __m256i half = _mm256_set1_epi16(128);
-
+    const __m128i frac_mask = _mm_set1_epi32(63);
+    // Texel offsets y * stride + x through one 16-bit multiply-add per lane.
     const __m128i xy = _mm_or_si128(_mm_and_si128(_mm_srai_epi32(X, 16), low16),
                                     _mm_slli_epi32(_mm_srai_epi32(Y, 16), 16));
-    const __m128i offset = _mm_madd_epi16(xy, row_weight);
-    const std::uint32_t* p0 = texels + _mm_cvtsi128_si32(offset);
-    const std::uint32_t* p1 = texels + _mm_extract_epi32(offset, 1);
-    const std::uint32_t* p2 = texels + _mm_extract_epi32(offset, 2);
-    const std::uint32_t* p3 = texels + _mm_extract_epi32(offset, 3);
-    // Per lane [left, left', right, right'] texels of the top and of the bottom row.
-    const __m256i top = _mm256_shuffle_epi32(
-        _mm256_inserti128_si256(_mm256_castsi128_si256(load_pair(p0, p1)), load_pair(p2, p3), 1),
-        _MM_SHUFFLE(3, 1, 2, 0));
-    const __m256i bottom = _mm256_shuffle_epi32(
-        _mm256_inserti128_si256(_mm256_castsi128_si256(load_pair(p0 + stride, p1 + stride)),
-                                load_pair(p2 + stride, p3 + stride), 1),
-        _MM_SHUFFLE(3, 1, 2, 0));
-    const __m128i f = _mm_packs_epi32(_mm_and_si128(_mm_srli_epi32(X, 8), frac_mask),
-                                      _mm_and_si128(_mm_srli_epi32(Y, 8), frac_mask));
-    const __m128i fx = _mm_unpacklo_epi16(f, f), fy = _mm_unpackhi_epi16(f, f);
-    const __m256i u = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_unpacklo_epi32(fx, fx)),
-                                              _mm_unpackhi_epi32(fx, fx), 1);
-    const __m256i w = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_unpacklo_epi32(fy, fy)),
-                                              _mm_unpackhi_epi32(fy, fy), 1);
-    const __m256i iw = _mm256_sub_epi16(full, w), iu = _mm256_sub_epi16(full, u);
-    const __m256i left = _mm256_srli_epi16(
-        _mm256_add_epi16(
-            _mm256_add_epi16(_mm256_mullo_epi16(_mm256_unpacklo_epi8(top, zero), iw),
-                             _mm256_mullo_epi16(_mm256_unpacklo_epi8(bottom, zero), w)),
-            half),
-        8);
-    const __m256i right = _mm256_srli_epi16(
-        _mm256_add_epi16(
-            _mm256_add_epi16(_mm256_mullo_epi16(_mm256_unpackhi_epi8(top, zero), iw),
-                             _mm256_mullo_epi16(_mm256_unpackhi_epi8(bottom, zero), w)),
-            half),
-        8);
-    return _mm256_srli_epi16(
-        _mm256_add_epi16(
-            _mm256_add_epi16(_mm256_mullo_epi16(left, iu), _mm256_mullo_epi16(right, u)), half),
-        8);
+    alignas(16) std::int32_t o[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(o),
+                    _mm_madd_epi16(xy, _mm_set1_epi32((stride << 16) | 1)));
+    // Bytes of left and right interleaved per channel: [l.r r.r l.g r.g ...] per pixel.
+    const __m256i interleave =
+        _mm256_setr_epi8(0, 4, 1, 5, 2, 6, 3, 7, 8, 12, 9, 13, 10, 14, 11, 15, 0, 4, 1, 5, 2, 6, 3,
+                         7, 8, 12, 9, 13, 10, 14, 11, 15);
+    const __m256i top = _mm256_shuffle_epi8(pair_rows(texels, o), interleave);
+    const __m256i bottom = _mm256_shuffle_epi8(pair_rows(texels + stride, o), interleave);
+    // Weights per pixel, repeated over its 4 channels: bytes (64 - fx, fx) for the horizontal
+    // multiply-add, 16-bit fy * 512 for the vertical rounded multiply (fy * 512 / 32768 = fy / 64).
+    const __m128i fx = _mm_and_si128(_mm_srli_epi32(X, 10), frac_mask);
+    const __m128i fy = _mm_and_si128(_mm_srli_epi32(Y, 10), frac_mask);
+    const __m128i wx = _mm_or_si128(_mm_sub_epi32(_mm_set1_epi32(64), fx), _mm_slli_epi32(fx, 8));
+    const __m128i wy = _mm_slli_epi32(fy, 9);
+    const __m256i spread = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
+    const __m256i u = _mm256_permutevar8x32_epi32(
+        _mm256_castsi128_si256(_mm_or_si128(wx, _mm_slli_epi32(wx, 16))), spread);
+    const __m256i w = _mm256_permutevar8x32_epi32(
+        _mm256_castsi128_si256(_mm_or_si128(wy, _mm_slli_epi32(wy, 16))), spread);
+    const __m256i h_top = _mm256_maddubs_epi16(top, u);  // colour * 64, at most 16320
+    const __m256i h_bottom = _mm256_maddubs_epi16(bottom, u);
+    return _mm256_add_epi16(h_top, _mm256_mulhrs_epi16(_mm256_sub_epi16(h_bottom, h_top), w));
 }
 
 /// The span kernel of span_sse2 with 256-bit registers: the 4 pixels of a group in one register
-/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), so half the arithmetic. The last
+/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), 6-bit sample fractions. The last
 /// 1-4 pixels are a group too, with the coordinates of the lanes past the span's end clamped
 /// into [0, max_x] x [0, max_y] and only the span's pixels stored.
 __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std::uint32_t* b,
                                                int stride, int max_x, int max_y, Span& s,
                                                std::uint32_t blend, std::uint8_t* dst, int count) {
-    const __m256i half = _mm256_set1_epi16(128);
-    const __m256i wb = _mm256_set1_epi16(static_cast<short>(blend));
-    const __m256i iwb = _mm256_set1_epi16(static_cast<short>(256 - blend));
+    // Blend weight t as a rounded high multiply: blend * 128 / 32768 = blend / 256 (t = 1 as
+    // 32767 / 32768, off by less than 1/64 grey level).
+    const __m256i wb =
+        _mm256_set1_epi16(static_cast<short>(std::min<std::uint32_t>(blend << 7, 32767)));
+    const __m256i round = _mm256_set1_epi16(32);
     auto ramp = [](int v, int step) {
         return _mm_setr_epi32(v, v + step, v + 2 * step, v + 3 * step);
     };
@@ -304,10 +306,10 @@ __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std
             BY = _mm_min_epi32(_mm_max_epi32(BY, zero), limit_y);
         }
         const __m256i ca = sample4_avx2(a, stride, AX, AY), cb = sample4_avx2(b, stride, BX, BY);
-        const __m256i c = _mm256_srli_epi16(
+        const __m256i c = _mm256_srai_epi16(
             _mm256_add_epi16(
-                _mm256_add_epi16(_mm256_mullo_epi16(ca, iwb), _mm256_mullo_epi16(cb, wb)), half),
-            8);
+                _mm256_add_epi16(ca, _mm256_mulhrs_epi16(_mm256_sub_epi16(cb, ca), wb)), round),
+            6);
         const __m256i packed = _mm256_packus_epi16(c, c);  // per lane: [p p' p p'] bytes
         const __m128i low = _mm256_castsi256_si128(packed);
         const __m128i high = _mm256_extracti128_si256(packed, 1);
@@ -492,8 +494,10 @@ void PiecewiseAffineMorph::render_band(float t, bool tiles, int y_begin, int y_e
         // Some triangle folds over at this t (landmarks cross), so some pixels may be covered by
         // no triangle: they get the plain cross-fade of the two images instead of black.
         for (int y = y_begin; y < y_end; ++y) {
-            const std::uint32_t* row_a = a_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
-            const std::uint32_t* row_b = b_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
+            const std::uint32_t* row_a =
+                a_.data() + guard + static_cast<std::size_t>(y + 1) * stride_ + 1;
+            const std::uint32_t* row_b =
+                b_.data() + guard + static_cast<std::size_t>(y + 1) * stride_ + 1;
             std::uint8_t* dst = out.at(0, y);
             for (int x = 0; x < width_; ++x, dst += 3)
                 store(dst, lerp_rgbx(row_a[x], row_b[x], blend));
@@ -522,10 +526,22 @@ void PiecewiseAffineMorph::render_band(float t, bool tiles, int y_begin, int y_e
                 draw_span(setup, y, blend, context, out);
         }
     }
-    for (int y = y_begin; y < y_end; ++y)
+    for (int y = y_begin; y < y_end; ++y) {
+#if defined(__SSE2__)
+        // The warp moves texels by a few rows at most: fetch both images' rows a little ahead
+        // (the spans of a row start with cache misses otherwise, more so on a busy core).
+        if (y + prefetch_rows <= height_) {
+            const std::size_t row = guard + static_cast<std::size_t>(y + prefetch_rows) * stride_;
+            for (int x = 0; x < stride_; x += 16) {
+                _mm_prefetch(reinterpret_cast<const char*>(a_.data() + row + x), _MM_HINT_T0);
+                _mm_prefetch(reinterpret_cast<const char*>(b_.data() + row + x), _MM_HINT_T0);
+            }
+        }
+#endif
         for (int k = 0; k < used; ++k)
             if (y >= table[k].row_first && y < table[k].row_last)
                 draw_span(table[k], y, blend, context, out);
+    }
 }
 
 PiecewiseAffineMorph::SpanContext PiecewiseAffineMorph::span_context() const {
@@ -610,23 +626,24 @@ void PiecewiseAffineMorph::draw_span(const TriangleSetup& setup, int y, std::uin
     if (inside) {
 #if defined(FACETWEEN_WARP_AVX2)
         if (c.avx2) {
-            span_avx2(a_.data(), b_.data(), stride_, max_x, max_y, span, blend, dst, count);
+            span_avx2(a_.data() + guard, b_.data() + guard, stride_, max_x, max_y, span, blend, dst,
+                      count);
             return;
         }
 #endif
 #if defined(__SSE2__)
         if (c.simd) {
-            span_sse2(a_.data(), b_.data(), stride_, span, blend, dst, count);
+            span_sse2(a_.data() + guard, b_.data() + guard, stride_, span, blend, dst, count);
             return;
         }
 #endif
-        span_scalar(a_.data(), b_.data(), stride_, span, blend, dst, count);
+        span_scalar(a_.data() + guard, b_.data() + guard, stride_, span, blend, dst, count);
         return;
     }
     for (int x = x_first; x < x_last; ++x) {
-        const std::uint32_t ca = sample(a_.data(), stride_, std::clamp(span.ax, 0, max_x),
+        const std::uint32_t ca = sample(a_.data() + guard, stride_, std::clamp(span.ax, 0, max_x),
                                         std::clamp(span.ay, 0, max_y));
-        const std::uint32_t cb = sample(b_.data(), stride_, std::clamp(span.bx, 0, max_x),
+        const std::uint32_t cb = sample(b_.data() + guard, stride_, std::clamp(span.bx, 0, max_x),
                                         std::clamp(span.by, 0, max_y));
         store(dst, lerp_rgbx(ca, cb, blend));
         dst += 3;

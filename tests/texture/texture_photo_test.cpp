@@ -207,9 +207,8 @@ void run_pair(const std::string& name_a, const std::string& name_b, bool assert_
         const Image sheet = morph::contact_sheet({fused.a, frame, fused.b}, 3, 320);
         fs::create_directories(out);
         io::save_image(fs::path(out) / (fs::path(name_a).stem().string() + ".png"), sheet);
-        std::printf("%s: coverage %.3f / %.3f, inpainted %.3f / %.3f, nme %.3f / %.3f\n",
-                    name_a.c_str(), fused.coverage_a, fused.coverage_b, fused.inpainted_a,
-                    fused.inpainted_b, fa.nme, fb.nme);
+        std::printf("%s: coverage %.3f / %.3f, inpainted %.3f / %.3f\n", name_a.c_str(),
+                    fused.coverage_a, fused.coverage_b, fused.inpainted_a, fused.inpainted_b);
     }
 }
 
