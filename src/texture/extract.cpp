@@ -350,7 +350,7 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     const int by1 = std::min(photo.height - 1, static_cast<int>(std::ceil(y_max))) + 1;
     const int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
     cv::Mat depth(bh, bw, CV_32F, cv::Scalar(-std::numeric_limits<float>::infinity()));
-    cv::Mat covered(bh, bw, CV_8U, cv::Scalar(0));
+    float* const depth_rows = depth.ptr<float>();  // continuous, bw floats per row
     for (Eigen::Index f = 0; f < fitted.triangles.rows(); ++f) {
         const int i0 = fitted.triangles(f, 0), i1 = fitted.triangles(f, 1),
                   i2 = fitted.triangles(f, 2);
@@ -359,23 +359,24 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
                               {p.x[i2] - bx0, p.y[i2] - by0}, 1, 1, bw - 2, bh - 2,
                               [&](int x, int y, float b0, float b1, float b2) {
                                   const float z = b0 * z0 + b1 * z1 + b2 * z2;
-                                  float& d = depth.at<float>(y, x);
-                                  if (z > d)
-                                      d = z;
-                                  covered.at<std::uint8_t>(y, x) = 255;
+                                  float& d = depth_rows[static_cast<std::size_t>(y) * bw + x];
+                                  d = std::max(d, z);
                               });
     }
     // Distance to the silhouette at half resolution (a half-size pixel counts as covered when
-    // all four of its pixels are): the fade spans some 20 pixels, so a pixel of error does not
-    // matter, and this is a quarter of the work.
+    // all four of its pixels have a depth): the fade spans some 20 pixels, so a pixel of error does
+    // not matter, and this is a quarter of the work.
     const int hw = (bw + 1) / 2, hh = (bh + 1) / 2;
     cv::Mat covered_half(hh, hw, CV_8U, cv::Scalar(0));
     for (int y = 0; y + 1 < bh; y += 2) {
-        const std::uint8_t* r0 = covered.ptr<std::uint8_t>(y);
-        const std::uint8_t* r1 = covered.ptr<std::uint8_t>(y + 1);
+        const float* r0 = depth.ptr<float>(y);
+        const float* r1 = depth.ptr<float>(y + 1);
         std::uint8_t* out = covered_half.ptr<std::uint8_t>(y / 2);
+        constexpr float empty = -std::numeric_limits<float>::infinity();
         for (int x = 0; x + 1 < bw; x += 2)
-            out[x / 2] = r0[x] & r0[x + 1] & r1[x] & r1[x + 1];
+            out[x / 2] = (r0[x] > empty && r0[x + 1] > empty && r1[x] > empty && r1[x + 1] > empty)
+                             ? 255
+                             : 0;
     }
     cv::Mat silhouette_distance;  // in half-size pixels
     cv::distanceTransform(covered_half, silhouette_distance, cv::DIST_L2, cv::DIST_MASK_3);
