@@ -6,6 +6,7 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#include <xmmintrin.h>
 #endif
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
@@ -21,6 +22,7 @@ namespace facetween::morph {
 namespace {
 
 constexpr int band_rows = 32;
+constexpr int prefetch_rows = 4;  // how far ahead render_band prefetches source rows
 
 /// Linear blend of two RGBX texels with weight w in [0, 256] (two channels per multiply).
 inline std::uint32_t lerp_rgbx(std::uint32_t p, std::uint32_t q, std::uint32_t w) {
@@ -45,8 +47,8 @@ inline std::uint32_t sample(const std::uint32_t* texels, int stride, int x, int 
 }
 
 /// RGBX copy with a one-texel replicated frame on every side: texel (x, y) is at
-/// (y + 1) * (width + 2) + x + 1, so bilinear samples anywhere in [-1, width] x [-1, height] are
-/// valid without clamping.
+/// guard + (y + 1) * (width + 2) + x + 1, so bilinear samples anywhere in [-1, width] x
+/// [-1, height] are valid without clamping.
 inline bool in_range(int v, int max) {
     return v >= 0 && v <= max;
 }
@@ -57,18 +59,25 @@ inline void store(std::uint8_t* dst, std::uint32_t c) {
     dst[2] = static_cast<std::uint8_t>(c >> 16);
 }
 
+/// Texels kept before and after the framed buffer (copies of its first and last texel), so that
+/// the AVX2 kernel may load 16 bytes from 2 texels before to 3 texels after any sample's texel.
+constexpr std::size_t guard = 4;
+
 std::vector<std::uint32_t> padded_rgbx(const Image& image) {
     const int stride = image.width + 2;
-    std::vector<std::uint32_t> texels(static_cast<std::size_t>(stride) * (image.height + 2));
+    std::vector<std::uint32_t> texels(static_cast<std::size_t>(stride) * (image.height + 2) +
+                                      2 * guard);
     for (int y = -1; y <= image.height; ++y) {
         const std::uint8_t* row = image.at(0, std::clamp(y, 0, image.height - 1));
-        std::uint32_t* dst = texels.data() + static_cast<std::size_t>(y + 1) * stride;
+        std::uint32_t* dst = texels.data() + guard + static_cast<std::size_t>(y + 1) * stride;
         for (int x = 0; x < image.width; ++x)
             dst[x + 1] = std::uint32_t(row[3 * x]) | (std::uint32_t(row[3 * x + 1]) << 8) |
                          (std::uint32_t(row[3 * x + 2]) << 16);
         dst[0] = dst[1];
         dst[image.width + 1] = dst[image.width];
     }
+    std::fill_n(texels.begin(), guard, texels[guard]);
+    std::fill_n(texels.end() - guard, guard, texels[texels.size() - guard - 1]);
     return texels;
 }
 
@@ -105,6 +114,19 @@ inline void span_scalar(const std::uint32_t* a, const std::uint32_t* b, int stri
 }
 
 #if defined(__SSE2__)
+/// Per 128-bit lane [left, right, left', right'] texels of pixels (0, 1) and (2, 3) at texel
+/// offsets o[0..3] from `base`: 16-byte loads, the second pixel's from 2 texels before its own.
+__attribute__((target("avx2"), always_inline)) inline __m256i pair_rows(const std::uint32_t* base,
+                                                                        const std::int32_t o[4]) {
+    const __m256i first = _mm256_inserti128_si256(
+        _mm256_castsi128_si256(_mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[0]))),
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[2])), 1);
+    const __m256i second = _mm256_inserti128_si256(
+        _mm256_castsi128_si256(_mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[1] - 2))),
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(base + o[3] - 2)), 1);
+    return _mm256_blend_epi32(first, second, 0b11001100);
+}
+
 /// Bilinear samples of 4 consecutive span pixels in one image: X, Y hold the 16.16 coordinates
 /// of the 4 pixels. Returns two registers of 16-bit channels (pixels 0-1 and 2-3, RGBX each).
 inline void sample4_sse2(const std::uint32_t* texels, int stride, __m128i X, __m128i Y,
@@ -215,73 +237,55 @@ inline void span_sse2(const std::uint32_t* a, const std::uint32_t* b, int stride
 #endif
 
 #if defined(FACETWEEN_WARP_AVX2)
-/// Two texel pairs (8 bytes each) into one register.
-__attribute__((target("avx2"), always_inline)) inline __m128i load_pair(const std::uint32_t* p,
-                                                                        const std::uint32_t* q) {
-    return _mm_unpacklo_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)),
-                              _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)));
-}
-
-/// Bilinear samples of 4 consecutive span pixels in one image (X, Y: their 16.16 coordinates):
-/// 16-bit RGBX, [p0 p1 | p2 p3].
+/// Bilinear samples of 4 consecutive span pixels in one image (X, Y: their 16.16 coordinates),
+/// with 6-bit fractions: 16-bit RGBX in units of 1/64 grey level, [p0 p1 | p2 p3]. Built to keep
+/// the shuffle port free: texel pairs are gathered by 16-byte loads and blends (a second pixel's
+/// pair is loaded from 2 texels before it, so that it lands in the upper half), the horizontal
+/// step is a multiply-add of interleaved bytes, the vertical one a rounded high multiply.
 __attribute__((target("avx2"), always_inline)) inline __m256i sample4_avx2(
     const std::uint32_t* texels, int stride, __m128i X, __m128i Y) {
-    const __m128i row_weight = _mm_set1_epi32((stride << 16) | 1);
     const __m128i low16 = _mm_set1_epi32(0xFFFF);
-    const __m128i frac_mask = _mm_set1_epi32(0xFF);
-    const __m256i zero = _mm256_setzero_si256();
-    const __m256i full = _mm256_set1_epi16(256);
-    const __m256i half = _mm256_set1_epi16(128);
-
+    const __m128i frac_mask = _mm_set1_epi32(63);
+    // Texel offsets y * stride + x through one 16-bit multiply-add per lane.
     const __m128i xy = _mm_or_si128(_mm_and_si128(_mm_srai_epi32(X, 16), low16),
                                     _mm_slli_epi32(_mm_srai_epi32(Y, 16), 16));
-    const __m128i offset = _mm_madd_epi16(xy, row_weight);
-    const std::uint32_t* p0 = texels + _mm_cvtsi128_si32(offset);
-    const std::uint32_t* p1 = texels + _mm_extract_epi32(offset, 1);
-    const std::uint32_t* p2 = texels + _mm_extract_epi32(offset, 2);
-    const std::uint32_t* p3 = texels + _mm_extract_epi32(offset, 3);
-    // Per lane [left, left', right, right'] texels of the top and of the bottom row.
-    const __m256i top = _mm256_shuffle_epi32(
-        _mm256_inserti128_si256(_mm256_castsi128_si256(load_pair(p0, p1)), load_pair(p2, p3), 1),
-        _MM_SHUFFLE(3, 1, 2, 0));
-    const __m256i bottom = _mm256_shuffle_epi32(
-        _mm256_inserti128_si256(_mm256_castsi128_si256(load_pair(p0 + stride, p1 + stride)),
-                                load_pair(p2 + stride, p3 + stride), 1),
-        _MM_SHUFFLE(3, 1, 2, 0));
-    const __m128i f = _mm_packs_epi32(_mm_and_si128(_mm_srli_epi32(X, 8), frac_mask),
-                                      _mm_and_si128(_mm_srli_epi32(Y, 8), frac_mask));
-    const __m128i fx = _mm_unpacklo_epi16(f, f), fy = _mm_unpackhi_epi16(f, f);
-    const __m256i u = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_unpacklo_epi32(fx, fx)),
-                                              _mm_unpackhi_epi32(fx, fx), 1);
-    const __m256i w = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_unpacklo_epi32(fy, fy)),
-                                              _mm_unpackhi_epi32(fy, fy), 1);
-    const __m256i iw = _mm256_sub_epi16(full, w), iu = _mm256_sub_epi16(full, u);
-    const __m256i left = _mm256_srli_epi16(
-        _mm256_add_epi16(
-            _mm256_add_epi16(_mm256_mullo_epi16(_mm256_unpacklo_epi8(top, zero), iw),
-                             _mm256_mullo_epi16(_mm256_unpacklo_epi8(bottom, zero), w)),
-            half),
-        8);
-    const __m256i right = _mm256_srli_epi16(
-        _mm256_add_epi16(
-            _mm256_add_epi16(_mm256_mullo_epi16(_mm256_unpackhi_epi8(top, zero), iw),
-                             _mm256_mullo_epi16(_mm256_unpackhi_epi8(bottom, zero), w)),
-            half),
-        8);
-    return _mm256_srli_epi16(
-        _mm256_add_epi16(
-            _mm256_add_epi16(_mm256_mullo_epi16(left, iu), _mm256_mullo_epi16(right, u)), half),
-        8);
+    alignas(16) std::int32_t o[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(o),
+                    _mm_madd_epi16(xy, _mm_set1_epi32((stride << 16) | 1)));
+    // Bytes of left and right interleaved per channel: [l.r r.r l.g r.g ...] per pixel.
+    const __m256i interleave =
+        _mm256_setr_epi8(0, 4, 1, 5, 2, 6, 3, 7, 8, 12, 9, 13, 10, 14, 11, 15, 0, 4, 1, 5, 2, 6, 3,
+                         7, 8, 12, 9, 13, 10, 14, 11, 15);
+    const __m256i top = _mm256_shuffle_epi8(pair_rows(texels, o), interleave);
+    const __m256i bottom = _mm256_shuffle_epi8(pair_rows(texels + stride, o), interleave);
+    // Weights per pixel, repeated over its 4 channels: bytes (64 - fx, fx) for the horizontal
+    // multiply-add, 16-bit fy * 512 for the vertical rounded multiply (fy * 512 / 32768 = fy / 64).
+    const __m128i fx = _mm_and_si128(_mm_srli_epi32(X, 10), frac_mask);
+    const __m128i fy = _mm_and_si128(_mm_srli_epi32(Y, 10), frac_mask);
+    const __m128i wx = _mm_or_si128(_mm_sub_epi32(_mm_set1_epi32(64), fx), _mm_slli_epi32(fx, 8));
+    const __m128i wy = _mm_slli_epi32(fy, 9);
+    const __m256i spread = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
+    const __m256i u = _mm256_permutevar8x32_epi32(
+        _mm256_castsi128_si256(_mm_or_si128(wx, _mm_slli_epi32(wx, 16))), spread);
+    const __m256i w = _mm256_permutevar8x32_epi32(
+        _mm256_castsi128_si256(_mm_or_si128(wy, _mm_slli_epi32(wy, 16))), spread);
+    const __m256i h_top = _mm256_maddubs_epi16(top, u);  // colour * 64, at most 16320
+    const __m256i h_bottom = _mm256_maddubs_epi16(bottom, u);
+    return _mm256_add_epi16(h_top, _mm256_mulhrs_epi16(_mm256_sub_epi16(h_bottom, h_top), w));
 }
 
 /// The span kernel of span_sse2 with 256-bit registers: the 4 pixels of a group in one register
-/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), so half the arithmetic.
+/// (pixels 0-1 in the low 128-bit lane, 2-3 in the high one), 6-bit sample fractions. The last
+/// 1-4 pixels are a group too, with the coordinates of the lanes past the span's end clamped
+/// into [0, max_x] x [0, max_y] and only the span's pixels stored.
 __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std::uint32_t* b,
-                                               int stride, Span& s, std::uint32_t blend,
-                                               std::uint8_t* dst, int count) {
-    const __m256i half = _mm256_set1_epi16(128);
-    const __m256i wb = _mm256_set1_epi16(static_cast<short>(blend));
-    const __m256i iwb = _mm256_set1_epi16(static_cast<short>(256 - blend));
+                                               int stride, int max_x, int max_y, Span& s,
+                                               std::uint32_t blend, std::uint8_t* dst, int count) {
+    // Blend weight t as a rounded high multiply: blend * 128 / 32768 = blend / 256 (t = 1 as
+    // 32767 / 32768, off by less than 1/64 grey level).
+    const __m256i wb =
+        _mm256_set1_epi16(static_cast<short>(std::min<std::uint32_t>(blend << 7, 32767)));
+    const __m256i round = _mm256_set1_epi16(32);
     auto ramp = [](int v, int step) {
         return _mm_setr_epi32(v, v + step, v + 2 * step, v + 3 * step);
     };
@@ -291,34 +295,43 @@ __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std
     const __m128i step4_ay = _mm_set1_epi32(4 * s.step_ay);
     const __m128i step4_bx = _mm_set1_epi32(4 * s.step_bx);
     const __m128i step4_by = _mm_set1_epi32(4 * s.step_by);
-    int k = 0;
-    for (; count - k > 4; k += 4, dst += 12) {
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i limit_x = _mm_set1_epi32(max_x), limit_y = _mm_set1_epi32(max_y);
+    for (int k = 0; k < count; k += 4, dst += 12) {
+        const bool last = count - k <= 4;
+        if (last) {  // lanes past the span's end may leave the frame: keep their reads inside
+            AX = _mm_min_epi32(_mm_max_epi32(AX, zero), limit_x);
+            AY = _mm_min_epi32(_mm_max_epi32(AY, zero), limit_y);
+            BX = _mm_min_epi32(_mm_max_epi32(BX, zero), limit_x);
+            BY = _mm_min_epi32(_mm_max_epi32(BY, zero), limit_y);
+        }
         const __m256i ca = sample4_avx2(a, stride, AX, AY), cb = sample4_avx2(b, stride, BX, BY);
-        const __m256i c = _mm256_srli_epi16(
+        const __m256i c = _mm256_srai_epi16(
             _mm256_add_epi16(
-                _mm256_add_epi16(_mm256_mullo_epi16(ca, iwb), _mm256_mullo_epi16(cb, wb)), half),
-            8);
+                _mm256_add_epi16(ca, _mm256_mulhrs_epi16(_mm256_sub_epi16(cb, ca), wb)), round),
+            6);
         const __m256i packed = _mm256_packus_epi16(c, c);  // per lane: [p p' p p'] bytes
         const __m128i low = _mm256_castsi256_si128(packed);
         const __m128i high = _mm256_extracti128_si256(packed, 1);
-        const std::uint32_t q0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(low));
-        const std::uint32_t q1 = static_cast<std::uint32_t>(_mm_extract_epi32(low, 1));
-        const std::uint32_t q2 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(high));
-        const std::uint32_t q3 = static_cast<std::uint32_t>(_mm_extract_epi32(high, 1));
-        std::memcpy(dst, &q0, 4);
-        std::memcpy(dst + 3, &q1, 4);
-        std::memcpy(dst + 6, &q2, 4);
-        std::memcpy(dst + 9, &q3, 4);
+        const std::uint32_t q[4] = {static_cast<std::uint32_t>(_mm_cvtsi128_si32(low)),
+                                    static_cast<std::uint32_t>(_mm_extract_epi32(low, 1)),
+                                    static_cast<std::uint32_t>(_mm_cvtsi128_si32(high)),
+                                    static_cast<std::uint32_t>(_mm_extract_epi32(high, 1))};
+        if (!last) {
+            // 4 bytes per pixel: the 4th lands on the next pixel of the span, rewritten next.
+            std::memcpy(dst, &q[0], 4);
+            std::memcpy(dst + 3, &q[1], 4);
+            std::memcpy(dst + 6, &q[2], 4);
+            std::memcpy(dst + 9, &q[3], 4);
+        } else {
+            for (int j = 0; j < count - k; ++j)
+                store(dst + 3 * j, q[j]);
+        }
         AX = _mm_add_epi32(AX, step4_ax);
         AY = _mm_add_epi32(AY, step4_ay);
         BX = _mm_add_epi32(BX, step4_bx);
         BY = _mm_add_epi32(BY, step4_by);
     }
-    s.ax += k * s.step_ax;
-    s.ay += k * s.step_ay;
-    s.bx += k * s.step_bx;
-    s.by += k * s.step_by;
-    span_scalar(a, b, stride, s, blend, dst, count - k);
 }
 
 bool cpu_has_avx2() {
@@ -481,112 +494,163 @@ void PiecewiseAffineMorph::render_band(float t, bool tiles, int y_begin, int y_e
         // Some triangle folds over at this t (landmarks cross), so some pixels may be covered by
         // no triangle: they get the plain cross-fade of the two images instead of black.
         for (int y = y_begin; y < y_end; ++y) {
-            const std::uint32_t* row_a = a_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
-            const std::uint32_t* row_b = b_.data() + static_cast<std::size_t>(y + 1) * stride_ + 1;
+            const std::uint32_t* row_a =
+                a_.data() + guard + static_cast<std::size_t>(y + 1) * stride_ + 1;
+            const std::uint32_t* row_b =
+                b_.data() + guard + static_cast<std::size_t>(y + 1) * stride_ + 1;
             std::uint8_t* dst = out.at(0, y);
             for (int x = 0; x < width_; ++x, dst += 3)
                 store(dst, lerp_rgbx(row_a[x], row_b[x], blend));
         }
     }
-    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
-    const int max_x = ((width_ + 1) << 16) - 1, max_y = ((height_ + 1) << 16) - 1;
-    constexpr float fixed = 65536.0f;
-    // The SIMD kernels form texel offsets with 16-bit multiplies.
-    [[maybe_unused]] const bool simd = stride_ < 32768 && height_ + 2 < 32768;
-#if defined(FACETWEEN_WARP_AVX2)
-    const bool avx2 = simd && cpu_has_avx2();
-#endif
-
+    const SpanContext context = span_context();
+    // The band's triangles are set up once, then drawn row by row in order of their left end:
+    // each row then reads both images left to right, which the hardware prefetcher follows
+    // (triangle by triangle, every span would start with cache misses). A band that meets more
+    // triangles than the table holds draws the rest triangle by triangle.
+    constexpr int table_size = 256;
+    TriangleSetup table[table_size];
+    int used = 0;
     for (Eigen::Index f = 0; f < triangles_.rows(); ++f) {
-        Eigen::Vector2f q[3], pa[3], pb[3];
-        for (int k = 0; k < 3; ++k) {
-            const int i = triangles_(f, k);
-            pa[k] = points_a_[i];
-            pb[k] = points_b_[i];
-            q[k] = (1.0f - t) * pa[k] + t * pb[k];
+        TriangleSetup setup;
+        if (!set_up(static_cast<int>(f), t, y_begin, y_end, setup))
+            continue;
+        if (used < table_size) {
+            // Insertion by left end (bands meet a few hundred triangles at most).
+            int k = used++;
+            for (; k > 0 && table[k - 1].x_min > setup.x_min; --k)
+                table[k] = table[k - 1];
+            table[k] = setup;
+        } else {
+            for (int y = setup.row_first; y < setup.row_last; ++y)
+                draw_span(setup, y, blend, context, out);
         }
-        const float y_min = std::min({q[0].y(), q[1].y(), q[2].y()});
-        const float y_max = std::max({q[0].y(), q[1].y(), q[2].y()});
-        // Rows whose pixel centre y satisfies y_min <= y < y_max.
-        const int row_first = std::max(y_begin, static_cast<int>(std::ceil(y_min)));
-        const int row_last = std::min(y_end, static_cast<int>(std::ceil(y_max)));
-        if (row_first >= row_last)
-            continue;
-        Eigen::Matrix<float, 2, 3> to_a, to_b;
-        if (!affine_from(q, pa, to_a) || !affine_from(q, pb, to_b))
-            continue;
-
-        // Sort corners top to bottom (ties by x) so shared edges are evaluated identically.
-        int order[3] = {0, 1, 2};
-        std::sort(order, order + 3, [&](int i, int j) { return before(q[i], q[j]); });
-        const Eigen::Vector2f& v0 = q[order[0]];
-        const Eigen::Vector2f& v1 = q[order[1]];
-        const Eigen::Vector2f& v2 = q[order[2]];
-
-        Span span{};
-        span.step_ax = static_cast<int>(std::lround(to_a(0, 0) * fixed));
-        span.step_ay = static_cast<int>(std::lround(to_a(1, 0) * fixed));
-        span.step_bx = static_cast<int>(std::lround(to_b(0, 0) * fixed));
-        span.step_by = static_cast<int>(std::lround(to_b(1, 0) * fixed));
-
-        for (int y = row_first; y < row_last; ++y) {
-            const float yf = static_cast<float>(y);
-            const float x_long = edge_x(v0, v2, yf);
-            const float x_short = yf < v1.y() ? edge_x(v0, v1, yf) : edge_x(v1, v2, yf);
-            const int x_first = std::max(0, static_cast<int>(std::ceil(std::min(x_long, x_short))));
-            const int x_last =
-                std::min(width_, static_cast<int>(std::ceil(std::max(x_long, x_short))));
-            if (x_first >= x_last)
-                continue;
-            const float xf = static_cast<float>(x_first);
-            span.ax = static_cast<int>(
-                std::lround((to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2) + 1.0f) * fixed));
-            span.ay = static_cast<int>(
-                std::lround((to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2) + 1.0f) * fixed));
-            span.bx = static_cast<int>(
-                std::lround((to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2) + 1.0f) * fixed));
-            span.by = static_cast<int>(
-                std::lround((to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2) + 1.0f) * fixed));
-            std::uint8_t* dst = out.at(x_first, y);
-            const int count = x_last - x_first, n = count - 1;
-            // Coordinates are linear along the span: both ends inside means all inside.
-            const bool inside = in_range(span.ax, max_x) && in_range(span.ay, max_y) &&
-                                in_range(span.bx, max_x) && in_range(span.by, max_y) &&
-                                in_range(span.ax + n * span.step_ax, max_x) &&
-                                in_range(span.ay + n * span.step_ay, max_y) &&
-                                in_range(span.bx + n * span.step_bx, max_x) &&
-                                in_range(span.by + n * span.step_by, max_y);
-            if (inside) {
-#if defined(FACETWEEN_WARP_AVX2)
-                if (avx2) {
-                    span_avx2(a_.data(), b_.data(), stride_, span, blend, dst, count);
-                    continue;
-                }
-#endif
+    }
+    for (int y = y_begin; y < y_end; ++y) {
 #if defined(__SSE2__)
-                if (simd) {
-                    span_sse2(a_.data(), b_.data(), stride_, span, blend, dst, count);
-                    continue;
-                }
-#endif
-                span_scalar(a_.data(), b_.data(), stride_, span, blend, dst, count);
-            } else {
-                for (int x = x_first; x < x_last; ++x) {
-                    const std::uint32_t ca =
-                        sample(a_.data(), stride_, std::clamp(span.ax, 0, max_x),
-                               std::clamp(span.ay, 0, max_y));
-                    const std::uint32_t cb =
-                        sample(b_.data(), stride_, std::clamp(span.bx, 0, max_x),
-                               std::clamp(span.by, 0, max_y));
-                    store(dst, lerp_rgbx(ca, cb, blend));
-                    dst += 3;
-                    span.ax += span.step_ax;
-                    span.ay += span.step_ay;
-                    span.bx += span.step_bx;
-                    span.by += span.step_by;
-                }
+        // The warp moves texels by a few rows at most: fetch both images' rows a little ahead
+        // (the spans of a row start with cache misses otherwise, more so on a busy core).
+        if (y + prefetch_rows <= height_) {
+            const std::size_t row = guard + static_cast<std::size_t>(y + prefetch_rows) * stride_;
+            for (int x = 0; x < stride_; x += 16) {
+                _mm_prefetch(reinterpret_cast<const char*>(a_.data() + row + x), _MM_HINT_T0);
+                _mm_prefetch(reinterpret_cast<const char*>(b_.data() + row + x), _MM_HINT_T0);
             }
         }
+#endif
+        for (int k = 0; k < used; ++k)
+            if (y >= table[k].row_first && y < table[k].row_last)
+                draw_span(table[k], y, blend, context, out);
+    }
+}
+
+PiecewiseAffineMorph::SpanContext PiecewiseAffineMorph::span_context() const {
+    SpanContext c;
+    // Sample coordinates are shifted by the one-texel frame; any value in [0, max] is safe.
+    c.max_x = ((width_ + 1) << 16) - 1;
+    c.max_y = ((height_ + 1) << 16) - 1;
+    // The SIMD kernels form texel offsets with 16-bit multiplies.
+    c.simd = stride_ < 32768 && height_ + 2 < 32768;
+#if defined(FACETWEEN_WARP_AVX2)
+    c.avx2 = c.simd && cpu_has_avx2();
+#endif
+    return c;
+}
+
+bool PiecewiseAffineMorph::set_up(int f, float t, int y_begin, int y_end,
+                                  TriangleSetup& setup) const {
+    Eigen::Vector2f q[3], pa[3], pb[3];
+    for (int k = 0; k < 3; ++k) {
+        const int i = triangles_(f, k);
+        pa[k] = points_a_[i];
+        pb[k] = points_b_[i];
+        q[k] = (1.0f - t) * pa[k] + t * pb[k];
+    }
+    const float y_min = std::min({q[0].y(), q[1].y(), q[2].y()});
+    const float y_max = std::max({q[0].y(), q[1].y(), q[2].y()});
+    // Rows whose pixel centre y satisfies y_min <= y < y_max.
+    setup.row_first = std::max(y_begin, static_cast<int>(std::ceil(y_min)));
+    setup.row_last = std::min(y_end, static_cast<int>(std::ceil(y_max)));
+    if (setup.row_first >= setup.row_last)
+        return false;
+    if (!affine_from(q, pa, setup.to_a) || !affine_from(q, pb, setup.to_b))
+        return false;
+    // Sort corners top to bottom (ties by x) so shared edges are evaluated identically.
+    int order[3] = {0, 1, 2};
+    std::sort(order, order + 3, [&](int i, int j) { return before(q[i], q[j]); });
+    for (int k = 0; k < 3; ++k)
+        setup.v[k] = q[order[k]];
+    setup.x_min = std::min({q[0].x(), q[1].x(), q[2].x()});
+    constexpr float fixed = 65536.0f;
+    setup.step_ax = static_cast<int>(std::lround(setup.to_a(0, 0) * fixed));
+    setup.step_ay = static_cast<int>(std::lround(setup.to_a(1, 0) * fixed));
+    setup.step_bx = static_cast<int>(std::lround(setup.to_b(0, 0) * fixed));
+    setup.step_by = static_cast<int>(std::lround(setup.to_b(1, 0) * fixed));
+    return true;
+}
+
+void PiecewiseAffineMorph::draw_span(const TriangleSetup& setup, int y, std::uint32_t blend,
+                                     const SpanContext& c, Image& out) const {
+    const Eigen::Vector2f &v0 = setup.v[0], &v1 = setup.v[1], &v2 = setup.v[2];
+    const float yf = static_cast<float>(y);
+    const float x_long = edge_x(v0, v2, yf);
+    const float x_short = yf < v1.y() ? edge_x(v0, v1, yf) : edge_x(v1, v2, yf);
+    const int x_first = std::max(0, static_cast<int>(std::ceil(std::min(x_long, x_short))));
+    const int x_last = std::min(width_, static_cast<int>(std::ceil(std::max(x_long, x_short))));
+    if (x_first >= x_last)
+        return;
+    constexpr float fixed = 65536.0f;
+    const Eigen::Matrix<float, 2, 3>& to_a = setup.to_a;
+    const Eigen::Matrix<float, 2, 3>& to_b = setup.to_b;
+    const float xf = static_cast<float>(x_first);
+    // Rounded to nearest (all values are positive inside the frame; clamped below otherwise).
+    auto fixed_point = [](float v) { return static_cast<int>(std::floor(v * fixed + 0.5f)); };
+    Span span{};
+    span.step_ax = setup.step_ax;
+    span.step_ay = setup.step_ay;
+    span.step_bx = setup.step_bx;
+    span.step_by = setup.step_by;
+    span.ax = fixed_point(to_a(0, 0) * xf + to_a(0, 1) * yf + to_a(0, 2) + 1.0f);
+    span.ay = fixed_point(to_a(1, 0) * xf + to_a(1, 1) * yf + to_a(1, 2) + 1.0f);
+    span.bx = fixed_point(to_b(0, 0) * xf + to_b(0, 1) * yf + to_b(0, 2) + 1.0f);
+    span.by = fixed_point(to_b(1, 0) * xf + to_b(1, 1) * yf + to_b(1, 2) + 1.0f);
+    std::uint8_t* dst = out.at(x_first, y);
+    const int count = x_last - x_first, n = count - 1;
+    const int max_x = c.max_x, max_y = c.max_y;
+    // Coordinates are linear along the span: both ends inside means all inside.
+    const bool inside =
+        in_range(span.ax, max_x) && in_range(span.ay, max_y) && in_range(span.bx, max_x) &&
+        in_range(span.by, max_y) && in_range(span.ax + n * span.step_ax, max_x) &&
+        in_range(span.ay + n * span.step_ay, max_y) &&
+        in_range(span.bx + n * span.step_bx, max_x) && in_range(span.by + n * span.step_by, max_y);
+    if (inside) {
+#if defined(FACETWEEN_WARP_AVX2)
+        if (c.avx2) {
+            span_avx2(a_.data() + guard, b_.data() + guard, stride_, max_x, max_y, span, blend, dst,
+                      count);
+            return;
+        }
+#endif
+#if defined(__SSE2__)
+        if (c.simd) {
+            span_sse2(a_.data() + guard, b_.data() + guard, stride_, span, blend, dst, count);
+            return;
+        }
+#endif
+        span_scalar(a_.data() + guard, b_.data() + guard, stride_, span, blend, dst, count);
+        return;
+    }
+    for (int x = x_first; x < x_last; ++x) {
+        const std::uint32_t ca = sample(a_.data() + guard, stride_, std::clamp(span.ax, 0, max_x),
+                                        std::clamp(span.ay, 0, max_y));
+        const std::uint32_t cb = sample(b_.data() + guard, stride_, std::clamp(span.bx, 0, max_x),
+                                        std::clamp(span.by, 0, max_y));
+        store(dst, lerp_rgbx(ca, cb, blend));
+        dst += 3;
+        span.ax += span.step_ax;
+        span.ay += span.step_ay;
+        span.bx += span.step_bx;
+        span.by += span.step_by;
     }
 }
 
