@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 
 #if defined(__SSE2__)
@@ -334,9 +335,14 @@ __attribute__((target("avx2"))) void span_avx2(const std::uint32_t* a, const std
     }
 }
 
-bool cpu_has_avx2() {
+/// The AVX2 kernel is used where the CPU has AVX2, unless FACETWEEN_NO_AVX2 is set to a value
+/// other than 0 (then the SSE2 kernel runs: for comparing the two, and for tests of the SSE2 one).
+bool use_avx2() {
     static const bool has = __builtin_cpu_supports("avx2");
-    return has;
+    if (!has)
+        return false;
+    const char* off = std::getenv("FACETWEEN_NO_AVX2");
+    return !(off && *off && std::strcmp(off, "0") != 0);
 }
 #endif
 
@@ -552,7 +558,7 @@ PiecewiseAffineMorph::SpanContext PiecewiseAffineMorph::span_context() const {
     // The SIMD kernels form texel offsets with 16-bit multiplies.
     c.simd = stride_ < 32768 && height_ + 2 < 32768;
 #if defined(FACETWEEN_WARP_AVX2)
-    c.avx2 = c.simd && cpu_has_avx2();
+    c.avx2 = c.simd && use_avx2();
 #endif
     return c;
 }

@@ -2,6 +2,7 @@
 // photo morph.
 
 #include <cmath>
+#include <cstdlib>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -120,6 +121,40 @@ TEST(TextureMorph, RecoversAKnownDisplacementAtMidway) {
     fade_error /= count;
     EXPECT_LT(error, 1.5) << "mean absolute error in grey levels";
     EXPECT_GT(fade_error, 10 * error) << "the cross-fade should be far worse than the warp";
+}
+
+/// Runs `body` with the AVX2 kernel turned off (FACETWEEN_NO_AVX2, see PiecewiseAffineMorph).
+template <typename Body>
+void without_avx2(Body&& body) {
+    ::setenv("FACETWEEN_NO_AVX2", "1", 1);
+    body();
+    ::unsetenv("FACETWEEN_NO_AVX2");
+}
+
+TEST(TextureMorph, SimdKernelsAgree) {
+    // The kernel the CPU gets (AVX2 here, 6-bit sample fractions) and the SSE2 one (8-bit)
+    // give the same frames within rounding, and both return the inputs at the ends.
+    const int size = 256;
+    const Eigen::Vector2f d(8, -6);
+    const Image a = pattern_image(size, size, {0, 0});
+    const Image b = pattern_image(size, size, d);
+    const TextureMorph morph(a, b, inner_grid_uv({0, 0}, size), inner_grid_uv(d, size));
+    for (float t : {0.0f, 0.37f, 0.5f, 1.0f}) {
+        Image fast(size, size), sse2(size, size);
+        morph.frame(t, fast);
+        without_avx2([&] { morph.frame(t, sse2); });
+        double sum = 0;
+        for (std::size_t i = 0; i < fast.pixels.size(); ++i)
+            sum += std::abs(int(fast.pixels[i]) - int(sse2.pixels[i]));
+        EXPECT_LE(max_difference(fast, sse2), 2) << "t = " << t;  // measured 1
+        EXPECT_LT(sum / fast.pixels.size(), 0.5) << "t = " << t;
+        if (t == 0.0f) {
+            EXPECT_LE(max_difference(sse2, a), 1);
+        }
+        if (t == 1.0f) {
+            EXPECT_LE(max_difference(sse2, b), 1);
+        }
+    }
 }
 
 TEST(TextureMorph, RefusesBadInput) {

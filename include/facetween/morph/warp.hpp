@@ -33,8 +33,10 @@ public:
 
     /// Writes the frame at `t` (clamped to [0, 1]) into `out`, which the caller allocates with
     /// the size of `a` and 3 channels (Error(usage) otherwise). Uses all cores (cv::parallel_for_
-    /// over bands of rows); the per-pixel sampling and blending is SSE2 on x86-64. Safe to call
-    /// from several threads with different `out`.
+    /// over bands of rows); the per-pixel sampling and blending is AVX2 where the CPU has it
+    /// (6-bit sample fractions; environment variable FACETWEEN_NO_AVX2=1 turns it off), else SSE2
+    /// on x86-64 (8-bit fractions), else scalar. Safe to call from several threads with
+    /// different `out`.
     void frame(float t, Image& out) const;
 
     int width() const noexcept { return width_; }
