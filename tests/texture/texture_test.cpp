@@ -382,6 +382,24 @@ INSTANTIATE_TEST_SUITE_P(Methods, FuseHoleFill,
                              return info.param == HoleFill::pull_push ? "PullPush" : "Telea";
                          });
 
+TEST(FuseTextures, OddSizeIsFilledEverywhere) {
+    // The pull-push pyramid halves an odd size to (size + 1) / 2: nothing may stay unfilled.
+    constexpr int size = 301;
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, size);
+    ExtractOptions options;
+    options.size = size;
+    const ScaledOrthoCamera camera = camera_with_yaw(50);
+    const ExtractedTexture a =
+        extract_texture(photograph(camera, true), mesh, camera, raster, options);
+    const FusedTextures fused = fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh);
+    EXPECT_LT(compare(fused.a, nullptr, 0, raster, true).mean_error, 6.0);
+    int black = 0;
+    for (std::size_t i = 0; i < fused.a.pixels.size(); i += 3)
+        black += fused.a.pixels[i] < 5 && fused.a.pixels[i + 1] < 5 && fused.a.pixels[i + 2] < 5;
+    EXPECT_EQ(black, 0);
+}
+
 TEST(LandmarksInUv, RecoversTheUvOfProjectedSurfacePoints) {
     const Mesh mesh = hemisphere();
     const ScaledOrthoCamera camera = camera_with_yaw(20);
