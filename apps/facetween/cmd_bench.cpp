@@ -35,18 +35,22 @@ struct BenchArgs {
 /// Least wall time of one timed batch: calls shorter than this are repeated within a batch.
 constexpr double batch_seconds = 0.02;
 
-/// The London pair 001 in the shared data folder ($FACETWEEN_SHARED, else the one the build was
-/// configured with), the photos the figures in docs/BENCHMARKS.md are measured on.
+/// The London pair 001, the photos the figures in docs/BENCHMARKS.md are measured on: in the
+/// shared data folder ($FACETWEEN_SHARED, else the one the build was configured with), else the
+/// sample pair scripts/setup.sh caches (${XDG_CACHE_HOME:-~/.cache}/facetween/samples).
 std::array<fs::path, 2> default_photos() {
-    std::vector<fs::path> roots;
+    std::vector<fs::path> dirs;
     if (const char* env = std::getenv("FACETWEEN_SHARED"); env && *env)
-        roots.emplace_back(env);
+        dirs.push_back(fs::path(env) / "faces" / "pairs");
 #ifdef FACETWEEN_SHARED_DIR
-    roots.emplace_back(FACETWEEN_SHARED_DIR);
+    dirs.push_back(fs::path(FACETWEEN_SHARED_DIR) / "faces" / "pairs");
 #endif
+    if (const char* cache = std::getenv("XDG_CACHE_HOME"); cache && *cache)
+        dirs.push_back(fs::path(cache) / "facetween" / "samples");
+    else if (const char* home = std::getenv("HOME"); home && *home)
+        dirs.push_back(fs::path(home) / ".cache" / "facetween" / "samples");
     std::string tried;
-    for (const fs::path& root : roots) {
-        const fs::path dir = root / "faces" / "pairs";
+    for (const fs::path& dir : dirs) {
         std::array<fs::path, 2> pair{dir / "london_001_neutral.jpg", dir / "london_001_smile.jpg"};
         std::error_code ec;
         if (fs::exists(pair[0], ec) && fs::exists(pair[1], ec))
@@ -55,7 +59,7 @@ std::array<fs::path, 2> default_photos() {
     }
     fail(ErrorKind::input,
          "bench: the default photos london_001_neutral.jpg and london_001_smile.jpg were not found "
-         "(looked in {}); pass --photos A B or set FACETWEEN_SHARED",
+         "(looked in {}); pass --photos A B or run scripts/setup.sh",
          tried.empty() ? std::string("no data folder") : tried);
 }
 
