@@ -40,6 +40,14 @@ struct Camera {
     }
 };
 
+/// Model rows of a list of correspondences, split by coordinate: row i of basis[c] is the
+/// identity basis row (scaled by the standard deviations) of coordinate c of correspondence i.
+struct Rows {
+    std::array<MatrixXd, 3> basis;  // n x K
+    std::array<MatrixXd, 3> blend;  // n x E
+    std::array<VectorXd, 3> mean;   // n
+};
+
 ScaledOrthoCamera to_public(const Camera& c) {
     ScaledOrthoCamera out;
     out.rotation = c.rotation.cast<float>();
@@ -183,12 +191,16 @@ struct Fitter::Impl {
     // Region: the vertices the iterations look at (mapped, contour, silhouette candidates and
     // the faces around the candidate edges). Row r of the tables is region_vertex[r].
     std::vector<int> region_vertex;
-    std::vector<int> region_row;  // #V, -1 outside the region
-    MatrixXd region_mean;         // 3 x |R|
-    MatrixXd region_basis;        // 3|R| x K, scaled by sqrt(eigenvalues)
-    MatrixXd region_blend;        // 3|R| x E
+    std::vector<int> region_row;   // #V, -1 outside the region
+    Eigen::MatrixXf region_mean;   // 3 x |R|
+    Eigen::MatrixXf region_basis;  // 3|R| x K, scaled by sqrt(eigenvalues)
+    Eigen::MatrixXf region_blend;  // 3|R| x E
 
     std::vector<int> mapped_landmark, mapped_row;
+    // The mapped points' model rows, and the products of their identity rows by coordinate,
+    // G_ab = basis[a]^T basis[b]: G_xx, G_yy, G_zz, G_xy + G_yx, G_xz + G_zx, G_yz + G_zy.
+    Rows mapped;
+    std::array<MatrixXd, 6> mapped_gram;
     std::array<std::vector<int>, 2> contour_landmark;  // right, left: ibug indices
     std::array<std::vector<int>, 2> contour_rows;      // model contour vertices (region rows)
     struct CandidateEdge {
@@ -215,15 +227,14 @@ struct Fitter::Impl {
         region_mean.resize(3, n);
         region_basis.resize(3 * n, identity_count);
         region_blend.resize(3 * n, expression_count);
-        const Eigen::VectorXd sd = m.eigenvalues.cast<double>().array().sqrt();
+        const Eigen::VectorXf sd = m.eigenvalues.array().sqrt();
         for (Eigen::Index r = 0; r < n; ++r) {
             const Eigen::Index v = region_vertex[std::size_t(r)];
             for (int c = 0; c < 3; ++c) {
                 region_mean(c, r) = m.mean(3 * v + c);
-                region_basis.row(3 * r + c) =
-                    m.basis.row(3 * v + c).cast<double>().cwiseProduct(sd.transpose());
+                region_basis.row(3 * r + c) = m.basis.row(3 * v + c).cwiseProduct(sd.transpose());
                 if (expression_count > 0)
-                    region_blend.row(3 * r + c) = m.blendshapes.row(3 * v + c).cast<double>();
+                    region_blend.row(3 * r + c) = m.blendshapes.row(3 * v + c);
             }
         }
     }
@@ -381,6 +392,25 @@ void Fitter::Impl::prepare() {
         mapped_landmark.push_back(fm.landmarks.landmark[i]);
         mapped_row.push_back(region_row[std::size_t(fm.landmarks.vertex[i])]);
     }
+    const Eigen::Index n_mapped = Eigen::Index(mapped_row.size());
+    for (int c = 0; c < 3; ++c) {
+        mapped.basis[c].resize(n_mapped, identity_count);
+        mapped.blend[c].resize(n_mapped, expression_count);
+        mapped.mean[c].resize(n_mapped);
+        for (Eigen::Index i = 0; i < n_mapped; ++i) {
+            const int row = mapped_row[std::size_t(i)];
+            mapped.basis[c].row(i) = region_basis.row(3 * row + c).cast<double>();
+            mapped.blend[c].row(i) = region_blend.row(3 * row + c).cast<double>();
+            mapped.mean[c](i) = region_mean(c, row);
+        }
+    }
+    for (int c = 0; c < 3; ++c)
+        mapped_gram[std::size_t(c)] = mapped.basis[c].transpose() * mapped.basis[c];
+    const std::array<std::array<int, 2>, 3> pairs{{{0, 1}, {0, 2}, {1, 2}}};
+    for (std::size_t k = 0; k < 3; ++k) {
+        const MatrixXd g = mapped.basis[pairs[k][0]].transpose() * mapped.basis[pairs[k][1]];
+        mapped_gram[3 + k] = g + g.transpose();
+    }
     if (options.fit_contour) {
         contour_landmark[0] = fm.landmarks.contour_right;
         contour_landmark[1] = fm.landmarks.contour_left;
@@ -525,12 +555,21 @@ void check_photo(const PhotoInput& photo, std::size_t index) {
         fail(ErrorKind::input, "photo {}: the outer eye corners (ibug 37, 46) coincide", number);
 }
 
-/// Per-photo state of the iterations.
-struct PhotoState {
+/// Parameters of one photo that a Levenberg-Marquardt step changes, and the positions of the
+/// correspondence vertices for them.
+struct PhotoParams {
     Camera camera;
     VectorXd psi;
-    MatrixXd shape;  // 3 x |R| current region positions
+    MatrixXd points;  // 3 x n
+};
+
+/// Per-photo state of the iterations.
+struct PhotoState {
+    PhotoParams params;
+    Eigen::MatrixXf shape;  // 3 x |R| region positions (silhouette and contour matching only)
     std::vector<int> corr_landmark, corr_row;
+    Rows rows;        // of corr_row
+    MatrixXd target;  // 2 x n landmark positions (pixels)
 };
 
 }  // namespace
@@ -544,21 +583,63 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
         check_photo(photos[i], i);
     const int k_id = im.identity_count, k_ex = im.expression_count;
     const Eigen::Index regions = Eigen::Index(im.region_vertex.size());
+    const Eigen::Index n_mapped = Eigen::Index(im.mapped_row.size());
 
     VectorXd alpha = VectorXd::Zero(k_id);
     std::vector<PhotoState> states(photos.size());
     for (PhotoState& s : states)
-        s.psi = VectorXd::Zero(k_ex);
+        s.params.psi = VectorXd::Zero(k_ex);
 
-    const auto update_shape = [&](PhotoState& s) {
-        s.shape.resize(3, regions);
-        Eigen::Map<VectorXd> out(s.shape.data(), 3 * regions);
-        out = Eigen::Map<const VectorXd>(im.region_mean.data(), 3 * regions);
-        out.noalias() += im.region_basis * alpha;
-        if (k_ex > 0)
-            out.noalias() += im.region_blend * s.psi;
+    // Positions of the whole region: once per contour matching, not in the inner steps; the
+    // identity part is shared by all photos.
+    Eigen::VectorXf region_neutral =
+        Eigen::Map<const Eigen::VectorXf>(im.region_mean.data(), 3 * regions);
+    const auto update_region_neutral = [&] {
+        region_neutral = Eigen::Map<const Eigen::VectorXf>(im.region_mean.data(), 3 * regions);
+        region_neutral.noalias() += im.region_basis * alpha.cast<float>();
     };
-    const auto point = [&](const PhotoState& s, int row) -> Vec3 { return s.shape.col(row); };
+    const auto update_region = [&](PhotoState& s) {
+        s.shape.resize(3, regions);
+        Eigen::Map<Eigen::VectorXf> out(s.shape.data(), 3 * regions);
+        out = region_neutral;
+        if (k_ex > 0)
+            out.noalias() += im.region_blend * s.params.psi.cast<float>();
+    };
+    // The model rows of the current correspondences and their landmark positions.
+    const auto gather = [&](PhotoState& s, const PhotoInput& photo) {
+        const Eigen::Index n = Eigen::Index(s.corr_row.size());
+        for (int c = 0; c < 3; ++c) {
+            Rows& r = s.rows;
+            r.basis[c].resize(n, k_id);
+            r.blend[c].resize(n, k_ex);
+            r.mean[c].resize(n);
+            r.basis[c].topRows(n_mapped) = im.mapped.basis[c];
+            r.blend[c].topRows(n_mapped) = im.mapped.blend[c];
+            r.mean[c].head(n_mapped) = im.mapped.mean[c];
+            for (Eigen::Index i = n_mapped; i < n; ++i) {
+                const Eigen::Index row = 3 * Eigen::Index(s.corr_row[std::size_t(i)]) + c;
+                r.basis[c].row(i) = im.region_basis.row(row).cast<double>();
+                if (k_ex > 0)
+                    r.blend[c].row(i) = im.region_blend.row(row).cast<double>();
+                r.mean[c](i) = im.region_mean(c, s.corr_row[std::size_t(i)]);
+            }
+        }
+        s.target.resize(2, n);
+        for (Eigen::Index i = 0; i < n; ++i)
+            s.target.col(i) =
+                photo.landmarks.points[std::size_t(s.corr_landmark[std::size_t(i)])].cast<double>();
+    };
+    const auto update_points = [&](const Rows& r, const VectorXd& a, PhotoParams& q) {
+        const Eigen::Index n = r.mean[0].size();
+        q.points.resize(3, n);
+        for (int c = 0; c < 3; ++c) {
+            VectorXd v = r.mean[c];
+            v.noalias() += r.basis[c] * a;
+            if (k_ex > 0)
+                v.noalias() += r.blend[c] * q.psi;
+            q.points.row(c) = v.transpose();
+        }
+    };
 
     // Contour correspondences: each contour landmark to the nearest projection among its side's
     // model contour vertices and the vertices currently on the occluding silhouette.
@@ -568,14 +649,16 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
         s.corr_row.assign(im.mapped_row.begin(), im.mapped_row.end());
         if (!opt.fit_contour)
             return;
-        const Vec3 view = s.camera.rotation.row(2).transpose();
+        const Camera& cam = s.params.camera;
+        const Eigen::Vector3f view = cam.rotation.row(2).transpose().cast<float>();
         for (auto& list : silhouette_side)
             list.clear();
         for (const auto& e : im.candidate_edges) {
-            double facing[2];
+            float facing[2];
             for (int k = 0; k < 2; ++k) {
                 const auto& f = e.faces[std::size_t(k)];
-                const Vec3 a = point(s, f[0]), b = point(s, f[1]), c = point(s, f[2]);
+                const Eigen::Vector3f a = s.shape.col(f[0]), b = s.shape.col(f[1]),
+                                      c = s.shape.col(f[2]);
                 facing[k] = (b - a).cross(c - a).dot(view);
             }
             if ((facing[0] > 0) == (facing[1] > 0))
@@ -584,7 +667,7 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
                 if (row >= 0)
                     silhouette_side[e.side].push_back(row);
         }
-        const Eigen::Matrix<double, 2, 3> proj = s.camera.projection();
+        const Eigen::Matrix<double, 2, 3> proj = cam.projection();
         for (int side = 0; side < 2; ++side) {
             for (int l : im.contour_landmark[std::size_t(side)]) {
                 const Vec2 target = photo.landmarks.points[std::size_t(l)].cast<double>();
@@ -592,7 +675,8 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
                 double best_d = std::numeric_limits<double>::infinity();
                 const auto consider = [&](int row) {
                     const double d =
-                        (proj * point(s, row) + s.camera.translation - target).squaredNorm();
+                        (proj * s.shape.col(row).cast<double>() + cam.translation - target)
+                            .squaredNorm();
                     if (d < best_d)
                         best_d = d, best = row;
                 };
@@ -607,101 +691,141 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
             }
         }
     };
-    const auto estimate_pose = [&](PhotoState& s, const PhotoInput& photo) {
-        std::vector<Vec3> model_points;
-        std::vector<Vec2> image_points;
-        for (std::size_t i = 0; i < s.corr_row.size(); ++i) {
-            model_points.push_back(point(s, s.corr_row[i]));
-            image_points.push_back(
-                photo.landmarks.points[std::size_t(s.corr_landmark[i])].cast<double>());
+    const auto estimate_pose = [&](PhotoState& s) {
+        const Eigen::Index n = s.target.cols();
+        std::vector<Vec3> model_points(static_cast<std::size_t>(n));
+        std::vector<Vec2> image_points(static_cast<std::size_t>(n));
+        for (Eigen::Index i = 0; i < n; ++i) {
+            model_points[std::size_t(i)] = s.params.points.col(i);
+            image_points[std::size_t(i)] = s.target.col(i);
         }
-        s.camera = estimate_camera(model_points, image_points);
+        s.params.camera = estimate_camera(model_points, image_points);
     };
-    // Cost in model units: sum of squared reprojection errors / scale^2.
-    const auto data_cost = [&](const PhotoState& s, const PhotoInput& photo, double weight_scale) {
-        const Eigen::Matrix<double, 2, 3> proj = s.camera.projection();
-        double cost = 0;
-        for (std::size_t i = 0; i < s.corr_row.size(); ++i) {
-            const Vec2 r = photo.landmarks.points[std::size_t(s.corr_landmark[i])].cast<double>() -
-                           (proj * point(s, s.corr_row[i]) + s.camera.translation);
-            cost += r.squaredNorm();
-        }
-        return cost / (weight_scale * weight_scale);
+    // Squared reprojection error of the correspondences (pixels^2).
+    const auto data_cost = [&](const PhotoState& s, const PhotoParams& q) {
+        const Eigen::Matrix<double, 2, 3> proj = q.camera.projection();
+        return ((s.target - proj * q.points).colwise() - q.camera.translation).squaredNorm();
     };
 
     // Start: the mean face, an affine camera from the mapped points, then the contour matches.
     for (std::size_t p = 0; p < photos.size(); ++p) {
         PhotoState& s = states[p];
-        update_shape(s);
         s.corr_landmark = im.mapped_landmark;
         s.corr_row = im.mapped_row;
-        estimate_pose(s, photos[p]);
+        gather(s, photos[p]);
+        update_points(s.rows, alpha, s.params);
+        estimate_pose(s);
+        update_region(s);
         match_contour(s, photos[p]);
-        estimate_pose(s, photos[p]);
+        gather(s, photos[p]);
+        update_points(s.rows, alpha, s.params);
+        estimate_pose(s);
     }
 
     // Then Levenberg-Marquardt on all parameters at once: the shared identity and, per photo,
     // rotation (a small-angle update), scale, translation and expression (kept in its bounds).
     // Solving them together avoids the slow zig-zag of alternating pose and shape, whose
     // coupling (depth of the face vs. pitch and yaw) is strong. Residuals are divided by the
-    // camera scale, so the data term is in model units.
+    // camera scale, so the data term is in model units. The contour correspondences are matched
+    // once per step (on the whole candidate region) and stay fixed for its trials, which
+    // evaluate only the correspondence vertices (whatever the model's resolution); the linear
+    // system uses precomputed products of the mapped points' basis rows for its identity block.
     const int per_photo = 6 + k_ex;
     const Eigen::Index unknowns = k_id + Eigen::Index(photos.size()) * per_photo;
     MatrixXd normal(unknowns, unknowns);
     VectorXd gradient(unknowns);
-    Eigen::Matrix<double, 2, Eigen::Dynamic> jac(2, unknowns);
-    const auto total_cost = [&](const VectorXd& a, const std::vector<PhotoState>& st) {
+    std::vector<double> weight(photos.size());
+    const auto total_cost = [&](const VectorXd& a, const std::vector<PhotoParams*>& q) {
         double cost = opt.identity_prior_weight * a.squaredNorm();
         for (std::size_t p = 0; p < photos.size(); ++p)
-            cost += data_cost(st[p], photos[p], states[p].camera.scale) +
-                    opt.expression_prior_weight * st[p].psi.squaredNorm();
+            cost += weight[p] * data_cost(states[p], *q[p]) +
+                    opt.expression_prior_weight * q[p]->psi.squaredNorm();
         return cost;
     };
+    std::vector<PhotoParams> trial(photos.size());
+    std::vector<PhotoParams*> current(photos.size()), trying(photos.size());
+    for (std::size_t p = 0; p < photos.size(); ++p) {
+        current[p] = &states[p].params;
+        trying[p] = &trial[p];
+    }
+    MatrixXd jac;
+    Eigen::Matrix<double, 2, 3> p_rows;
+    p_rows << 1, 0, 0, 0, -1, 0;
+
+    // One LM step on fixed correspondences and weights; false when no step lowers the cost.
+    // `decrease` is the cost's relative decrease.
     double damping = 1e-3;
-    int iteration = 0;
-    for (; iteration < opt.max_iterations; ++iteration) {
+    const auto set_weights = [&] {
         for (std::size_t p = 0; p < photos.size(); ++p)
-            match_contour(states[p], photos[p]);
-        const double cost = total_cost(alpha, states);
+            weight[p] = 1.0 / (states[p].params.camera.scale * states[p].params.camera.scale);
+    };
+    const auto lm_step = [&](double& decrease) {
+        const double cost = total_cost(alpha, current);
         normal.setZero();
         gradient.setZero();
         for (std::size_t p = 0; p < photos.size(); ++p) {
             const PhotoState& s = states[p];
-            const Eigen::Matrix<double, 2, 3> proj = s.camera.projection();
-            const double w = 1.0 / (s.camera.scale * s.camera.scale);
+            const Camera& cam = s.params.camera;
+            const Eigen::Matrix<double, 2, 3> proj = cam.projection();
+            const double w = weight[p];
             const Eigen::Index base = k_id + Eigen::Index(p) * per_photo;
-            for (std::size_t i = 0; i < s.corr_row.size(); ++i) {
-                const int row = s.corr_row[i];
-                const Vec3 x = point(s, row);
-                const Vec3 y = s.camera.rotation * x;
-                const Vec2 r =
-                    photos[p].landmarks.points[std::size_t(s.corr_landmark[i])].cast<double>() -
-                    (proj * x + s.camera.translation);
-                jac.setZero();
-                jac.leftCols(k_id).noalias() = proj * im.region_basis.middleRows(3 * row, 3);
+            const Eigen::Index n = s.target.cols();
+            const Rows& r = s.rows;
+            // Residuals and Jacobian: rows 0..n-1 the x, rows n..2n-1 the y of each point.
+            jac.resize(2 * n, k_id + per_photo);
+            VectorXd res(2 * n);
+            const Eigen::Matrix2Xd projected = (proj * s.params.points).colwise() + cam.translation;
+            res.head(n) = (s.target.row(0) - projected.row(0)).transpose();
+            res.tail(n) = (s.target.row(1) - projected.row(1)).transpose();
+            for (int d = 0; d < 2; ++d) {
+                auto rows = jac.middleRows(d * n, n);
+                rows.leftCols(k_id).noalias() = proj(d, 0) * r.basis[0];
+                rows.leftCols(k_id).noalias() += proj(d, 1) * r.basis[1];
+                rows.leftCols(k_id).noalias() += proj(d, 2) * r.basis[2];
+                if (k_ex > 0) {
+                    rows.rightCols(k_ex).noalias() = proj(d, 0) * r.blend[0];
+                    rows.rightCols(k_ex).noalias() += proj(d, 1) * r.blend[1];
+                    rows.rightCols(k_ex).noalias() += proj(d, 2) * r.blend[2];
+                }
+            }
+            for (Eigen::Index i = 0; i < n; ++i) {
+                const Vec3 y = cam.rotation * s.params.points.col(i);
                 Mat3 cross;
                 cross << 0, -y.z(), y.y(), y.z(), 0, -y.x(), -y.y(), y.x(), 0;  // [y]x
-                Eigen::Matrix<double, 2, 3> p_rows;
-                p_rows << 1, 0, 0, 0, -1, 0;
-                jac.block(0, base, 2, 3).noalias() = -s.camera.scale * p_rows * cross;
-                jac.col(base + 3) = p_rows * y;
-                jac.block(0, base + 4, 2, 2).setIdentity();
-                if (k_ex > 0)
-                    jac.block(0, base + 6, 2, k_ex).noalias() =
-                        proj * im.region_blend.middleRows(3 * row, 3);
-                // Only the identity block and this photo's block are non-zero.
-                const auto add = [&](Eigen::Index r0, Eigen::Index n0, Eigen::Index r1,
-                                     Eigen::Index n1) {
-                    normal.block(r0, r1, n0, n1).noalias() +=
-                        w * jac.middleCols(r0, n0).transpose() * jac.middleCols(r1, n1);
-                };
-                add(0, k_id, 0, k_id);
-                add(0, k_id, base, per_photo);
-                add(base, per_photo, base, per_photo);
-                gradient.head(k_id).noalias() += w * jac.leftCols(k_id).transpose() * r;
-                gradient.segment(base, per_photo).noalias() +=
-                    w * jac.middleCols(base, per_photo).transpose() * r;
+                const Eigen::Matrix<double, 2, 3> d_rot = -cam.scale * p_rows * cross;
+                const Vec2 d_scale = p_rows * y;
+                for (int d = 0; d < 2; ++d) {
+                    const Eigen::Index row = d * n + i;
+                    jac.block<1, 3>(row, k_id) = d_rot.row(d);
+                    jac(row, k_id + 3) = d_scale(d);
+                    jac(row, k_id + 4) = d == 0 ? 1.0 : 0.0;
+                    jac(row, k_id + 5) = d == 1 ? 1.0 : 0.0;
+                }
             }
+            const auto j_id = jac.leftCols(k_id);
+            const auto j_local = jac.rightCols(per_photo);
+            // Identity block: the mapped points' part from the precomputed products of their
+            // basis rows, sum_i B_i^T (sPR)^T (sPR) B_i = s^2 sum_i B_i^T (I - v v^T) B_i with
+            // v the viewing direction; the contour points' part from their Jacobian rows.
+            const Vec3 v = cam.rotation.row(2).transpose();
+            auto id_block = normal.topLeftCorner(k_id, k_id);
+            const double s2w = cam.scale * cam.scale * w;
+            id_block.noalias() += s2w * (1 - v.x() * v.x()) * im.mapped_gram[0];
+            id_block.noalias() += s2w * (1 - v.y() * v.y()) * im.mapped_gram[1];
+            id_block.noalias() += s2w * (1 - v.z() * v.z()) * im.mapped_gram[2];
+            id_block.noalias() -= s2w * v.x() * v.y() * im.mapped_gram[3];
+            id_block.noalias() -= s2w * v.x() * v.z() * im.mapped_gram[4];
+            id_block.noalias() -= s2w * v.y() * v.z() * im.mapped_gram[5];
+            const Eigen::Index n_contour = n - n_mapped;
+            if (n_contour > 0)
+                for (int d = 0; d < 2; ++d)
+                    id_block.selfadjointView<Eigen::Lower>().rankUpdate(
+                        j_id.middleRows(d * n + n_mapped, n_contour).transpose(), w);
+            normal.block(0, base, k_id, per_photo).noalias() = w * j_id.transpose() * j_local;
+            normal.block(base, base, per_photo, per_photo).noalias() =
+                w * j_local.transpose() * j_local;
+            gradient.head(k_id).noalias() += w * j_id.transpose() * res;
+            gradient.segment(base, per_photo).noalias() = w * j_local.transpose() * res;
         }
         for (std::size_t p = 0; p < photos.size(); ++p) {
             const Eigen::Index base = k_id + Eigen::Index(p) * per_photo;
@@ -710,9 +834,13 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
             if (k_ex > 0) {
                 normal.block(base + 6, base + 6, k_ex, k_ex).diagonal().array() +=
                     opt.expression_prior_weight;
-                gradient.segment(base + 6, k_ex) -= opt.expression_prior_weight * states[p].psi;
+                gradient.segment(base + 6, k_ex) -=
+                    opt.expression_prior_weight * states[p].params.psi;
             }
         }
+        // The contour part above filled the lower triangle only.
+        normal.topLeftCorner(k_id, k_id).triangularView<Eigen::StrictlyUpper>() =
+            normal.topLeftCorner(k_id, k_id).transpose();
         normal.topLeftCorner(k_id, k_id).diagonal().array() += opt.identity_prior_weight;
         gradient.head(k_id) -= opt.identity_prior_weight * alpha;
         // Bounds on the expression: a weight at a bound that the step would push outwards is
@@ -720,7 +848,7 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
         for (std::size_t p = 0; p < photos.size(); ++p)
             for (int j = 0; j < k_ex; ++j) {
                 const Eigen::Index u = k_id + Eigen::Index(p) * per_photo + 6 + j;
-                const double value = states[p].psi(j);
+                const double value = states[p].params.psi(j);
                 if ((value <= 0.0 && gradient(u) < 0) ||
                     (value >= opt.max_expression_weight && gradient(u) > 0)) {
                     const double diagonal = normal(u, u);
@@ -732,66 +860,133 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
             }
 
         // Try steps with growing damping until the cost goes down.
-        bool improved = false;
-        double new_cost = cost;
-        for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
+        for (int attempt = 0; attempt < 8; ++attempt) {
             MatrixXd damped = normal;
             damped.diagonal().array() += damping * (normal.diagonal().array() + 1e-9);
-            const VectorXd step = damped.ldlt().solve(gradient);
+            const Eigen::LLT<MatrixXd> llt(damped);
+            const VectorXd step = llt.info() == Eigen::Success
+                                      ? VectorXd(llt.solve(gradient))
+                                      : VectorXd(damped.ldlt().solve(gradient));
             if (!step.allFinite())
-                break;
-            VectorXd new_alpha = alpha + step.head(k_id);
-            std::vector<PhotoState> trial = states;
+                return false;
+            const VectorXd new_alpha = alpha + step.head(k_id);
             for (std::size_t p = 0; p < photos.size(); ++p) {
-                PhotoState& s = trial[p];
+                const PhotoParams& from = states[p].params;
+                PhotoParams& q = trial[p];
+                q.camera = from.camera;
                 const Eigen::Index base = k_id + Eigen::Index(p) * per_photo;
                 const Vec3 omega = step.segment<3>(base);
                 if (omega.norm() > 0)
-                    s.camera.rotation =
+                    q.camera.rotation =
                         Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix() *
-                        s.camera.rotation;
-                s.camera.scale =
-                    std::max(s.camera.scale + step(base + 3), 1e-3 * states[p].camera.scale);
-                s.camera.translation += step.segment<2>(base + 4);
+                        from.camera.rotation;
+                q.camera.scale =
+                    std::max(from.camera.scale + step(base + 3), 1e-3 * from.camera.scale);
+                q.camera.translation += step.segment<2>(base + 4);
+                q.psi = from.psi;
                 if (k_ex > 0)
-                    s.psi = (s.psi + step.segment(base + 6, k_ex))
+                    q.psi = (from.psi + step.segment(base + 6, k_ex))
                                 .cwiseMax(0.0)
                                 .cwiseMin(opt.max_expression_weight);
+                update_points(states[p].rows, new_alpha, q);
             }
-            const VectorXd saved_alpha = alpha;
-            alpha = new_alpha;
-            for (PhotoState& s : trial)
-                update_shape(s);
-            new_cost = total_cost(alpha, trial);
+            const double new_cost = total_cost(new_alpha, trying);
             if (new_cost < cost) {
-                states = std::move(trial);
+                alpha = new_alpha;
+                for (std::size_t p = 0; p < photos.size(); ++p)
+                    std::swap(states[p].params, trial[p]);
                 damping = std::max(damping * 0.3, 1e-7);
-                improved = true;
-            } else {
-                alpha = saved_alpha;
-                damping *= 10.0;
+                decrease = (cost - new_cost) / cost;
+                return true;
+            }
+            damping *= 10.0;
+        }
+        return false;
+    };
+
+    int iteration = 0;
+    bool settled = false;        // the last step lowered the cost by less than the tolerance
+    bool matched_final = false;  // the correspondences were matched for the final parameters
+    std::vector<std::vector<int>> previous(photos.size());
+    double cost_before_match = 0;
+    double best_after_match = std::numeric_limits<double>::infinity();
+    int stalls = 0;
+    set_weights();
+    while (iteration < opt.max_iterations) {
+        // Match the contour again (the start has matched it for the first step).
+        bool changed = false;
+        if (iteration > 0) {
+            update_region_neutral();
+            for (std::size_t p = 0; p < photos.size(); ++p) {
+                PhotoState& s = states[p];
+                update_region(s);
+                match_contour(s, photos[p]);
+                gather(s, photos[p]);
+                update_points(s.rows, alpha, s.params);
             }
         }
-        if (!improved || cost - new_cost <= opt.tolerance * cost) {
-            ++iteration;
+        for (std::size_t p = 0; p < photos.size(); ++p) {
+            changed = changed || states[p].corr_row != previous[p];
+            previous[p] = states[p].corr_row;
+        }
+        // Converged: the last step lowered the cost by less than the tolerance and the new
+        // matching changes nothing, or changes the cost by less than the tolerance (the
+        // matching can flip between two equally good silhouette vertices).
+        // Also converged: three matchings in a row without lowering the cost by the tolerance
+        // (the matching cycles between a few vertices).
+        const double cost_after_match = total_cost(alpha, current);
+        if (cost_after_match < best_after_match * (1 - opt.tolerance)) {
+            best_after_match = cost_after_match;
+            stalls = 0;
+        } else {
+            ++stalls;
+        }
+        if ((settled && (!changed || std::abs(cost_after_match - cost_before_match) <=
+                                         opt.tolerance * cost_before_match)) ||
+            stalls >= 3) {
+            matched_final = true;
             break;
         }
+        // The weights 1 / scale^2 are fixed for the step (its trials compare one cost).
+        set_weights();
+        ++iteration;
+        double decrease = 0;
+        settled = !lm_step(decrease) || decrease <= opt.tolerance;
+        cost_before_match = total_cost(alpha, current);
     }
-    for (PhotoState& s : states)
-        update_shape(s);
+
+    if (!matched_final) {
+        update_region_neutral();
+        for (std::size_t p = 0; p < photos.size(); ++p) {
+            update_region(states[p]);
+            match_contour(states[p], photos[p]);
+        }
+    }
 
     JointFit result;
     result.identity = alpha.cast<float>();
     result.iterations = iteration;
     const model::MorphableModel& m = im.face->model;
+    // The shared neutral shape once; each photo adds its expression.
+    Eigen::VectorXf neutral_shape = m.mean;
+    neutral_shape.noalias() +=
+        m.basis * (m.eigenvalues.array().sqrt() * result.identity.array()).matrix();
     for (std::size_t p = 0; p < photos.size(); ++p) {
         PhotoState& s = states[p];
-        match_contour(s, photos[p]);
         PhotoFit out;
-        out.camera = to_public(s.camera);
+        out.camera = to_public(s.params.camera);
         out.pose = pose_from_rotation(out.camera.rotation);
-        out.expression = s.psi.cast<float>();
-        out.model_mesh = m.instance(result.identity, out.expression);
+        out.expression = s.params.psi.cast<float>();
+        out.model_mesh.triangles = m.triangles;
+        out.model_mesh.uvs = m.uvs;
+        out.model_mesh.vertices.resize(im.vertex_count, 3);
+        Eigen::Map<Eigen::VectorXf> shape(out.model_mesh.vertices.data(),
+                                          out.model_mesh.vertices.size());
+        shape = neutral_shape;
+        if (k_ex > 0)
+            shape.noalias() += m.blendshapes * out.expression;
+        model::compute_vertex_normals(out.model_mesh.vertices, out.model_mesh.triangles,
+                                      out.model_mesh.normals);
         for (std::size_t i = 0; i < s.corr_row.size(); ++i) {
             out.correspondences.landmark.push_back(s.corr_landmark[i]);
             out.correspondences.vertex.push_back(im.region_vertex[std::size_t(s.corr_row[i])]);
@@ -813,7 +1008,7 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
                 const Vec2 r =
                     (marks.points[std::size_t(out.correspondences.landmark[i])] - proj.head<2>())
                         .cast<double>();
-                const Vec2 offset(r.x() / s.camera.scale, -r.y() / s.camera.scale);
+                const Vec2 offset(r.x() / s.params.camera.scale, -r.y() / s.params.camera.scale);
                 // Two landmarks on one vertex: the vertex goes to their mean.
                 const auto same = std::find(vertices.begin(), vertices.end(), v);
                 if (same != vertices.end()) {
@@ -835,9 +1030,11 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
             }
             // Regularised least squares, robust to two vertices sharing a handle.
             const double scale = k.diagonal().cwiseAbs().mean();
-            MatrixXd normal = k.transpose() * k;
+            MatrixXd normal = MatrixXd::Zero(c, c);
+            normal.selfadjointView<Eigen::Lower>().rankUpdate(k.transpose());
             normal.diagonal().array() += (opt.refine_softness + 1e-12) * scale * scale;
-            const MatrixXd a = normal.ldlt().solve(k.transpose() * b);
+            const MatrixXd a =
+                normal.selfadjointView<Eigen::Lower>().ldlt().solve(k.transpose() * b);
             Eigen::Matrix<float, Eigen::Dynamic, 2> d =
                 Eigen::Matrix<float, Eigen::Dynamic, 2>::Zero(im.vertex_count, 2);
             for (Eigen::Index j = 0; j < c; ++j) {

@@ -20,10 +20,12 @@ namespace facetween::fit {
 /// Options of fit_photos / Fitter. Data terms are measured in model units (reprojection error
 /// divided by the camera scale), so the prior weights do not depend on the photo's size.
 struct FitOptions {
-    /// Alternations of pose, contour correspondences, expression and identity.
+    /// Levenberg-Marquardt steps on pose, expression and identity, at most (the contour
+    /// correspondences are matched again before each step).
     int max_iterations = 30;
-    /// Stop when the total cost changes by less than this fraction between two iterations.
-    double tolerance = 1e-4;
+    /// Stop when a step lowers the total cost by less than this fraction and matching the
+    /// contour again changes it by less than this fraction.
+    double tolerance = 1e-3;
     /// Weight of the identity prior |alpha|^2 (alpha ~ N(0, I)), in squared model units: about
     /// the variance of the landmark noise in millimetres.
     double identity_prior_weight = 2.0;
