@@ -204,11 +204,12 @@ struct Fitter::Impl {
     std::array<std::vector<int>, 2> contour_landmark;  // right, left: ibug indices
     std::array<std::vector<int>, 2> contour_rows;      // model contour vertices (region rows)
     struct CandidateEdge {
-        std::array<std::array<int, 3>, 2> faces;  // region rows of the two faces' corners
-        std::array<int, 2> rows;  // candidate end vertices (region rows, -1 = not one)
-        int side;                 // 0 right (x < 0), 1 left
+        std::array<int, 2> faces;  // indices into candidate_faces
+        std::array<int, 2> rows;   // candidate end vertices (region rows, -1 = not one)
+        int side;                  // 0 right (x < 0), 1 left
     };
     std::vector<CandidateEdge> candidate_edges;
+    std::vector<std::array<int, 3>> candidate_faces;  // region rows of the corners
 
     // Refinement: green.col(h) = Q^-1 e_(handle h), Q = L^T L + I / radius^4.
     Eigen::MatrixXf green;       // #V x |H|
@@ -370,13 +371,18 @@ void Fitter::Impl::prepare() {
                 wanted[std::size_t(m.triangles(face_index, c))] = 1;
     }
     build_region(wanted);
+    std::vector<int> face_slot(std::size_t(faces), -1);
     for (std::size_t e : edges) {
         CandidateEdge ce;
         for (int k = 0; k < 2; ++k) {
             const int f = fm.edges.adjacent_faces[e][std::size_t(k)];
-            for (int c = 0; c < 3; ++c)
-                ce.faces[std::size_t(k)][std::size_t(c)] =
-                    region_row[std::size_t(m.triangles(f, c))];
+            if (face_slot[std::size_t(f)] < 0) {
+                face_slot[std::size_t(f)] = int(candidate_faces.size());
+                candidate_faces.push_back({region_row[std::size_t(m.triangles(f, 0))],
+                                           region_row[std::size_t(m.triangles(f, 1))],
+                                           region_row[std::size_t(m.triangles(f, 2))]});
+            }
+            ce.faces[std::size_t(k)] = face_slot[std::size_t(f)];
             const int v = fm.edges.adjacent_vertices[e][std::size_t(k)];
             ce.rows[std::size_t(k)] = plausible[std::size_t(v)] ? region_row[std::size_t(v)] : -1;
         }
@@ -643,7 +649,12 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
 
     // Contour correspondences: each contour landmark to the nearest projection among its side's
     // model contour vertices and the vertices currently on the occluding silhouette.
-    std::vector<int> silhouette_side[2];
+    struct Candidate {
+        int row;
+        Vec2 projected;
+    };
+    std::array<std::vector<Candidate>, 2> candidates;
+    std::vector<char> facing, seen;
     const auto match_contour = [&](PhotoState& s, const PhotoInput& photo) {
         s.corr_landmark.assign(im.mapped_landmark.begin(), im.mapped_landmark.end());
         s.corr_row.assign(im.mapped_row.begin(), im.mapped_row.end());
@@ -651,39 +662,47 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
             return;
         const Camera& cam = s.params.camera;
         const Eigen::Vector3f view = cam.rotation.row(2).transpose().cast<float>();
-        for (auto& list : silhouette_side)
+        // Which way each candidate face looks (once per face, not per edge).
+        facing.resize(im.candidate_faces.size());
+        for (std::size_t f = 0; f < im.candidate_faces.size(); ++f) {
+            const auto& c = im.candidate_faces[f];
+            const Eigen::Vector3f a = s.shape.col(c[0]), b = s.shape.col(c[1]),
+                                  d = s.shape.col(c[2]);
+            facing[f] = (b - a).cross(d - a).dot(view) > 0;
+        }
+        // The candidates of each side (contour vertices, then silhouette vertices), each once,
+        // projected once.
+        seen.assign(std::size_t(regions), 0);
+        const Eigen::Matrix<double, 2, 3> proj = cam.projection();
+        for (auto& list : candidates)
             list.clear();
+        const auto add = [&](int side, int row) {
+            if (seen[std::size_t(row)])
+                return;
+            seen[std::size_t(row)] = 1;
+            candidates[std::size_t(side)].push_back(
+                {row, proj * s.shape.col(row).cast<double>() + cam.translation});
+        };
+        for (int side = 0; side < 2; ++side)
+            for (int row : im.contour_rows[std::size_t(side)])
+                add(side, row);
         for (const auto& e : im.candidate_edges) {
-            float facing[2];
-            for (int k = 0; k < 2; ++k) {
-                const auto& f = e.faces[std::size_t(k)];
-                const Eigen::Vector3f a = s.shape.col(f[0]), b = s.shape.col(f[1]),
-                                      c = s.shape.col(f[2]);
-                facing[k] = (b - a).cross(c - a).dot(view);
-            }
-            if ((facing[0] > 0) == (facing[1] > 0))
+            if (facing[std::size_t(e.faces[0])] == facing[std::size_t(e.faces[1])])
                 continue;
             for (int row : e.rows)
                 if (row >= 0)
-                    silhouette_side[e.side].push_back(row);
+                    add(e.side, row);
         }
-        const Eigen::Matrix<double, 2, 3> proj = cam.projection();
         for (int side = 0; side < 2; ++side) {
             for (int l : im.contour_landmark[std::size_t(side)]) {
                 const Vec2 target = photo.landmarks.points[std::size_t(l)].cast<double>();
                 int best = -1;
                 double best_d = std::numeric_limits<double>::infinity();
-                const auto consider = [&](int row) {
-                    const double d =
-                        (proj * s.shape.col(row).cast<double>() + cam.translation - target)
-                            .squaredNorm();
+                for (const Candidate& c : candidates[std::size_t(side)]) {
+                    const double d = (c.projected - target).squaredNorm();
                     if (d < best_d)
-                        best_d = d, best = row;
-                };
-                for (int row : im.contour_rows[std::size_t(side)])
-                    consider(row);
-                for (int row : silhouette_side[side])
-                    consider(row);
+                        best_d = d, best = c.row;
+                }
                 if (best >= 0) {
                     s.corr_landmark.push_back(l);
                     s.corr_row.push_back(best);
