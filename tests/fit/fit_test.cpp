@@ -391,6 +391,121 @@ double eye_opening(const PhotoFit& fit, const Mesh& mesh, std::array<int, 2> upp
            width;
 }
 
+/// Grey shading of a mesh as the photo's camera sees it, with no photo pixels (for docs/): flat
+/// Lambert shading, z-buffered, orthographic. The photo-pixel box `box` (x0, y0, x1, y1) is
+/// scaled into the panel (px, py, pw, ph) of `image`. Returns the number of pixels drawn.
+int shade_mesh(const Mesh& mesh, const ScaledOrthoCamera& camera, const Eigen::Vector4f& box,
+               Image& image, int px, int py, int pw, int ph) {
+    const float zoom = std::min(float(pw) / (box[2] - box[0]), float(ph) / (box[3] - box[1]));
+    const float cx = 0.5f * (box[0] + box[2]), cy = 0.5f * (box[1] + box[3]);
+    std::vector<float> depth(std::size_t(pw) * std::size_t(ph),
+                             -std::numeric_limits<float>::infinity());
+    const Eigen::Vector3f light = Eigen::Vector3f(-0.3f, 0.4f, 1.0f).normalized();
+    int drawn = 0;
+    for (Eigen::Index f = 0; f < mesh.triangle_count(); ++f) {
+        Eigen::Vector3f p[3], q[3];
+        for (int k = 0; k < 3; ++k) {
+            q[k] = mesh.vertices.row(mesh.triangles(f, k)).transpose();
+            const Eigen::Vector3f s = camera.project(q[k]);
+            p[k] = {(s.x() - cx) * zoom + 0.5f * float(pw), (s.y() - cy) * zoom + 0.5f * float(ph),
+                    s.z()};
+        }
+        const Eigen::Vector3f n = (camera.rotation * (q[1] - q[0]).cross(q[2] - q[0])).normalized();
+        if (!(n.z() > 0))
+            continue;
+        const float shade = 0.12f + 0.88f * std::max(0.0f, n.dot(light));
+        const float area = (p[1].x() - p[0].x()) * (p[2].y() - p[0].y()) -
+                           (p[2].x() - p[0].x()) * (p[1].y() - p[0].y());
+        if (std::abs(area) < 1e-9f)
+            continue;
+        const int xa = std::max(0, int(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()})))),
+                  xb = std::min(pw - 1, int(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()})))),
+                  ya = std::max(0, int(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()})))),
+                  yb = std::min(ph - 1, int(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}))));
+        for (int y = ya; y <= yb; ++y)
+            for (int x = xa; x <= xb; ++x) {
+                const float sx = float(x) + 0.5f, sy = float(y) + 0.5f;
+                const auto edge = [&](int i, int j) {
+                    return ((p[j].x() - p[i].x()) * (sy - p[i].y()) -
+                            (sx - p[i].x()) * (p[j].y() - p[i].y())) /
+                           area;
+                };
+                const float w0 = edge(1, 2), w1 = edge(2, 0), w2 = edge(0, 1);
+                if (w0 < 0 || w1 < 0 || w2 < 0)
+                    continue;
+                const float z = w0 * p[0].z() + w1 * p[1].z() + w2 * p[2].z();
+                float& d = depth[std::size_t(y) * std::size_t(pw) + std::size_t(x)];
+                if (z <= d)
+                    continue;
+                if (d == -std::numeric_limits<float>::infinity())
+                    ++drawn;
+                d = z;
+                std::uint8_t* out = &image.pixels[(std::size_t(py + y) * std::size_t(image.width) +
+                                                   std::size_t(px + x)) *
+                                                  3];
+                out[0] = std::uint8_t(std::lround(235 * shade));
+                out[1] = std::uint8_t(std::lround(214 * shade));
+                out[2] = std::uint8_t(std::lround(196 * shade));
+            }
+    }
+    return drawn;
+}
+
+/// The photo-pixel box around the projected vertices of `correspondences` entries whose
+/// landmark is in [first, last] (0-based ibug), grown by `margin` of its size.
+Eigen::Vector4f landmark_box(const PhotoFit& fit, const Mesh& mesh, int first, int last,
+                             float margin) {
+    Eigen::Vector4f box(1e9f, 1e9f, -1e9f, -1e9f);
+    for (std::size_t i = 0; i < fit.correspondences.landmark.size(); ++i) {
+        const int l = fit.correspondences.landmark[i];
+        if (l < first || l > last)
+            continue;
+        const Eigen::Vector3f p =
+            fit.camera.project(mesh.vertices.row(fit.correspondences.vertex[i]).transpose());
+        box = Eigen::Vector4f(std::min(box[0], p.x()), std::min(box[1], p.y()),
+                              std::max(box[2], p.x()), std::max(box[3], p.y()));
+    }
+    const float mx = margin * (box[2] - box[0]), my = margin * (box[3] - box[1]);
+    return {box[0] - mx, box[1] - my, box[2] + mx, box[3] + my};
+}
+
+/// Draws the outline of each eye (ibug 37-42, 43-48) through the mesh's landmark vertices into the
+/// panel that shade_mesh(..., box, ..., px, py, pw, ph) drew.
+void draw_eye_outlines(const PhotoFit& fit, const Mesh& mesh, const Eigen::Vector4f& box,
+                       Image& image, int px, int py, int pw, int ph) {
+    const float zoom = std::min(float(pw) / (box[2] - box[0]), float(ph) / (box[3] - box[1]));
+    const float cx = 0.5f * (box[0] + box[2]), cy = 0.5f * (box[1] + box[3]);
+    const auto at = [&](int ibug_number) -> Eigen::Vector2f {
+        for (std::size_t i = 0; i < fit.correspondences.landmark.size(); ++i)
+            if (fit.correspondences.landmark[i] == ibug_number - 1) {
+                const Eigen::Vector3f s = fit.camera.project(
+                    mesh.vertices.row(fit.correspondences.vertex[i]).transpose());
+                return {(s.x() - cx) * zoom + 0.5f * float(pw),
+                        (s.y() - cy) * zoom + 0.5f * float(ph)};
+            }
+        return {-1, -1};
+    };
+    for (int first : {37, 43})
+        for (int k = 0; k < 6; ++k) {
+            const Eigen::Vector2f a = at(first + k), b = at(first + (k + 1) % 6);
+            const int steps = int(std::ceil((b - a).norm())) + 1;
+            for (int i = 0; i <= steps; ++i) {
+                const Eigen::Vector2f q = a + (b - a) * (float(i) / float(steps));
+                for (int dy = -1; dy <= 1; ++dy)
+                    for (int dx = -1; dx <= 1; ++dx) {
+                        const int x = int(q.x()) + dx, y = int(q.y()) + dy;
+                        if (x < 0 || y < 0 || x >= pw || y >= ph)
+                            continue;
+                        std::uint8_t* out =
+                            &image.pixels[(std::size_t(py + y) * std::size_t(image.width) +
+                                           std::size_t(px + x)) *
+                                          3];
+                        out[0] = 20, out[1] = 90, out[2] = 200;
+                    }
+            }
+        }
+}
+
 TEST(RealPhotos, RefinementClosesTheEyelidsOfTheEyesClosedPair) {
     const fs::path dir = test::faces_dir() / "pairs";
     FACETWEEN_REQUIRE_DATA(dir / "webcam_A_eyes_closed.jpg");
@@ -421,6 +536,28 @@ TEST(RealPhotos, RefinementClosesTheEyelidsOfTheEyesClosedPair) {
     EXPECT_NE(overlay.pixels, closed_photo.pixels);
     if (const char* out = std::getenv("FACETWEEN_FIT_OVERLAY"); out && *out)
         io::save_image(out, overlay);
+
+    // docs/images/fit_eyes_closed.png: the two refined meshes shaded without texture (no photo
+    // pixels), whole face above, eyes below with the lid landmark vertices outlined in blue; open
+    // eyes left, closed eyes right.
+    const int pw = 420, ph = 460, eh = 170;
+    Image shaded(2 * pw, ph + eh, 3, 255);
+    for (int p = 0; p < 2; ++p) {
+        const PhotoFit& photo = fit.photos[std::size_t(p)];
+        Eigen::Vector4f face = landmark_box(photo, photo.mesh, 0, 67, 0.1f);
+        face[1] -= 0.3f * (face[3] - face[1]);  // the forehead above the brows
+        const Eigen::Vector4f eyes = landmark_box(photo, photo.mesh, 36, 47, 0.25f);
+        const int face_pixels =
+            shade_mesh(photo.mesh, photo.camera, face, shaded, p * pw, 0, pw, ph);
+        const int eye_pixels =
+            shade_mesh(photo.mesh, photo.camera, eyes, shaded, p * pw, ph, pw, eh);
+        // The face fills most of its panel and the eye band all of its own.
+        EXPECT_GT(face_pixels, pw * ph / 3);
+        EXPECT_GT(eye_pixels, pw * eh * 9 / 10);
+        draw_eye_outlines(photo, photo.mesh, eyes, shaded, p * pw, ph, pw, eh);
+    }
+    if (const char* out = std::getenv("FACETWEEN_FIT_RENDER"); out && *out)
+        io::save_image(out, shaded);
 }
 
 // ---------------------------------------------------------------------------------------------
