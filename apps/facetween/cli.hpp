@@ -37,7 +37,8 @@ void detail(const GlobalOptions& global, fmt::format_string<Args...> format, Arg
 }
 
 /// A progress bar on stderr: stage name, percent, elapsed time and an estimate of the time left.
-/// Draws nothing when stderr is not a terminal or with --quiet.
+/// Draws nothing when stderr is not a terminal or with --quiet. Every call is also a check point
+/// for SIGINT / SIGTERM: it throws io::Interrupted once signals.hpp asked the job to stop.
 class TerminalProgress : public Progress {
 public:
     explicit TerminalProgress(const GlobalOptions& global);

@@ -115,7 +115,7 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
         "landmarks_a/b.png, fit_a/b.png.\n"
         "Exit codes: 0 ok, 2 usage, 3 bad input file, 4 no face, 5 model missing, 6 OUT not "
         "writable, "
-        "1 other (e.g. no OpenGL).");
+        "1 other (e.g. no OpenGL), 130 / 143 stopped by SIGINT / SIGTERM (OUT left as it was).");
     return [args, &global] { return run_morph(*args, global); };
 }
 

@@ -10,6 +10,8 @@
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/core/version.hpp"
+#include "facetween/io/files.hpp"
+#include "signals.hpp"
 
 namespace {
 
@@ -27,6 +29,8 @@ int print_error(const std::string& message, int code) {
 
 int main(int argc, char** argv) {
     using namespace facetween;
+    // Before any other thread exists, so that every thread inherits the blocked signals.
+    cli::install_signal_watcher();
     CLI::App app{
         "facetween: two photos of one person, two expressions -> a textured 3D face morph"};
     app.name("facetween");
@@ -64,7 +68,16 @@ int main(int argc, char** argv) {
         if (!sub->parsed())
             continue;
         try {
-            return run();
+            const int code = run();
+            // A signal that came after the job's last check point: its output is complete.
+            if (const int signal = io::interrupt_signal(); signal != 0 && code == 0)
+                return print_error(
+                    fmt::format("{} after the output was complete", io::Interrupted(signal).what()),
+                    128 + signal);
+            return code;
+        } catch (const io::Interrupted& e) {
+            return print_error(fmt::format("{}; the unfinished output was removed", e.what()),
+                               128 + e.signal());
         } catch (const Error& e) {
             return print_error(e.what(), e.exit_code());
         } catch (const std::bad_alloc&) {

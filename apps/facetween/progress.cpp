@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "cli.hpp"
+#include "facetween/io/files.hpp"
 
 namespace facetween::cli {
 
@@ -14,7 +15,10 @@ TerminalProgress::~TerminalProgress() {
         std::fputs("\n", stderr);
 }
 
+// Each report is also a check point for SIGINT / SIGTERM (signals.hpp): the job stops there.
+
 void TerminalProgress::begin_stage(std::string_view name) {
+    io::throw_if_interrupted();
     stage_ = name;
     stage_start_ = std::chrono::steady_clock::now();
     last_draw_ = {};
@@ -22,6 +26,7 @@ void TerminalProgress::begin_stage(std::string_view name) {
 }
 
 void TerminalProgress::update(double fraction) {
+    io::throw_if_interrupted();
     const auto now = std::chrono::steady_clock::now();
     if (now - last_draw_ < std::chrono::milliseconds(100) && fraction < 1.0)
         return;
@@ -29,6 +34,7 @@ void TerminalProgress::update(double fraction) {
 }
 
 void TerminalProgress::end_stage() {
+    io::throw_if_interrupted();
     draw(1.0);
     if (enabled_)
         std::fputs("\n", stderr);

@@ -4,11 +4,16 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <string.h>  // sigabbrev_np (GNU)
+#include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <mutex>
 #include <random>
 #include <system_error>
+#include <unordered_map>
 
 #include "facetween/core/error.hpp"
 
@@ -39,6 +44,54 @@ struct FileDescriptor {
         fd = -1;
         return result == 0;
     }
+};
+
+// --- The registry of output being written -----------------------------------------------------
+
+/// One staged folder or temporary file. `pending` while it is unfinished work (its owner removes
+/// it when it fails or is interrupted); not pending once committed (only left to delete, like
+/// the earlier result a commit swapped out).
+struct OutputEntry {
+    fs::path path;
+    bool pending = true;
+};
+
+struct OutputRegistry {
+    std::mutex mutex;
+    std::unordered_map<std::uint64_t, OutputEntry> entries;
+    std::uint64_t next_id = 1;
+    std::atomic<int> signal{0};
+};
+static_assert(std::atomic<int>::is_always_lock_free);
+
+/// Never destroyed: the signal watcher may still use it while the process exits.
+OutputRegistry& registry() {
+    static OutputRegistry* const instance = new OutputRegistry;
+    return *instance;
+}
+
+/// Registers `path`; the caller holds the registry's mutex. Throws Interrupted when an
+/// interruption was requested, so no new output starts after it.
+std::uint64_t register_output_locked(OutputRegistry& r, const fs::path& path) {
+    if (const int signal = r.signal.load())
+        throw Interrupted(signal);
+    const std::uint64_t id = r.next_id++;
+    r.entries.emplace(id, OutputEntry{path, true});
+    return id;
+}
+
+void unregister_output(std::uint64_t id) noexcept {
+    if (id == 0)
+        return;
+    OutputRegistry& r = registry();
+    std::lock_guard lock(r.mutex);
+    r.entries.erase(id);
+}
+
+/// A registered temporary file: unregistered when it goes out of scope.
+struct Registration {
+    std::uint64_t id = 0;
+    ~Registration() { unregister_output(id); }
 };
 
 [[noreturn]] void fail_open(const fs::path& path, int error) {
@@ -96,6 +149,56 @@ fs::path hidden_sibling(const fs::path& path, const char* tag) {
 }
 
 }  // namespace
+
+Interrupted::Interrupted(int signal)
+    : Error(ErrorKind::internal,
+            fmt::format("interrupted by SIG{}",
+                        ::sigabbrev_np(signal) ? ::sigabbrev_np(signal) : std::to_string(signal))),
+      signal_(signal) {}
+
+bool interrupt_output(int signal) {
+    OutputRegistry& r = registry();
+    std::lock_guard lock(r.mutex);
+    int none = 0;
+    r.signal.compare_exchange_strong(none, signal);
+    for (const auto& [id, entry] : r.entries) {
+        if (entry.pending)
+            return true;
+    }
+    return false;
+}
+
+int interrupt_signal() noexcept {
+    return registry().signal.load();
+}
+
+void throw_if_interrupted() {
+    if (const int signal = registry().signal.load())
+        throw Interrupted(signal);
+}
+
+void discard_output(int signal) noexcept {
+    OutputRegistry& r = registry();
+    std::lock_guard lock(r.mutex);
+    int none = 0;
+    r.signal.compare_exchange_strong(none, signal);
+    for (auto& [id, entry] : r.entries) {
+        std::error_code ec;
+        // Renamed away first: a writer then finds its folder gone instead of filling it again.
+        fs::path doomed = entry.path;
+        doomed += ".discard";
+        if (::rename(entry.path.c_str(), doomed.c_str()) != 0)
+            doomed = entry.path;
+        for (int attempt = 0; attempt < 3; ++attempt) {
+            fs::remove_all(doomed, ec);
+            fs::remove_all(entry.path, ec);
+            if (!fs::exists(fs::symlink_status(doomed, ec)) &&
+                !fs::exists(fs::symlink_status(entry.path, ec)))
+                break;
+        }
+    }
+    r.entries.clear();
+}
 
 std::vector<std::uint8_t> read_file(const fs::path& path, std::uintmax_t max_bytes) {
     // O_NONBLOCK: opening a FIFO must not wait for a writer; it is then refused as not regular.
@@ -162,21 +265,36 @@ void write_file_atomic(const fs::path& path, std::span<const std::uint8_t> bytes
     if (!options.overwrite && fs::exists(fs::symlink_status(path, ec)))
         fail(ErrorKind::output, "{} already exists; it is kept", path.string());
     const fs::path temp = hidden_sibling(path, ".tmp-");
+    OutputRegistry& r = registry();
+    Registration registration;
+    std::unique_lock lock(r.mutex);
+    // Registered and created in one step, so a discard_output() sees it or it is never made.
+    registration.id = register_output_locked(r, temp);
     FileDescriptor file(::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666));
     if (file.fd < 0)
         fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
     RemoveOnExit cleanup{temp};
+    lock.unlock();
     if (!write_all(file.fd, bytes) || ::fsync(file.fd) != 0 || !file.close())
         fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
+    lock.lock();
+    // The rename and the end of the registration in one step: an interruption comes before it
+    // (no file written) or after it (the file is complete).
+    throw_if_interrupted();
+    const auto done = [&] {
+        cleanup.path.clear();
+        r.entries.erase(registration.id);
+        registration.id = 0;
+    };
     if (options.overwrite) {
         if (::rename(temp.c_str(), path.c_str()) != 0)
             fail(ErrorKind::output, "cannot write {}: {}", path.string(), std::strerror(errno));
-        cleanup.path.clear();
+        done();
         return;
     }
     // No overwrite: the rename itself must refuse a target that appeared meanwhile.
     if (::renameat2(AT_FDCWD, temp.c_str(), AT_FDCWD, path.c_str(), RENAME_NOREPLACE) == 0) {
-        cleanup.path.clear();
+        done();
         return;
     }
     const int error = errno;
@@ -223,20 +341,39 @@ StagedDirectory::StagedDirectory(fs::path target, bool overwrite)
             fail(ErrorKind::output, "cannot create {}: {}", parent.string(), ec.message());
     }
     staging_ = hidden_sibling(parent / target_.filename(), ".partial-");
-    if (::mkdir(staging_.c_str(), 0777) != 0)
-        fail(ErrorKind::output, "cannot write into {}: {}", parent.string(), std::strerror(errno));
+    OutputRegistry& r = registry();
+    std::lock_guard lock(r.mutex);
+    // Registered and created in one step, so a discard_output() sees it or it is never made.
+    const std::uint64_t id = register_output_locked(r, staging_);
+    if (::mkdir(staging_.c_str(), 0777) != 0) {
+        const int error = errno;
+        r.entries.erase(id);
+        fail(ErrorKind::output, "cannot write into {}: {}", parent.string(), std::strerror(error));
+    }
+    registration_ = id;
 }
 
 StagedDirectory::~StagedDirectory() {
-    if (!committed_) {
-        std::error_code ec;
-        fs::remove_all(staging_, ec);
-    }
+    // Not committed: the unfinished output. Committed: the earlier result, if one was swapped
+    // out into the staging path (already gone otherwise).
+    std::error_code ec;
+    fs::remove_all(staging_, ec);
+    unregister_output(registration_);
 }
 
 void StagedDirectory::commit() {
     if (committed_)
         fail(ErrorKind::internal, "{} was already committed", target_.string());
+    OutputRegistry& r = registry();
+    // Held until the folder is in place: an interruption comes before the commit (nothing at
+    // `target`, an earlier folder untouched) or after it (the folder complete).
+    std::unique_lock lock(r.mutex);
+    throw_if_interrupted();
+    const auto done = [&] {
+        committed_ = true;
+        if (auto it = r.entries.find(registration_); it != r.entries.end())
+            it->second.pending = false;
+    };
     std::error_code ec;
     const bool exists = fs::exists(fs::symlink_status(target_, ec));
     if (exists && !overwrite_)
@@ -248,7 +385,8 @@ void StagedDirectory::commit() {
         // One atomic swap: readers see the old folder or the new one, never neither.
         if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, target_.c_str(), RENAME_EXCHANGE) ==
             0) {
-            committed_ = true;
+            done();
+            lock.unlock();
             fs::remove_all(staging_, ec);  // now holds the earlier result
             return;
         }
@@ -258,23 +396,30 @@ void StagedDirectory::commit() {
                  std::strerror(error));
         // No RENAME_EXCHANGE here: move the old folder aside, then the new one in.
         const fs::path old = hidden_sibling(target_, ".old-");
+        const std::uint64_t old_id = register_output_locked(r, old);
+        r.entries.at(old_id).pending = false;
         fs::rename(target_, old, ec);
-        if (ec)
+        if (ec) {
+            r.entries.erase(old_id);
             fail(ErrorKind::output, "cannot replace {}: {}", target_.string(), ec.message());
+        }
         fs::rename(staging_, target_, ec);
         if (ec) {
             std::error_code restore_ec;
             fs::rename(old, target_, restore_ec);
+            r.entries.erase(old_id);
             fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(),
                  ec.message());
         }
-        committed_ = true;
+        done();
+        lock.unlock();
         fs::remove_all(old, ec);
+        unregister_output(old_id);
         return;
     }
     // rename(2) would silently replace an empty folder created meanwhile: refuse that.
     if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, target_.c_str(), RENAME_NOREPLACE) == 0) {
-        committed_ = true;
+        done();
         return;
     }
     const int error = errno;
@@ -286,7 +431,7 @@ void StagedDirectory::commit() {
     fs::rename(staging_, target_, ec);
     if (ec)
         fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(), ec.message());
-    committed_ = true;
+    done();
 }
 
 }  // namespace facetween::io

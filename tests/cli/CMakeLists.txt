@@ -1,2 +1,5 @@
 facetween_add_test(cli_test SOURCES cli_test.cpp LIBS facetween::io nlohmann_json::nlohmann_json)
 add_dependencies(cli_test facetween_cli)
+# Runs of `facetween morph` stopped by SIGINT / SIGTERM, and two at once.
+facetween_add_test(signal_cli_test SOURCES signal_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(signal_cli_test facetween_cli)

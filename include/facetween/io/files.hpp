@@ -8,7 +8,49 @@
 #include <string>
 #include <vector>
 
+#include "facetween/core/error.hpp"
+
 namespace facetween::io {
+
+// --- Interruption -----------------------------------------------------------------------------
+// Output of this header is registered while it is being written (staged folders, temporary
+// files), so that a program stopped by a signal can stop its job cleanly and leave nothing
+// half-written. The command line's signal watcher (apps/facetween/signals.cpp) is the caller.
+
+/// Thrown by the functions of this header once interrupt_output() was called: the job stops
+/// where it stands, and its staged folders and temporary files are removed as the exception
+/// unwinds. Kind ErrorKind::internal; the command line exits with 128 + signal().
+class Interrupted : public Error {
+public:
+    explicit Interrupted(int signal);
+    /// The signal number given to interrupt_output() (SIGINT, SIGTERM, ...).
+    int signal() const noexcept { return signal_; }
+
+private:
+    int signal_;
+};
+
+/// Asks every job of the process that writes through this header to stop: from now on each of
+/// its output steps (StagedDirectory creation and commit(), write_file_atomic(), and
+/// throw_if_interrupted() at the caller's own check points) throws Interrupted(signal). Only the
+/// first call counts. Returns true when unfinished output exists (a staged folder not yet
+/// committed, a temporary file not yet renamed): its owner will remove it while unwinding, so
+/// the caller should let the job reach its next check point; false when there is nothing to wait
+/// for. Thread-safe; not for use inside a signal handler (it takes a mutex).
+bool interrupt_output(int signal);
+
+/// The signal given to interrupt_output(), or 0 while none was. Lock-free.
+int interrupt_signal() noexcept;
+
+/// Throws Interrupted when interrupt_output() was called; a check point for long loops.
+void throw_if_interrupted();
+
+/// Last resort before ending the process without unwinding (a second signal, or one that
+/// arrives when no job can reach a check point): removes every registered staged folder and
+/// temporary file now, from the calling thread. Implies interrupt_output(signal). Another thread
+/// still writing may race with the removal (a folder re-created by create_directories in the
+/// instant before the process ends), so this is best effort, where the unwinding path is exact.
+void discard_output(int signal) noexcept;
 
 /// Reads a whole regular file (symlinks followed). Throws Error(input) naming `path` when it is
 /// missing, a directory, not a regular file (FIFO, device, socket: refused without blocking),
@@ -25,6 +67,7 @@ struct WriteOptions {
 /// Writes `bytes` to `path` atomically: into a temporary file beside it (flushed to disk), then
 /// renamed over it, so a reader never sees a half-written file and a failure keeps the earlier
 /// file. Throws Error(output) naming `path` on failure, and leaves no temporary file behind.
+/// Throws Interrupted (before the rename) once interrupt_output() was called.
 void write_file_atomic(const std::filesystem::path& path, std::span<const std::uint8_t> bytes,
                        const WriteOptions& options = {});
 
@@ -35,7 +78,8 @@ void write_text_atomic(const std::filesystem::path& path, const std::string& tex
 /// An output folder built in a temporary sibling (`.NAME.partial-XXXX` beside `target`) and
 /// renamed into place by commit(), so that a failed run never leaves a partial folder at
 /// `target` and never loses an earlier one. The destructor removes the temporary folder when
-/// commit() was not reached.
+/// commit() was not reached. The folder is registered for interruption (see interrupt_output()):
+/// the constructor and commit() throw Interrupted once it was called.
 class StagedDirectory {
 public:
     /// Creates the temporary folder (and the missing parents of `target`). Refuses with
@@ -61,6 +105,7 @@ private:
     std::filesystem::path staging_;
     bool overwrite_ = false;
     bool committed_ = false;
+    std::uint64_t registration_ = 0;  ///< this folder's entry among the registered output
 };
 
 }  // namespace facetween::io
