@@ -9,3 +9,18 @@ foreach(source IN LISTS _facetween_benches)
   set_target_properties(facetween_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bench")
   facetween_warnings(facetween_${name})
 endforeach()
+
+# Not a benchmark: many morphs in one process, the resident set after each (docs/HARDENING.md).
+add_executable(facetween_morph_soak morph_soak.cpp)
+target_link_libraries(facetween_morph_soak PRIVATE facetween::facetween)
+target_compile_definitions(facetween_morph_soak PRIVATE FACETWEEN_SHARED_DIR="${FACETWEEN_SHARED_DIR}")
+set_target_properties(facetween_morph_soak PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bench")
+facetween_warnings(facetween_morph_soak)
+if(FACETWEEN_BUILD_TESTS)
+  # The short version: 5 small morphs; after the first, the heap in use may not grow by more than
+  # 2 MiB (a texture of 512 x 512 lost per run is 0.75 MiB) and the resident set by more than
+  # 24 MiB (it rises by about 12 MiB in run 2 as the allocator's arenas fill; the 50-run figures
+  # are in docs/HARDENING.md).
+  add_test(NAME morph_soak_short
+           COMMAND facetween_morph_soak --runs 5 --max-growth-mib 24 --max-heap-growth-mib 2)
+endif()
