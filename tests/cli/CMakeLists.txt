@@ -3,3 +3,6 @@ add_dependencies(cli_test facetween_cli)
 # Runs of `facetween morph` stopped by SIGINT / SIGTERM, and two at once.
 facetween_add_test(signal_cli_test SOURCES signal_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(signal_cli_test facetween_cli)
+# `facetween morph` error paths (was never registered).
+facetween_add_test(morph_cli_test SOURCES morph_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(morph_cli_test facetween_cli)
