@@ -43,6 +43,9 @@ packages=(
   libegl-dev libopengl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libglfw3-dev libimgui-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev ffmpeg xvfb xauth
+  # fuzzers and sanitizer builds (.ci/run, scripts/fuzz.sh, scripts/sanitize.sh): clang with
+  # libFuzzer and the sanitizer runtimes; GCC's AddressSanitizer runtime
+  clang libclang-rt-14-dev libasan8 libubsan1
 )
 sudo_cmd=""
 [ "$(id -u)" -ne 0 ] && sudo_cmd=sudo

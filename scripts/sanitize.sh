@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Builds the test suite with AddressSanitizer + UndefinedBehaviorSanitizer (GCC, RelWithDebInfo
+# at -O1) in build-asan and runs it; any sanitizer report fails the test that triggers it.
+#   scripts/sanitize.sh [CTEST_ARGS...]
+# Environment: ASAN_BUILD (build folder, default build-asan), JOBS (build and test parallelism,
+# default 2), ASAN_EXCLUDE (a ctest -E regex replacing the default exclusions below).
+# Leak reports from system libraries are suppressed by scripts/sanitizers/lsan.supp (each entry
+# says why); docs/FUZZING.md, "Sanitizer build", has the details.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${ASAN_BUILD:-$root/build-asan}"
+jobs="${JOBS:-2}"
+
+cmake -S "$root" -B "$build" -G Ninja \
+  -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" \
+  -DFACETWEEN_SANITIZE=address,undefined -DFACETWEEN_BUILD_BENCH=OFF >/dev/null
+ninja -C "$build" -j "$jobs"
+
+# halt_on_error: the first report ends the process (the test then fails); abort_on_error off so
+# the exit code is ASan's (1) and not a core dump. detect_leaks: LeakSanitizer at exit.
+# UBSan: every check is fatal already (-fno-sanitize-recover=all in CMakeLists.txt).
+export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:abort_on_error=0:detect_stack_use_after_return=0:check_initialization_order=1:strict_init_order=1${ASAN_EXTRA:+:$ASAN_EXTRA}"
+export LSAN_OPTIONS="suppressions=$root/scripts/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+
+# Excluded under the sanitizers, and why (everything else runs):
+#   (none yet)
+exclude="${ASAN_EXCLUDE:-^\$}"
+ctest --test-dir "$build" --output-on-failure -j "$jobs" -E "$exclude" "$@"
