@@ -95,6 +95,13 @@ std::vector<fs::path> candidates(const fs::path& dir, const std::string& prefix,
 
 LandmarkMapping load_landmark_mapping(const fs::path& path, Eigen::Index vertex_count) {
     const std::string text = read_text(path);
+    // toml11 3.7 reads past its buffer on some malformed non-ASCII input (fuzz_model_text,
+    // docs/FUZZING.md); the mapping is ASCII, so anything else is refused before it parses.
+    for (std::size_t i = 0; i < text.size(); ++i) {
+        const auto c = static_cast<unsigned char>(text[i]);
+        if (c >= 0x80 || (c < 0x20 && c != '\t' && c != '\n' && c != '\r') || c == 0x7f)
+            fail(ErrorKind::model, "{}: byte {} (0x{:02x}) is not ASCII text", path.string(), i, c);
+    }
     LandmarkMapping mapping;
     try {
         std::istringstream stream(text);

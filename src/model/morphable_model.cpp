@@ -56,7 +56,8 @@ public:
         Eigen::MatrixXf m(rows, cols);
         if (count > 0) std::memcpy(m.data(), bytes_.data() + pos_, count * sizeof(float));
         pos_ += count * sizeof(float);
-        if (!m.allFinite())
+        // Not for an empty matrix: Eigen would still walk its (up to 2^31) empty columns.
+        if (count > 0 && !m.allFinite())
             error(field, "holds NaN or infinite values");
         return m;
     }
