@@ -25,7 +25,19 @@ export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:abort_on_error=0:detect_stac
 export LSAN_OPTIONS="suppressions=$root/scripts/sanitizers/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 
-# Excluded under the sanitizers, and why (everything else runs):
-#   (none yet)
-exclude="${ASAN_EXCLUDE:-^\$}"
-ctest --test-dir "$build" --output-on-failure -j "$jobs" -E "$exclude" "$@"
+# Excluded, and why (everything else runs):
+#   package_consumer: installs the (instrumented) static libraries and links a consumer project
+#     built without -fsanitize, which lacks the sanitizer runtime: a link failure by design.
+#   ViewerTest.ScreenshotMatchesTheOffscreenRenderer: run below without leak detection only. At
+#     exit LeakSanitizer finds 2 x 56 bytes allocated from code it cannot map to any module
+#     ("<unknown module>": by all signs a library of the GLX/Mesa stack under Xvfb, unloaded
+#     again), so no suppression can name it; ASan and UBSan still check the run.
+exclude="${ASAN_EXCLUDE:-^(package_consumer|ViewerTest\.ScreenshotMatchesTheOffscreenRenderer)\$}"
+status=0
+ctest --test-dir "$build" --output-on-failure -j "$jobs" -E "$exclude" "$@" || status=1
+if [ -z "${ASAN_EXCLUDE:-}" ] && [ $# -eq 0 ]; then
+  ASAN_OPTIONS="${ASAN_OPTIONS/detect_leaks=1/detect_leaks=0}" \
+    ctest --test-dir "$build" --output-on-failure -R '^ViewerTest\.ScreenshotMatchesTheOffscreenRenderer$' ||
+    status=1
+fi
+exit $status
