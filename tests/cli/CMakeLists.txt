@@ -2,3 +2,9 @@ facetween_add_test(cli_test SOURCES cli_test.cpp LIBS facetween::io nlohmann_jso
 add_dependencies(cli_test facetween_cli)
 facetween_add_test(bench_cli_test SOURCES bench_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(bench_cli_test facetween_cli)
+# Runs of `facetween morph` stopped by SIGINT / SIGTERM, and two at once.
+facetween_add_test(signal_cli_test SOURCES signal_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(signal_cli_test facetween_cli)
+# `facetween morph` error paths.
+facetween_add_test(morph_cli_test SOURCES morph_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
+add_dependencies(morph_cli_test facetween_cli)
