@@ -1,8 +1,11 @@
 #include "facetween/render/face_drawer.hpp"
 
+#include <algorithm>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <opencv2/imgproc.hpp>
 
 #include "gl.hpp"
 
@@ -95,6 +98,19 @@ GLuint link_program() {
         fail(ErrorKind::internal, "the Phong shader program does not link: {}", *log);
     }
     return program;
+}
+
+/// One mipmap level down: the (w / 2) x (h / 2) result (at least 1 x 1) of `src` (w x h x c
+/// bytes), each texel the mean of its 2 x 2 block (OpenCV's area resampling, which has a fast
+/// path for exact halving).
+void halve(const std::uint8_t* src, int w, int h, int c, std::vector<std::uint8_t>& dst, int& dw,
+           int& dh) {
+    dw = std::max(1, w / 2);
+    dh = std::max(1, h / 2);
+    dst.resize(static_cast<std::size_t>(dw) * dh * c);
+    const cv::Mat in(h, w, CV_8UC(c), const_cast<std::uint8_t*>(src));
+    cv::Mat out(dh, dw, CV_8UC(c), dst.data());
+    cv::resize(in, out, out.size(), 0, 0, cv::INTER_AREA);
 }
 
 GLenum format_of(int channels) {
@@ -215,9 +231,34 @@ void FaceDrawer::set_texture(const Image& texture, bool mipmaps) {
         texture_width_ = texture.width;
         texture_height_ = texture.height;
         texture_channels_ = texture.channels;
+        texture_levels_ = 0;
     }
-    if (mipmaps)
-        glGenerateMipmap(GL_TEXTURE_2D);
+    if (mipmaps) {
+        // Level k + 1 from level k until 1 x 1; the first upload of a size allocates them.
+        const bool allocate = texture_levels_ == 0;
+        const std::uint8_t* level = texture.pixels.data();
+        int w = texture.width, h = texture.height, level_count = 0;
+        std::vector<std::uint8_t>* scratch[2] = {&mip_a_, &mip_b_};
+        while (w > 1 || h > 1) {
+            std::vector<std::uint8_t>& next = *scratch[level_count % 2];
+            int nw = 0, nh = 0;
+            halve(level, w, h, texture.channels, next, nw, nh);
+            ++level_count;
+            if (allocate) {
+                glTexImage2D(GL_TEXTURE_2D, level_count, GL_RGBA8, nw, nh, 0, format,
+                             GL_UNSIGNED_BYTE, next.data());
+            } else {
+                glTexSubImage2D(GL_TEXTURE_2D, level_count, 0, 0, nw, nh, format, GL_UNSIGNED_BYTE,
+                                next.data());
+            }
+            level = next.data();
+            w = nw;
+            h = nh;
+        }
+        texture_levels_ = level_count;
+    }
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, 0);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAX_LEVEL, mipmaps ? texture_levels_ : 0);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER,
                     mipmaps ? GL_LINEAR_MIPMAP_LINEAR : GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);

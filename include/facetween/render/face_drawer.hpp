@@ -2,6 +2,9 @@
 // Drawing a textured, Phong-shaded face mesh with whatever OpenGL 3.3 core context is current:
 // the offscreen Renderer (EGL) and an interactive window (GLFW) share this code.
 
+#include <cstdint>
+#include <vector>
+
 #include <Eigen/Core>
 
 #include "facetween/core/geometry.hpp"
@@ -29,8 +32,10 @@ public:
     void set_topology(const MatrixX3i& triangles, const MatrixX2f& uvs);
 
     /// Uploads the texture (1, 3 or 4 channels, rows top first as in Image), reusing the GL
-    /// texture object; a texture of the same size costs one sub-image upload. Throws
-    /// Error(internal) for an empty image or another channel count.
+    /// texture object; a texture of the same size costs one sub-image upload per level. With
+    /// `mipmaps` the levels below are 2 x 2 box averages made here on the CPU (llvmpipe's
+    /// glGenerateMipmap costs several times as much). Throws Error(internal) for an empty image
+    /// or another channel count.
     void set_texture(const Image& texture, bool mipmaps = true);
 
     /// Draws vertices and normals (#V x 3 each, model units / unit vectors) into the current
@@ -51,6 +56,8 @@ private:
     unsigned index_buffer_ = 0;
     unsigned texture_ = 0;
     int texture_width_ = 0, texture_height_ = 0, texture_channels_ = 0;
+    int texture_levels_ = 0;                   // mipmap levels allocated below level 0
+    std::vector<std::uint8_t> mip_a_, mip_b_;  // scratch for the CPU mipmap chain
     Eigen::Index vertex_count_ = 0;
     Eigen::Index index_count_ = 0;
     int uniform_clip_from_model_ = -1, uniform_view_from_model_ = -1;
