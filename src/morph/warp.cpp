@@ -18,23 +18,13 @@
 #include <opencv2/core.hpp>
 
 #include "facetween/core/error.hpp"
+#include "facetween/core/rgbx.hpp"
 
 namespace facetween::morph {
 namespace {
 
 constexpr int band_rows = 32;
 constexpr int prefetch_rows = 4;  // how far ahead render_band prefetches source rows
-
-/// Linear blend of two RGBX texels with weight w in [0, 256] (two channels per multiply).
-inline std::uint32_t lerp_rgbx(std::uint32_t p, std::uint32_t q, std::uint32_t w) {
-    const std::uint32_t iw = 256 - w;
-    const std::uint32_t rb =
-        (((p & 0x00FF00FFu) * iw + (q & 0x00FF00FFu) * w + 0x00800080u) >> 8) & 0x00FF00FFu;
-    const std::uint32_t gx =
-        ((((p >> 8) & 0x00FF00FFu) * iw + ((q >> 8) & 0x00FF00FFu) * w + 0x00800080u) >> 8) &
-        0x00FF00FFu;
-    return rb | (gx << 8);
-}
 
 /// Bilinear sample at 16.16 fixed-point (x, y) in the framed buffer (see padded_rgbx), x and y
 /// in [0, (width + 1) << 16) x [0, (height + 1) << 16).

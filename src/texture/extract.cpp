@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "facetween/core/error.hpp"
+#include "facetween/core/rgbx.hpp"
 #include "raster_util.hpp"
 
 namespace facetween::texture {
@@ -61,17 +62,6 @@ std::vector<float> facing_cosines(const Mesh& mesh, const ScaledOrthoCamera& cam
             cosines[static_cast<std::size_t>(i)] = normals.row(i).dot(towards_camera) / length;
     }
     return cosines;
-}
-
-/// Linear blend of two RGBX texels with weight w in [0, 256] (two channels per multiply).
-inline std::uint32_t lerp_rgbx(std::uint32_t p, std::uint32_t q, std::uint32_t w) {
-    const std::uint32_t iw = 256 - w;
-    const std::uint32_t rb =
-        (((p & 0x00FF00FFu) * iw + (q & 0x00FF00FFu) * w + 0x00800080u) >> 8) & 0x00FF00FFu;
-    const std::uint32_t gx =
-        ((((p >> 8) & 0x00FF00FFu) * iw + ((q >> 8) & 0x00FF00FFu) * w + 0x00800080u) >> 8) &
-        0x00FF00FFu;
-    return rb | (gx << 8);
 }
 
 /// Bilinear sample of RGBX texels: p[0], p[1] (top), p[stride], p[stride + 1] (bottom), with
