@@ -5,7 +5,6 @@
 
 #include <benchmark/benchmark.h>
 
-
 #include "facetween/core/error.hpp"
 #include "facetween/fit/fit.hpp"
 #include "facetween/io/image_io.hpp"

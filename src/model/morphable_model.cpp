@@ -54,7 +54,8 @@ public:
             static_cast<std::uint64_t>(rows) * static_cast<std::uint64_t>(cols);
         need(count, sizeof(float), fmt::format("{} ({} x {} floats)", field, rows, cols));
         Eigen::MatrixXf m(rows, cols);
-        if (count > 0) std::memcpy(m.data(), bytes_.data() + pos_, count * sizeof(float));
+        if (count > 0)
+            std::memcpy(m.data(), bytes_.data() + pos_, count * sizeof(float));
         pos_ += count * sizeof(float);
         // Not for an empty matrix: Eigen would still walk its (up to 2^31) empty columns.
         if (count > 0 && !m.allFinite())
@@ -113,7 +114,8 @@ PcaFields read_pca(ArchiveReader& in, const std::string& what) {
     const std::uint64_t n = in.count(3 * sizeof(std::int32_t), what + ".triangles");
     pca.triangles.resize(static_cast<Eigen::Index>(n), 3);
     const std::uint8_t* triangle_bytes = in.take(n * 3 * sizeof(std::int32_t));
-    if (n > 0) std::memcpy(pca.triangles.data(), triangle_bytes, n * 3 * sizeof(std::int32_t));
+    if (n > 0)
+        std::memcpy(pca.triangles.data(), triangle_bytes, n * 3 * sizeof(std::int32_t));
     return pca;
 }
 
