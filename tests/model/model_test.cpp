@@ -266,6 +266,9 @@ TEST_F(ModelFolderCopy, CorruptCompanionFilesAreNamedWithTheirField) {
     expect_model_error([&] { load_face_model(dir.path()); }, "landmark_mappings.31");
     replace("ibug_to_sfm.txt", "[landmark_mappings\n9 = = 3\n");
     expect_model_error([&] { load_face_model(dir.path()); }, "ibug_to_sfm.txt");
+    // A fuzz finding: toml11 3.7 read past its buffer on this; it is refused before parsing.
+    replace("ibug_to_sfm.txt", "'\x8a'");
+    expect_model_error([&] { load_face_model(dir.path()); }, "not ASCII");
     fs::copy_file(model_dir() / "ibug_to_sfm.txt", dir / "ibug_to_sfm.txt",
                   fs::copy_options::overwrite_existing);
 
