@@ -423,9 +423,11 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     // face only costs morph and upload time, so they get one of about the rendered size.
     const int animation_texture = animation_texture_size(options);
     std::optional<morph::TextureMorph> animation_morph;
+    Image animation_texture_buffer;  // its frames, when animation_morph is used
     if (animation_texture < options.texture_size && (options.video || options.gif)) {
         animation_morph.emplace(downscaled(fused.a, animation_texture),
                                 downscaled(fused.b, animation_texture), uv_marks[0], uv_marks[1]);
+        animation_texture_buffer = Image(animation_texture, animation_texture, 3);
     }
     const Mesh& mesh_a = fits[0].mesh;
     const animate::MeshMorph mesh_morph(mesh_a.vertices, fits[1].mesh.vertices, mesh_a.triangles);
@@ -453,7 +455,6 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
 
     MatrixX3f vertices(mesh_a.vertex_count(), 3), normals(mesh_a.vertex_count(), 3);
     Image morphed(options.texture_size, options.texture_size, 3);
-    Image animation_texture_buffer(animation_texture, animation_texture, 3);
     std::vector<Image> views(options.views.size());
     // One frame at t: mesh, texture, every view.
     const auto draw = [&](float t, const morph::TextureMorph& tm, Image& texture,
