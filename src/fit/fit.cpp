@@ -117,6 +117,9 @@ void FitOptions::validate() const {
     if (!non_negative(expression_prior_weight))
         fail(ErrorKind::usage, "fit: expression_prior_weight must be >= 0, got {}",
              expression_prior_weight);
+    if (!(contour_tangent_weight >= 0 && contour_tangent_weight <= 1))
+        fail(ErrorKind::usage, "fit: contour_tangent_weight must be in [0, 1], got {}",
+             contour_tangent_weight);
     if (!non_negative(max_expression_weight))
         fail(ErrorKind::usage, "fit: max_expression_weight must be >= 0, got {}",
              max_expression_weight);
@@ -206,6 +209,7 @@ struct Fitter::Impl {
     struct CandidateEdge {
         std::array<int, 2> faces;  // indices into candidate_faces
         std::array<int, 2> rows;   // candidate end vertices (region rows, -1 = not one)
+        std::array<int, 2> ends;   // both end vertices (region rows)
         int side;                  // 0 right (x < 0), 1 left
     };
     std::vector<CandidateEdge> candidate_edges;
@@ -385,6 +389,7 @@ void Fitter::Impl::prepare() {
             ce.faces[std::size_t(k)] = face_slot[std::size_t(f)];
             const int v = fm.edges.adjacent_vertices[e][std::size_t(k)];
             ce.rows[std::size_t(k)] = plausible[std::size_t(v)] ? region_row[std::size_t(v)] : -1;
+            ce.ends[std::size_t(k)] = region_row[std::size_t(v)];
         }
         const int v0 = fm.edges.adjacent_vertices[e][0];
         ce.side =
@@ -574,6 +579,9 @@ struct PhotoState {
     PhotoParams params;
     Eigen::MatrixXf shape;  // 3 x |R| region positions (silhouette and contour matching only)
     std::vector<int> corr_landmark, corr_row;
+    // Per contour correspondence (after the mapped ones): the residual's frame, rows the
+    // outline's normal and its tangent scaled by the tangent weight, both in the image.
+    std::vector<Eigen::Matrix2d> frame;
     Rows rows;        // of corr_row
     MatrixXd target;  // 2 x n landmark positions (pixels)
 };
@@ -648,17 +656,24 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
     };
 
     // Contour correspondences: each contour landmark to the nearest projection among its side's
-    // model contour vertices and the vertices currently on the occluding silhouette.
+    // model contour vertices and the vertices currently on the occluding silhouette, with the
+    // outline's direction there (from the contour's neighbours and the silhouette edges).
     struct Candidate {
         int row;
         Vec2 projected;
+        Vec2 tangent;
     };
     std::array<std::vector<Candidate>, 2> candidates;
-    std::vector<char> facing, seen;
+    // The contour joins once the mapped points alone have converged (see the iterations).
+    bool contour_phase = false;
+    constexpr double start_tolerance = 1e-2;
+    std::vector<char> facing;
+    std::vector<int> slot;
     const auto match_contour = [&](PhotoState& s, const PhotoInput& photo) {
         s.corr_landmark.assign(im.mapped_landmark.begin(), im.mapped_landmark.end());
         s.corr_row.assign(im.mapped_row.begin(), im.mapped_row.end());
-        if (!opt.fit_contour)
+        s.frame.clear();
+        if (!opt.fit_contour || !contour_phase)
             return;
         const Camera& cam = s.params.camera;
         const Eigen::Vector3f view = cam.rotation.row(2).transpose().cast<float>();
@@ -672,40 +687,65 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
         }
         // The candidates of each side (contour vertices, then silhouette vertices), each once,
         // projected once.
-        seen.assign(std::size_t(regions), 0);
+        slot.assign(std::size_t(regions), -1);
         const Eigen::Matrix<double, 2, 3> proj = cam.projection();
+        const auto project = [&](int row) -> Vec2 {
+            return proj * s.shape.col(row).cast<double>() + cam.translation;
+        };
         for (auto& list : candidates)
             list.clear();
-        const auto add = [&](int side, int row) {
-            if (seen[std::size_t(row)])
+        // A candidate once per vertex; its tangent sums the directions given for it, each
+        // turned to agree with the first.
+        const auto add = [&](int side, int row, const Vec2& direction) {
+            // slot: 2 * index + side (a vertex belongs to the side that gave it first).
+            int& k = slot[std::size_t(row)];
+            if (k < 0) {
+                k = 2 * int(candidates[std::size_t(side)].size()) + side;
+                candidates[std::size_t(side)].push_back({row, project(row), Vec2::Zero()});
+            }
+            if (k % 2 != side)
                 return;
-            seen[std::size_t(row)] = 1;
-            candidates[std::size_t(side)].push_back(
-                {row, proj * s.shape.col(row).cast<double>() + cam.translation});
+            Vec2& t = candidates[std::size_t(side)][std::size_t(k / 2)].tangent;
+            t += t.dot(direction) < 0 ? Vec2(-direction) : direction;
         };
-        for (int side = 0; side < 2; ++side)
-            for (int row : im.contour_rows[std::size_t(side)])
-                add(side, row);
+        for (int side = 0; side < 2; ++side) {
+            const auto& list = im.contour_rows[std::size_t(side)];
+            for (std::size_t k = 0; k < list.size(); ++k) {
+                const int before = list[k > 0 ? k - 1 : k];
+                const int after = list[k + 1 < list.size() ? k + 1 : k];
+                add(side, list[k], (project(after) - project(before)).normalized());
+            }
+        }
         for (const auto& e : im.candidate_edges) {
             if (facing[std::size_t(e.faces[0])] == facing[std::size_t(e.faces[1])])
                 continue;
+            const Vec2 direction = (project(e.ends[1]) - project(e.ends[0])).normalized();
             for (int row : e.rows)
                 if (row >= 0)
-                    add(e.side, row);
+                    add(e.side, row, direction);
         }
         for (int side = 0; side < 2; ++side) {
             for (int l : im.contour_landmark[std::size_t(side)]) {
                 const Vec2 target = photo.landmarks.points[std::size_t(l)].cast<double>();
-                int best = -1;
+                const Candidate* best = nullptr;
                 double best_d = std::numeric_limits<double>::infinity();
                 for (const Candidate& c : candidates[std::size_t(side)]) {
                     const double d = (c.projected - target).squaredNorm();
                     if (d < best_d)
-                        best_d = d, best = c.row;
+                        best_d = d, best = &c;
                 }
-                if (best >= 0) {
+                if (best) {
                     s.corr_landmark.push_back(l);
-                    s.corr_row.push_back(best);
+                    s.corr_row.push_back(best->row);
+                    // Without a direction (one vertex alone) the residual stays as it is.
+                    Eigen::Matrix2d frame = Eigen::Matrix2d::Identity();
+                    const double length = best->tangent.norm();
+                    if (length > 1e-9) {
+                        const Vec2 t = best->tangent / length;
+                        frame.row(0) = Vec2(-t.y(), t.x()).transpose();
+                        frame.row(1) = opt.contour_tangent_weight * t.transpose();
+                    }
+                    s.frame.push_back(frame);
                 }
             }
         }
@@ -720,21 +760,23 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
         }
         s.params.camera = estimate_camera(model_points, image_points);
     };
-    // Squared reprojection error of the correspondences (pixels^2).
+    // Squared reprojection error of the correspondences (pixels^2), the contour points' in their
+    // frames.
+    MatrixXd residual;
     const auto data_cost = [&](const PhotoState& s, const PhotoParams& q) {
         const Eigen::Matrix<double, 2, 3> proj = q.camera.projection();
-        return ((s.target - proj * q.points).colwise() - q.camera.translation).squaredNorm();
+        residual.noalias() = s.target - proj * q.points;
+        residual.colwise() -= q.camera.translation;
+        for (std::size_t i = 0; i < s.frame.size(); ++i) {
+            const Vec2 r = s.frame[i] * Vec2(residual.col(n_mapped + Eigen::Index(i)));
+            residual.col(n_mapped + Eigen::Index(i)) = r;
+        }
+        return residual.squaredNorm();
     };
 
-    // Start: the mean face, an affine camera from the mapped points, then the contour matches.
+    // Start: the mean face and an affine camera from the mapped points.
     for (std::size_t p = 0; p < photos.size(); ++p) {
         PhotoState& s = states[p];
-        s.corr_landmark = im.mapped_landmark;
-        s.corr_row = im.mapped_row;
-        gather(s, photos[p]);
-        update_points(s.rows, alpha, s.params);
-        estimate_pose(s);
-        update_region(s);
         match_contour(s, photos[p]);
         gather(s, photos[p]);
         update_points(s.rows, alpha, s.params);
@@ -745,7 +787,10 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
     // rotation (a small-angle update), scale, translation and expression (kept in its bounds).
     // Solving them together avoids the slow zig-zag of alternating pose and shape, whose
     // coupling (depth of the face vs. pitch and yaw) is strong. Residuals are divided by the
-    // camera scale, so the data term is in model units. The contour correspondences are matched
+    // camera scale, so the data term is in model units. The mapped points are fitted alone
+    // first: matching the contour to the mean face in a rough pose pulls the shape into a
+    // wrong outline that later matchings keep (noise-free synthetic trials ended up to 5
+    // degrees off without this). Then the contour correspondences are matched
     // once per step (on the whole candidate region) and stay fixed for its trials, which
     // evaluate only the correspondence vertices (whatever the model's resolution); the linear
     // system uses precomputed products of the mapped points' basis rows for its identity block.
@@ -820,6 +865,17 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
                     jac(row, k_id + 4) = d == 0 ? 1.0 : 0.0;
                     jac(row, k_id + 5) = d == 1 ? 1.0 : 0.0;
                 }
+            }
+            // The contour points' residuals and rows in their frames.
+            for (std::size_t c = 0; c < s.frame.size(); ++c) {
+                const Eigen::Index i = n_mapped + Eigen::Index(c);
+                const Eigen::Matrix2d& f = s.frame[c];
+                const Vec2 r = f * Vec2(res(i), res(n + i));
+                res(i) = r.x();
+                res(n + i) = r.y();
+                const Eigen::RowVectorXd x = jac.row(i), y = jac.row(n + i);
+                jac.row(i) = f(0, 0) * x + f(0, 1) * y;
+                jac.row(n + i) = f(1, 0) * x + f(1, 1) * y;
             }
             const auto j_id = jac.leftCols(k_id);
             const auto j_local = jac.rightCols(per_photo);
@@ -930,9 +986,22 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
     double cost_before_match = 0;
     double best_after_match = std::numeric_limits<double>::infinity();
     int stalls = 0;
+    // The best parameters seen with their own matching: a new matching can raise the cost (a
+    // vertex the step moved onto a landmark has left the silhouette), so the last state need
+    // not be the best one.
+    double best_cost = std::numeric_limits<double>::infinity();
+    VectorXd best_alpha;
+    std::vector<PhotoState> best_states;
+    const auto keep_if_best = [&](double cost) {
+        if (cost < best_cost) {
+            best_cost = cost;
+            best_alpha = alpha;
+            best_states = states;
+        }
+    };
     set_weights();
     while (iteration < opt.max_iterations) {
-        // Match the contour again (the start has matched it for the first step).
+        // Match the contour again (the start has matched the mapped points for the first step).
         bool changed = false;
         if (iteration > 0) {
             update_region_neutral();
@@ -953,33 +1022,58 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
         // matching can flip between two equally good silhouette vertices).
         // Also converged: three matchings in a row without lowering the cost by the tolerance
         // (the matching cycles between a few vertices).
+        // The mapped points' fit only starts the contour's, so it stops sooner.
+        const double tolerance =
+            contour_phase ? opt.tolerance : std::max(opt.tolerance, start_tolerance);
+        set_weights();
         const double cost_after_match = total_cost(alpha, current);
-        if (cost_after_match < best_after_match * (1 - opt.tolerance)) {
+        keep_if_best(cost_after_match);
+        if (cost_after_match < best_after_match * (1 - tolerance)) {
             best_after_match = cost_after_match;
             stalls = 0;
         } else {
             ++stalls;
         }
         if ((settled && (!changed || std::abs(cost_after_match - cost_before_match) <=
-                                         opt.tolerance * cost_before_match)) ||
+                                         tolerance * cost_before_match)) ||
             stalls >= 3) {
+            if (opt.fit_contour && !contour_phase) {
+                // The mapped points have converged: the contour joins from here.
+                contour_phase = true;
+                settled = false;
+                stalls = 0;
+                best_after_match = best_cost = std::numeric_limits<double>::infinity();
+                continue;
+            }
             matched_final = true;
             break;
         }
         // The weights 1 / scale^2 are fixed for the step (its trials compare one cost).
-        set_weights();
         ++iteration;
         double decrease = 0;
-        settled = !lm_step(decrease) || decrease <= opt.tolerance;
+        settled = !lm_step(decrease) || decrease <= tolerance;
         cost_before_match = total_cost(alpha, current);
     }
 
     if (!matched_final) {
+        if (opt.fit_contour && !contour_phase) {
+            contour_phase = true;
+            best_cost = std::numeric_limits<double>::infinity();
+        }
         update_region_neutral();
         for (std::size_t p = 0; p < photos.size(); ++p) {
             update_region(states[p]);
             match_contour(states[p], photos[p]);
+            gather(states[p], photos[p]);
+            update_points(states[p].rows, alpha, states[p].params);
         }
+        set_weights();
+        keep_if_best(total_cost(alpha, current));
+    }
+    if (best_cost < std::numeric_limits<double>::infinity()) {
+        alpha = best_alpha;
+        for (std::size_t p = 0; p < photos.size(); ++p)
+            states[p] = std::move(best_states[p]);
     }
 
     JointFit result;

@@ -63,9 +63,14 @@ Synthetic make_synthetic(std::mt19937& rng, const Eigen::VectorXf& alpha, double
     for (std::size_t i = 0; i < face.landmarks.landmark.size(); ++i)
         put(face.landmarks.landmark[i], face.landmarks.vertex[i]);
     // Contour points on every other model contour vertex, top to chin, as far as that vertex
-    // faces the camera; where it is turned away, a detector sees the outline instead: the
-    // nearest vertex (in the photo) on the occluding silhouette of the true mesh.
+    // faces the camera. Where it is turned away, a detector marks the face's outline at that
+    // height instead: the outermost vertex (in the photo) of the true mesh's occluding
+    // silhouette within a few pixels of the vertex's row. (The nearest silhouette vertex would
+    // often be on the nose or the lips, which no detector takes for the jaw line.)
     const Eigen::Vector3f view = s.camera.rotation.row(2).transpose();
+    const auto project = [&](int v) -> Eigen::Vector2f {
+        return s.camera.project(s.truth.vertices.row(v).transpose()).head<2>();
+    };
     std::vector<int> silhouette;
     for (std::size_t e = 0; e < face.edges.adjacent_faces.size(); ++e) {
         const auto& f = face.edges.adjacent_faces[e];
@@ -81,23 +86,24 @@ Synthetic make_synthetic(std::mt19937& rng, const Eigen::VectorXf& alpha, double
             for (int v : face.edges.adjacent_vertices[e])
                 silhouette.push_back(v);
     }
+    Eigen::Vector2f centre = Eigen::Vector2f::Zero();
+    for (int v : face.landmarks.vertex)
+        centre += project(v);
+    centre /= float(face.landmarks.vertex.size());
     for (int side = 0; side < 2; ++side)
         for (std::size_t j = 0; j < face.landmarks.contour_right.size(); ++j) {
             const int c = side == 0 ? face.contour.right[2 * j] : face.contour.left[2 * j];
             int use = c;
             if (s.truth.normals.row(c).dot(view) < 0.05f) {
-                const Eigen::Vector2f pc =
-                    s.camera.project(s.truth.vertices.row(c).transpose()).head<2>();
-                float best = std::numeric_limits<float>::infinity();
+                const Eigen::Vector2f pc = project(c);
+                const float outward = pc.x() > centre.x() ? 1.0f : -1.0f;
+                float best = -std::numeric_limits<float>::infinity();
                 for (int v : silhouette) {
-                    if ((s.truth.vertices(v, 0) < 0) != (side == 0) ||
-                        s.truth.vertices(v, 1) > s.truth.vertices(c, 1) + 15)
-                        continue;
-                    const float d =
-                        (s.camera.project(s.truth.vertices.row(v).transpose()).head<2>() - pc)
-                            .norm();
-                    if (d < best)
-                        best = d, use = v;
+                    const Eigen::Vector2f pv = project(v);
+                    if (std::abs(pv.y() - pc.y()) <= 10.0f && outward * pv.x() > best &&
+                        s.truth.vertices(v, 0) * s.truth.vertices(c, 0) >=
+                            0.25f * s.truth.vertices(c, 0) * s.truth.vertices(c, 0))
+                        best = outward * pv.x(), use = v;
                 }
             }
             put(side == 0 ? face.landmarks.contour_right[j] : face.landmarks.contour_left[j], use);
@@ -136,47 +142,80 @@ TEST(Pose, AnglesRoundTrip) {
     EXPECT_GT((rotation_from_pose({30, 0, 0}) * Eigen::Vector3f::UnitZ()).x(), 0.4f);
 }
 
-TEST(SyntheticFit, RecoversPoseAndShapeWithOnePixelNoise) {
-    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
-    std::mt19937 rng(7);
-    double worst_angle = 0, sum_angle = 0, sum_error = 0, sum_mean_face = 0;
-    const int trials = 12;
+/// Rotation errors (degrees) of single-photo fits of `trials` synthetic photos.
+struct PoseTrials {
+    std::vector<double> angle;
+    double mean_vertex_error = 0, mean_face_error = 0;
+    double worst() const { return *std::max_element(angle.begin(), angle.end()); }
+    double mean() const {
+        double sum = 0;
+        for (double a : angle)
+            sum += a;
+        return sum / double(angle.size());
+    }
+    int within(double degrees) const {
+        return int(
+            std::count_if(angle.begin(), angle.end(), [&](double a) { return a < degrees; }));
+    }
+};
+
+PoseTrials run_pose_trials(const Fitter& f, unsigned seed, int trials, double noise_px) {
+    std::mt19937 rng(seed);
+    PoseTrials out;
     for (int trial = 0; trial < trials; ++trial) {
-        const Synthetic s = make_synthetic(rng, random_identity(rng), 1.0);
-        const JointFit fit = fitter().fit({s.input});
-        ASSERT_EQ(fit.photos.size(), 1u);
+        const Synthetic s = make_synthetic(rng, random_identity(rng), noise_px);
+        const JointFit fit = f.fit({s.input});
+        EXPECT_EQ(fit.photos.size(), 1u);
         const PhotoFit& photo = fit.photos[0];
-        const double angle = angle_between(photo.camera.rotation, s.camera.rotation);
-        worst_angle = std::max(worst_angle, angle);
-        sum_angle += angle;
-        // 66 landmarks do not separate depth-like identity components from pitch and yaw: the
-        // prior decides, and single trials miss by up to about 7 degrees (see the mean below).
-        EXPECT_LT(angle, 6.0) << "trial " << trial;
+        out.angle.push_back(angle_between(photo.camera.rotation, s.camera.rotation));
         EXPECT_NEAR(photo.pose.roll_deg, s.pose.roll_deg, 3.0) << "trial " << trial;
         // The identity basis holds the face's size, which trades against the camera scale.
         EXPECT_NEAR(photo.camera.scale, s.camera.scale, 0.2 * s.camera.scale);
-        const double error = mean_vertex_distance(photo.model_mesh.vertices, s.truth.vertices);
-        const double mean_face =
-            mean_vertex_distance(sfm().model.instance({}, {}).vertices, s.truth.vertices);
-        sum_error += error;
-        sum_mean_face += mean_face;
         EXPECT_EQ(photo.mesh.vertex_count(), s.truth.vertex_count());
-        // The prior (weight 2, set for detected landmarks) keeps the model short of 1 px noise;
-        // measured up to 0.0205, against 0.03 required of real photos.
+        out.mean_vertex_error += mean_vertex_distance(photo.model_mesh.vertices, s.truth.vertices);
+        out.mean_face_error +=
+            mean_vertex_distance(sfm().model.instance({}, {}).vertices, s.truth.vertices);
+        // Measured up to 0.0205 at the default prior, against 0.03 required of real photos.
         EXPECT_LT(photo.nme_model, 0.025) << "trial " << trial;
     }
-    const double mean_error = sum_error / trials, mean_face_error = sum_mean_face / trials;
+    out.mean_vertex_error /= trials;
+    out.mean_face_error /= trials;
+    return out;
+}
+
+TEST(SyntheticFit, RecoversPoseAndShapeWithOnePixelNoise) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    // The identity prior's weight is the landmark noise's variance in model units (mm^2): for
+    // these photos' 1 px at about 2.5 px per mm, (1 / 2.5)^2 = 0.16. (The default, 2, is set for
+    // a detector's few pixels.)
+    FitOptions options;
+    options.identity_prior_weight = 0.16;
+    const Fitter matched(sfm(), options);
+    const int trials = 24;
+    const PoseTrials t = run_pose_trials(matched, 7, trials, 1.0);
     std::printf(
-        "synthetic, 1 px noise: rotation error mean %.2f, worst %.2f deg; mean vertex error %.2f "
-        "(mean "
-        "face %.2f)\n",
-        sum_angle / trials, worst_angle, mean_error, mean_face_error);
-    EXPECT_LT(sum_angle / trials, 3.0);
+        "synthetic, 1 px noise, prior 0.16: rotation error mean %.2f, worst %.2f deg, %d of %d "
+        "within 3 deg; mean vertex error %.2f (mean face %.2f)\n",
+        t.mean(), t.worst(), t.within(3.0), trials, t.mean_vertex_error, t.mean_face_error);
+    // 66 orthographic landmarks with 1 px noise leave the face's depth (which trades against
+    // pitch and yaw) uncertain: over 5 seeds of 12 trials the mean was 1.4-1.9 degrees and a
+    // few trials in twenty 3-4 degrees off.
+    EXPECT_LT(t.mean(), 2.0);
+    EXPECT_GE(t.within(3.0), trials * 9 / 10);
+    EXPECT_LT(t.worst(), 4.5);
     // 66 landmarks fix the identity only where they are (the jaw, brows, eyes, nose, mouth);
     // the rest of the face (forehead, cheeks, depth) is pulled towards the mean by the prior.
-    // So the bound is relative: the fit must remove at least a third of the difference between
-    // the mean face and the true one, and stay below 3 model units (mm) on average.
-    EXPECT_LT(mean_error, 0.67 * mean_face_error);
+    // So the bound is relative: the fit must remove at least 40 % of the difference between
+    // the mean face and the true one (measured: 51 %).
+    EXPECT_LT(t.mean_vertex_error, 0.6 * t.mean_face_error);
+
+    // With the default prior (a user's setting) the pose is nearly as good.
+    const PoseTrials d = run_pose_trials(fitter(), 7, 12, 1.0);
+    std::printf("synthetic, 1 px noise, default prior: rotation error mean %.2f, worst %.2f deg\n",
+                d.mean(), d.worst());
+    EXPECT_LT(d.mean(), 2.5);
+    EXPECT_LT(d.worst(), 5.0);
+    EXPECT_LT(d.mean_vertex_error, 0.67 * d.mean_face_error);
 }
 
 TEST(SyntheticFit, NoiseFreeLandmarksReprojectWithinHalfAPixel) {

@@ -36,6 +36,10 @@ struct FitOptions {
     /// Match the 16 face-contour landmarks (ibug 1-8, 10-17) to the model contour and the
     /// occluding silhouette; when false only the fixed mapped landmarks are used.
     bool fit_contour = true;
+    /// Weight of a contour landmark's offset along the outline, relative to its offset across
+    /// it (1: point to point). A detector places the jaw-line points on the outline, but where
+    /// along it is loose; a small weight lets them slide.
+    double contour_tangent_weight = 0.1;
     /// Per-photo refinement onto the landmarks (off: the meshes are pure model instances).
     bool refine = true;
     /// Distance (model units, mm) over which a landmark's correction fades out in the
