@@ -13,6 +13,8 @@
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 
+#include <opencv2/core.hpp>
+
 #include "facetween/core/error.hpp"
 
 namespace facetween::fit {
@@ -440,6 +442,65 @@ void Fitter::Impl::prepare() {
         prepare_refinement(handles, candidate_list);
 }
 
+namespace {
+
+/// out.col(j) = Q^-1 e_(columns[j]) for a factorised Q = P^T L D L^T P. Eigen's solve with a
+/// matrix right-hand side reads the whole factor once per column, so on a large mesh its
+/// memory traffic dominates; here blocks of columns share one pass over the factor (each entry
+/// updates a row of the block), the forward pass skips the rows still zero (a unit vector
+/// reaches only its elimination-tree ancestors), and blocks run in parallel.
+void solve_unit_columns(const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>& solver,
+                        const std::vector<int>& columns, Eigen::MatrixXf& out) {
+    constexpr int block = 32;
+    using Block = Eigen::Matrix<double, Eigen::Dynamic, block, Eigen::RowMajor>;
+    const Eigen::SparseMatrix<double>& l = solver.matrixL().nestedExpression();
+    const Eigen::VectorXd& d = solver.vectorD();
+    const auto& perm = solver.permutationP().indices();  // (P b)(perm(v)) = b(v)
+    const Eigen::Index n = l.rows();
+    const int* start = l.outerIndexPtr();
+    const int* row = l.innerIndexPtr();
+    const double* value = l.valuePtr();
+    const int blocks = int((columns.size() + block - 1) / block);
+    cv::parallel_for_(cv::Range(0, blocks), [&](const cv::Range& range) {
+        Block x(n, block);
+        for (int b = range.start; b < range.end; ++b) {
+            const std::size_t first = std::size_t(b) * block;
+            const std::size_t count = std::min<std::size_t>(block, columns.size() - first);
+            x.setZero();
+            Eigen::Index top = n;
+            for (std::size_t k = 0; k < count; ++k) {
+                const Eigen::Index r = perm(columns[first + k]);
+                x(r, Eigen::Index(k)) = 1.0;
+                top = std::min(top, r);
+            }
+            // L y = P e (L unit lower triangular, stored by columns below the diagonal).
+            for (Eigen::Index j = top; j < n; ++j) {
+                const auto xj = x.row(j);
+                if (xj.isZero(0.0))
+                    continue;
+                for (int p = start[j]; p < start[j + 1]; ++p)
+                    if (row[p] > j)
+                        x.row(row[p]).noalias() -= value[p] * xj;
+            }
+            // D z = y, then L^T w = z.
+            for (Eigen::Index j = 0; j < n; ++j)
+                x.row(j) /= d(j);
+            for (Eigen::Index j = n - 1; j >= 0; --j) {
+                Eigen::Matrix<double, 1, block> sum = x.row(j);
+                for (int p = start[j]; p < start[j + 1]; ++p)
+                    if (row[p] > j)
+                        sum.noalias() -= value[p] * x.row(row[p]);
+                x.row(j) = sum;
+            }
+            for (Eigen::Index v = 0; v < n; ++v)
+                for (std::size_t k = 0; k < count; ++k)
+                    out(v, Eigen::Index(first + k)) = float(x(perm(v), Eigen::Index(k)));
+        }
+    });
+}
+
+}  // namespace
+
 void Fitter::Impl::prepare_refinement(const std::vector<int>& fixed_handles,
                                       const std::vector<int>& candidates) {
     const model::MorphableModel& m = face->model;
@@ -505,10 +566,8 @@ void Fitter::Impl::prepare_refinement(const std::vector<int>& fixed_handles,
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(q);
     if (solver.info() != Eigen::Success)
         fail(ErrorKind::model, "{}: refinement system is singular", face->dir.string());
-    MatrixXd rhs = MatrixXd::Zero(n, Eigen::Index(handles.size()));
-    for (std::size_t j = 0; j < handles.size(); ++j)
-        rhs(handles[j], Eigen::Index(j)) = 1.0;
-    green = solver.solve(rhs).cast<float>();
+    green.resize(n, Eigen::Index(handles.size()));
+    solve_unit_columns(solver, handles, green);
 }
 
 Fitter::Fitter(const model::FaceModel& model, const FitOptions& options)
