@@ -3,6 +3,8 @@
 // the table of subcommands.
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <memory>
 #include <string>
@@ -54,6 +56,23 @@ private:
     std::chrono::steady_clock::time_point stage_start_;
     std::chrono::steady_clock::time_point last_draw_;
 };
+
+/// --identity-prior W of `fit` and `morph`: FitOptions::identity_prior_weight (>= 0).
+inline void add_identity_prior_option(CLI::App& app, double& weight) {
+    app.add_option("--identity-prior", weight,
+                   "weight of the identity prior, about the landmarks' noise variance in mm^2 "
+                   "(larger: closer to the mean face; smaller: follows the landmarks more)")
+        ->check(CLI::Validator(
+            [](std::string& text) -> std::string {
+                char* end = nullptr;
+                const double value = std::strtod(text.c_str(), &end);
+                if (text.empty() || *end != '\0' || !std::isfinite(value) || value < 0)
+                    return "must be a number >= 0, got '" + text + "'";
+                return {};
+            },
+            ""))
+        ->capture_default_str();
+}
 
 /// One subcommand: its name, a one-line summary, and a function that adds its options to `app`
 /// and returns the function that runs it (returning the exit code).

@@ -1,5 +1,6 @@
 // facetween fit IMG [IMG...] -o OUT [--model DIR] [--landmarks FILE.pts...] [--no-refine]
-// [--overwrite]: joint fit of the morphable model to photos of one person (shared identity).
+// [--identity-prior W] [--overwrite]: joint fit of the morphable model to photos of one person
+// (shared identity).
 
 #include <filesystem>
 #include <memory>
@@ -28,6 +29,7 @@ struct FitArgs {
     std::string output;
     std::string model;
     bool no_refine = false;
+    double identity_prior = fit::FitOptions{}.identity_prior_weight;
     bool overwrite = false;
 };
 
@@ -69,6 +71,7 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
 
     fit::FitOptions options;
     options.refine = !args.no_refine;
+    options.identity_prior_weight = args.identity_prior;
     const fit::JointFit result = fit::Fitter(face, options).fit(inputs);
 
     io::StagedDirectory out(args.output, args.overwrite);
@@ -78,6 +81,7 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
         std::vector<float>(result.identity.data(), result.identity.data() + result.identity.size());
     doc["iterations"] = result.iterations;
     doc["refined"] = options.refine;
+    doc["identity_prior_weight"] = options.identity_prior_weight;
     doc["inputs"] = nlohmann::json::array();
     for (std::size_t i = 0; i < result.photos.size(); ++i) {
         const fit::PhotoFit& photo = result.photos[i];
@@ -137,6 +141,7 @@ std::function<int()> setup_fit(CLI::App& app, const GlobalOptions& global) {
         "use these .pts files (one per photo, in order) instead of detecting the landmarks");
     app.add_flag("--no-refine", args->no_refine,
                  "keep the pure model meshes (no refinement onto the landmarks)");
+    add_identity_prior_option(app, args->identity_prior);
     app.add_flag("--force,--overwrite", args->overwrite, "replace OUT when it exists");
     app.footer(
         "Exit codes: 0 ok, 2 usage, 3 bad input file or landmarks, 4 no face, 5 model data missing "

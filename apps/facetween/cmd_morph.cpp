@@ -107,6 +107,7 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
     app.add_flag("--no-meshes", args->no_meshes, "do not write meshes/");
     app.add_flag("--no-refine", args->no_refine,
                  "meshes are pure model instances (no landmark refinement)");
+    add_identity_prior_option(app, args->options.fit.identity_prior_weight);
     app.add_option("--model", args->model_dir,
                    "folder with the Surrey Face Model files (default: the lookup in README)");
     app.add_flag("--force", args->options.force, "replace OUT if it exists");

@@ -588,6 +588,9 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
                        {"identity_components", m.identity_count()},
                        {"expressions", m.blendshape_names},
                        {"dir", resources.face_model().dir.string()}};
+    const fit::FitOptions& fit_options = resources.fitter().options();
+    report["fit"] = {{"identity_prior_weight", fit_options.identity_prior_weight},
+                     {"refine", fit_options.refine}};
     report["texture"] = {{"size", options.texture_size},     {"coverage", result.coverage},
                          {"coverage_a", fused.coverage_a},   {"coverage_b", fused.coverage_b},
                          {"inpainted_a", fused.inpainted_a}, {"inpainted_b", fused.inpainted_b}};

@@ -24,7 +24,7 @@ TEST(MorphCli, HelpDescribesTheJob) {
     EXPECT_EQ(r.exit_code, 0);
     for (const char* option :
          {"--frames", "--fps", "--size", "--texture-size", "--easing", "--views", "--no-video",
-          "--no-gif", "--no-glb", "--model", "--identity", "--force"}) {
+          "--no-gif", "--no-glb", "--model", "--identity", "--identity-prior", "--force"}) {
         EXPECT_NE(r.out.find(option), std::string::npos) << option;
     }
 }
@@ -33,8 +33,9 @@ TEST(MorphCli, WritesTheOutputFolder) {
     const fs::path a = photo("pairs/webcam_C_neutral.jpg"), b = photo("pairs/webcam_C_smile.jpg");
     FACETWEEN_REQUIRE_DATA(a);
     test::TempDir dir;
-    const auto r = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(),
-                            "--frames", "6", "--size", "256", "--texture-size", "512", "--no-gif"});
+    const auto r =
+        run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "6",
+                 "--size", "256", "--texture-size", "512", "--no-gif", "--identity-prior", "3"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_NE(r.err.find("wrote"), std::string::npos) << r.err;
     EXPECT_TRUE(fs::exists(dir / "out" / "sheet.png"));
@@ -42,6 +43,8 @@ TEST(MorphCli, WritesTheOutputFolder) {
     EXPECT_FALSE(fs::exists(dir / "out" / "morph.gif"));
     const auto report = nlohmann::json::parse(test::read_bytes(dir / "out" / "report.json"));
     EXPECT_EQ(report["animation"]["frames"], 6);
+    EXPECT_EQ(report["fit"]["identity_prior_weight"].get<double>(), 3.0);
+    EXPECT_EQ(report["fit"]["refine"], true);
     // Run again: OUT exists, refused with exit 6 and kept; --force replaces it.
     auto again =
         run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3"});

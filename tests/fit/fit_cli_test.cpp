@@ -21,13 +21,14 @@ TEST(FitCli, WritesMeshesOverlaysAndFitJson) {
     test::TempDir dir;
     const auto r = run_cli({"fit", (pairs / "london_005_neutral.jpg").string(),
                             (pairs / "london_005_smile.jpg").string(), "-o", (dir / "out").string(),
-                            "--model", test::model_dir().string()});
+                            "--model", test::model_dir().string(), "--identity-prior", "1.5"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     for (const char* name :
          {"photo_1.obj", "photo_1.mtl", "photo_1_fit.png", "photo_2.obj", "photo_2_fit.png"})
         EXPECT_TRUE(fs::exists(dir / "out" / name)) << name;
     const nlohmann::json doc = nlohmann::json::parse(test::read_bytes(dir / "out" / "fit.json"));
     EXPECT_EQ(doc["identity"].size(), 63u);
+    EXPECT_EQ(doc["identity_prior_weight"].get<double>(), 1.5);
     ASSERT_EQ(doc["inputs"].size(), 2u);
     for (const auto& input : doc["inputs"]) {
         EXPECT_EQ(input["expression"].size(), 6u);
@@ -81,6 +82,14 @@ TEST(FitCli, ErrorPathsGiveTheDocumentedExitCodes) {
     r = run_cli({"fit", (test::faces_dir() / "bad" / "nofaces_stim_mountains_640.jpg").string(),
                  "-o", (dir / "o4").string(), "--model", model});
     EXPECT_EQ(r.exit_code, 4) << r.err;
+    // A negative or non-numeric identity prior: 2, naming the option, before anything is read.
+    for (const char* weight : {"-1", "heavy"}) {
+        r = run_cli({"fit", photo, "-o", (dir / "o8").string(), "--model", model,
+                     "--identity-prior", weight});
+        EXPECT_EQ(r.exit_code, 2) << weight << ": " << r.err;
+        EXPECT_NE(r.err.find("--identity-prior"), std::string::npos) << r.err;
+        EXPECT_FALSE(fs::exists(dir / "o8"));
+    }
     // Wrong number of landmark files: 2; a .pts with 67 points: 3.
     r = run_cli({"fit", photo, "-o", (dir / "o5").string(), "--model", model, "--landmarks",
                  "a.pts", "b.pts"});
