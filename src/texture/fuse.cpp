@@ -267,30 +267,32 @@ Image telea_fill(const std::vector<float>& mirrored, const std::vector<float>& w
     return result;
 }
 
+/// The photo samples of one texture: premultiplied RGB and weight per texel.
+struct PhotoSamples {
+    std::vector<float> premultiplied;  // texels * 3
+    std::vector<float> weight;         // texels, in [0, 1]
+};
+
+/// This photo's sample at each face texel, then the other photo's where this one is weak or
+/// blind; then the weakly seen samples (near the silhouette, at grazing angles) that disagree
+/// with the colour the fully seen texels around them predict lose their weight: there a photo
+/// shows the backdrop, hair or an ear where the model has cheek, and the mirror would copy it to
+/// the other side too.
+PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& other,
+                           const UvRaster& raster, const FuseOptions& options);
+
 Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, const UvRaster& raster,
                 const std::vector<int>& symmetry, const Mesh& mesh, const FuseOptions& options) {
     const int size = raster.size;
     const std::size_t texels = static_cast<std::size_t>(size) * size;
-    const float inv_full = 1.0f / options.full_confidence;
 
-    // 1. This photo, then the other photo where this one is weak or blind.
-    std::vector<float> premultiplied(texels * 3, 0.0f), weight(texels, 0.0f);
+    // 1. The photos' samples.
+    PhotoSamples samples = photo_samples(own, other, raster, options);
+    std::vector<float>& premultiplied = samples.premultiplied;
+    const std::vector<float>& weight = samples.weight;
     double photo_weight = 0;
-    for (std::size_t i = 0; i < texels; ++i) {
-        if (raster.triangle[i] < 0)
-            continue;
-        const auto [w_own, w_other] =
-            photo_weights(own.confidence[i], other.confidence[i], inv_full);
-        const float w = w_own + w_other;
-        if (w <= 0)
-            continue;
-        const std::uint8_t* a = own.color.pixels.data() + 3 * i;
-        const std::uint8_t* b = other.color.pixels.data() + 3 * i;
-        for (int c = 0; c < 3; ++c)
-            premultiplied[3 * i + c] = w_own * a[c] + w_other * b[c];
-        weight[i] = w;
+    for (float w : weight)
         photo_weight += w;
-    }
 
     // 2. The left/right mirrored texel for what neither photo saw well.
     std::vector<float> mirrored(texels * 3, 0.0f), weight2(texels, 0.0f);
@@ -347,6 +349,66 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
     result.coverage = photo_weight / face;
     result.inpainted = static_cast<double>(holes) / face;
     return result;
+}
+
+PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& other,
+                           const UvRaster& raster, const FuseOptions& options) {
+    const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
+    const float inv_full = 1.0f / options.full_confidence;
+    PhotoSamples s;
+    s.premultiplied.assign(texels * 3, 0.0f);
+    s.weight.assign(texels, 0.0f);
+    bool weak = false;
+    for (std::size_t i = 0; i < texels; ++i) {
+        if (raster.triangle[i] < 0)
+            continue;
+        const auto [w_own, w_other] =
+            photo_weights(own.confidence[i], other.confidence[i], inv_full);
+        const float w = w_own + w_other;
+        if (w <= 0)
+            continue;
+        const std::uint8_t* a = own.color.pixels.data() + 3 * i;
+        const std::uint8_t* b = other.color.pixels.data() + 3 * i;
+        for (int c = 0; c < 3; ++c)
+            s.premultiplied[3 * i + c] = w_own * a[c] + w_other * b[c];
+        s.weight[i] = w;
+        weak = weak || w < 1.0f;
+    }
+    if (options.outlier_difference <= 0 || !weak)
+        return s;
+    // The prediction: a pull-push fill from the fully seen texels alone.
+    std::vector<float> colour(texels * 3, 0.0f), sure(texels, 0.0f);
+    bool any_sure = false;
+    for (std::size_t i = 0; i < texels; ++i)
+        if (s.weight[i] >= 1.0f) {
+            for (int c = 0; c < 3; ++c)
+                colour[3 * i + c] = s.premultiplied[3 * i + c] / s.weight[i];
+            sure[i] = 1.0f;
+            any_sure = true;
+        }
+    if (!any_sure)
+        return s;
+    FuseOptions prediction = options;
+    prediction.inpaint_below = 1.0f;
+    const Image predicted = pull_push_fill(colour, sure, raster, prediction);
+    // Full weight up to half the allowed difference, none from the difference up.
+    const float keep_up_to = 0.5f * options.outlier_difference;
+    const float inv_ramp = 1.0f / (options.outlier_difference - keep_up_to);
+    for (std::size_t i = 0; i < texels; ++i) {
+        const float w = s.weight[i];
+        if (w <= 0 || w >= 1.0f)
+            continue;
+        float difference = 0;
+        for (int c = 0; c < 3; ++c)
+            difference = std::max(difference, std::abs(s.premultiplied[3 * i + c] / w -
+                                                       float(predicted.pixels[3 * i + c])));
+        const float t = std::clamp((difference - keep_up_to) * inv_ramp, 0.0f, 1.0f);
+        const float keep = 1.0f - t * t * (3.0f - 2.0f * t);
+        s.weight[i] = w * keep;
+        for (int c = 0; c < 3; ++c)
+            s.premultiplied[3 * i + c] *= keep;
+    }
+    return s;
 }
 
 void check_texture(const ExtractedTexture& t, int size, const char* which) {
@@ -406,15 +468,7 @@ std::vector<float> photo_weight(const ExtractedTexture& own, const ExtractedText
     options.validate();
     check_texture(own, raster.size, "own");
     check_texture(other, raster.size, "other");
-    const float inv_full = 1.0f / options.full_confidence;
-    std::vector<float> weight(raster.triangle.size(), 0.0f);
-    for (std::size_t i = 0; i < weight.size(); ++i)
-        if (raster.triangle[i] >= 0) {
-            const auto [w_own, w_other] =
-                photo_weights(own.confidence[i], other.confidence[i], inv_full);
-            weight[i] = w_own + w_other;
-        }
-    return weight;
+    return photo_samples(own, other, raster, options).weight;
 }
 
 void FuseOptions::validate() const {
@@ -423,6 +477,9 @@ void FuseOptions::validate() const {
              full_confidence);
     if (!(inpaint_below >= 0 && inpaint_below <= 1))
         fail(ErrorKind::usage, "texture fusion: inpaint_below {} is outside [0, 1]", inpaint_below);
+    if (!(outlier_difference >= 0 && outlier_difference <= 255))
+        fail(ErrorKind::usage, "texture fusion: outlier_difference {} is outside [0, 255]",
+             outlier_difference);
     if (inpaint_radius < 1 || inpaint_radius > 32)
         fail(ErrorKind::usage, "texture fusion: inpaint_radius {} is outside 1..32",
              inpaint_radius);

@@ -327,6 +327,70 @@ TEST(FuseTextures, TwoSideViewsFillEachOther) {
     }
 }
 
+TEST(FuseTextures, WeakSamplesThatDisagreeWithTheirSurroundingsAreDropped) {
+    // A frontal view of the left/right symmetric surface whose weakly seen rim shows something
+    // else on the right (as a backdrop, hair or an ear next to the face outline would): white.
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    ExtractOptions options;
+    options.size = texture_size;
+    const ScaledOrthoCamera camera = camera_with_yaw(0);
+    ExtractedTexture a = extract_texture(photograph(camera, true), mesh, camera, raster, options);
+    const FuseOptions defaults;
+    std::vector<std::size_t> painted;
+    for (int y = 0; y < texture_size; ++y)
+        for (int x = texture_size / 2 + 1; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            const float c = a.confidence[i];
+            if (raster.covers(i) && c > 0 && c < 0.8f * defaults.full_confidence) {
+                std::fill_n(a.color.pixels.data() + 3 * i, 3, std::uint8_t(255));
+                painted.push_back(i);
+            }
+        }
+    ASSERT_GT(painted.size(), 200u);
+    FuseOptions off;
+    off.outlier_difference = 0;
+    const std::vector<int> symmetry = build_symmetry_map(mesh);
+    const FusedTextures kept = fuse_textures(a, a, raster, symmetry, mesh, off);
+    const FusedTextures dropped = fuse_textures(a, a, raster, symmetry, mesh, defaults);
+    const auto white_share = [&](const Image& t) {
+        int white = 0;
+        for (std::size_t i : painted)
+            white +=
+                t.pixels[3 * i] > 200 && t.pixels[3 * i + 1] > 200 && t.pixels[3 * i + 2] > 200;
+        return double(white) / double(painted.size());
+    };
+    const auto error = [&](const Image& t) {
+        double sum = 0;
+        for (std::size_t i : painted) {
+            const int x = int(i % texture_size), y = int(i / texture_size);
+            const Eigen::Vector3f truth = surface_colour(texel_uv(x, y, texture_size), true);
+            for (int c = 0; c < 3; ++c)
+                sum += std::abs(t.pixels[3 * i + c] - truth[c]) / 3.0;
+        }
+        return sum / double(painted.size());
+    };
+    std::printf("painted rim: white %.3f kept, %.3f dropped; error %.1f kept, %.1f dropped\n",
+                white_share(kept.a), white_share(dropped.a), error(kept.a), error(dropped.a));
+    EXPECT_GT(white_share(kept.a), 0.2);
+    EXPECT_LT(white_share(dropped.a), 0.02);
+    EXPECT_LT(error(dropped.a), 0.5 * error(kept.a));
+    // The dropped samples no longer count as taken from the photo.
+    EXPECT_LT(dropped.coverage_a, kept.coverage_a);
+    EXPECT_NEAR(
+        dropped.coverage_a,
+        [&] {
+            double sum = 0;
+            for (float w : photo_weight(a, a, raster, defaults))
+                sum += w;
+            return sum / double(raster.face_texels);
+        }(),
+        1e-6);
+    FuseOptions bad;
+    bad.outlier_difference = -1;
+    EXPECT_THROW(fuse_textures(a, a, raster, symmetry, mesh, bad), Error);
+}
+
 class FuseHoleFill : public ::testing::TestWithParam<HoleFill> {};
 
 TEST_P(FuseHoleFill, MirrorAndInpaintingFillWhatNoPhotoSaw) {

@@ -31,6 +31,12 @@ struct FuseOptions {
     /// inpainted); with pull_push the weight ramps smoothly to 0 below it, so that the fill blends
     /// into what was seen.
     float inpaint_below = 0.5f;
+    /// A weakly seen sample (photo weight below 1) whose colour differs by this much or more
+    /// (grey levels, largest channel) from what the fully seen texels around it predict (their
+    /// pull-push fill) is dropped; up to half of it, kept; smoothly in between. It keeps the
+    /// backdrop, hair or an ear that a photo shows next to the face outline out of the cheeks.
+    /// 0 turns it off.
+    float outlier_difference = 64.0f;
     HoleFill hole_fill = HoleFill::pull_push;
     /// Telea inpainting radius in texels at 1024 x 1024 (scaled with the size), 1..32; used only
     /// with HoleFill::telea.
@@ -55,8 +61,9 @@ struct FusedTextures {
 };
 
 /// Per texel (size * size, row-major), the weight in [0, 1] that fuse_textures gives to real
-/// photo samples for texture `own`: its own sample, then the other photo's where its own is weak;
-/// 0 outside the face. Its mean over the face texels is FusedTextures::coverage_a (own = a).
+/// photo samples for texture `own`: its own sample, then the other photo's where its own is weak,
+/// less the weakly seen samples that disagree with their surroundings (outlier_difference); 0
+/// outside the face. Its mean over the face texels is FusedTextures::coverage_a (own = a).
 /// Throws Error(usage) for bad options or textures of another size than `raster`.
 std::vector<float> photo_weight(const ExtractedTexture& own, const ExtractedTexture& other,
                                 const UvRaster& raster, const FuseOptions& options = {});
