@@ -448,9 +448,11 @@ namespace {
 /// matrix right-hand side reads the whole factor once per column, so on a large mesh its
 /// memory traffic dominates; here blocks of columns share one pass over the factor (each entry
 /// updates a row of the block), the forward pass skips the rows still zero (a unit vector
-/// reaches only its elimination-tree ancestors), and blocks run in parallel.
-void solve_unit_columns(const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>& solver,
-                        const std::vector<int>& columns, Eigen::MatrixXf& out) {
+/// reaches only its elimination-tree ancestors), and blocks run in parallel. The first column
+/// of every block is checked against `q`: false when its relative residual is not small.
+bool solve_unit_columns(const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>& solver,
+                        const Eigen::SparseMatrix<double>& q, const std::vector<int>& columns,
+                        Eigen::MatrixXf& out) {
     constexpr int block = 32;
     using Block = Eigen::Matrix<double, Eigen::Dynamic, block, Eigen::RowMajor>;
     const Eigen::SparseMatrix<double>& l = solver.matrixL().nestedExpression();
@@ -461,8 +463,10 @@ void solve_unit_columns(const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>
     const int* row = l.innerIndexPtr();
     const double* value = l.valuePtr();
     const int blocks = int((columns.size() + block - 1) / block);
+    std::vector<char> solved(std::size_t(blocks), 0);
     cv::parallel_for_(cv::Range(0, blocks), [&](const cv::Range& range) {
         Block x(n, block);
+        Eigen::VectorXd check(n);
         for (int b = range.start; b < range.end; ++b) {
             const std::size_t first = std::size_t(b) * block;
             const std::size_t count = std::min<std::size_t>(block, columns.size() - first);
@@ -492,11 +496,17 @@ void solve_unit_columns(const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>
                         sum.noalias() -= value[p] * x.row(row[p]);
                 x.row(j) = sum;
             }
-            for (Eigen::Index v = 0; v < n; ++v)
+            for (Eigen::Index v = 0; v < n; ++v) {
                 for (std::size_t k = 0; k < count; ++k)
                     out(v, Eigen::Index(first + k)) = float(x(perm(v), Eigen::Index(k)));
+                check(v) = x(perm(v), 0);
+            }
+            Eigen::VectorXd residual = q * check;
+            residual(columns[first]) -= 1.0;
+            solved[std::size_t(b)] = residual.allFinite() && residual.norm() < 1e-6;
         }
     });
+    return std::all_of(solved.begin(), solved.end(), [](char ok) { return ok != 0; });
 }
 
 }  // namespace
@@ -567,7 +577,9 @@ void Fitter::Impl::prepare_refinement(const std::vector<int>& fixed_handles,
     if (solver.info() != Eigen::Success)
         fail(ErrorKind::model, "{}: refinement system is singular", face->dir.string());
     green.resize(n, Eigen::Index(handles.size()));
-    solve_unit_columns(solver, handles, green);
+    if (!solve_unit_columns(solver, q, handles, green))
+        fail(ErrorKind::model, "{}: refinement system could not be solved accurately",
+             face->dir.string());
 }
 
 Fitter::Fitter(const model::FaceModel& model, const FitOptions& options)
