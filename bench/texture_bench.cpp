@@ -84,12 +84,15 @@ void BM_FuseTextures(benchmark::State& state) {
     const std::vector<int> symmetry = texture::build_symmetry_map(s.mean);
     texture::FuseOptions options;
     options.hole_fill =
-        state.range(0) == 0 ? texture::HoleFill::pull_push : texture::HoleFill::telea;
+        state.range(0) == 1 ? texture::HoleFill::telea : texture::HoleFill::pull_push;
+    if (state.range(0) == 2)
+        options.outlier_difference = 0;
     for (auto _ : state)
         benchmark::DoNotOptimize(texture::fuse_textures(a, b, raster, symmetry, s.mean, options));
 }
-// Argument: 0 = pull-push hole filling (default), 1 = Telea inpainting.
-BENCHMARK(BM_FuseTextures)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Argument: 0 = pull-push hole filling (default), 1 = Telea inpainting, 2 = pull-push without
+// the outlier test (FuseOptions::outlier_difference = 0).
+BENCHMARK(BM_FuseTextures)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_TextureMorphFrame(benchmark::State& state) {
     const Scene& s = scene();

@@ -144,14 +144,12 @@ void push(const Level& coarse, Level& fine) {
 /// are averaged down to 1 x 1, then every level fills what it does not know from the bilinear
 /// upsampling of the level below. Known face texels keep their colour; weak ones blend into the
 /// fill; the result is smooth across hole borders. Linear in the texel count.
-Image pull_push_fill(const std::vector<float>& colour, const std::vector<float>& weight,
-                     const UvRaster& raster, const FuseOptions& options) {
-    const int size = raster.size;
-    const std::size_t texels = static_cast<std::size_t>(size) * size;
+/// The pyramid of a pull-push fill of `colour` (size x size RGB) with per-texel weights `keep`
+/// in [0, 1]: levels[0] is the complete half-size level, from which a texel's fill is
+/// upsample(levels[0], x, y).
+std::vector<Level> pull_push_pyramid(const std::vector<float>& colour,
+                                     const std::vector<float>& keep, int size) {
     // Level 0 stays implicit (colour + keep weight); level 1 is pulled from it directly.
-    std::vector<float> keep(texels);
-    for (std::size_t i = 0; i < texels; ++i)
-        keep[i] = keep_weight(weight[i], raster.triangle[i] >= 0, options.inpaint_below);
     std::vector<Level> levels(1);
     Level& first = levels[0];
     first.n = (size + 1) / 2;
@@ -190,6 +188,17 @@ Image pull_push_fill(const std::vector<float>& colour, const std::vector<float>&
     }
     for (std::size_t l = levels.size() - 1; l-- > 0;)
         push(levels[l + 1], levels[l]);
+    return levels;
+}
+
+Image pull_push_fill(const std::vector<float>& colour, const std::vector<float>& weight,
+                     const UvRaster& raster, const FuseOptions& options) {
+    const int size = raster.size;
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    std::vector<float> keep(texels);
+    for (std::size_t i = 0; i < texels; ++i)
+        keep[i] = keep_weight(weight[i], raster.triangle[i] >= 0, options.inpaint_below);
+    const std::vector<Level> levels = pull_push_pyramid(colour, keep, size);
 
     Image result(size, size, 3, 0);
     cv::parallel_for_(cv::Range(0, size), [&](const cv::Range& rows) {
@@ -388,9 +397,7 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
         }
     if (!any_sure)
         return s;
-    FuseOptions prediction = options;
-    prediction.inpaint_below = 1.0f;
-    const Image predicted = pull_push_fill(colour, sure, raster, prediction);
+    const std::vector<Level> predicted = pull_push_pyramid(colour, sure, raster.size);
     // Full weight up to half the allowed difference, none from the difference up.
     const float keep_up_to = 0.5f * options.outlier_difference;
     const float inv_ramp = 1.0f / (options.outlier_difference - keep_up_to);
@@ -398,10 +405,13 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
         const float w = s.weight[i];
         if (w <= 0 || w >= 1.0f)
             continue;
+        float expected[3];
+        upsample(predicted[0], int(i % std::size_t(raster.size)), int(i / std::size_t(raster.size)),
+                 expected);
         float difference = 0;
         for (int c = 0; c < 3; ++c)
-            difference = std::max(difference, std::abs(s.premultiplied[3 * i + c] / w -
-                                                       float(predicted.pixels[3 * i + c])));
+            difference =
+                std::max(difference, std::abs(s.premultiplied[3 * i + c] / w - expected[c]));
         const float t = std::clamp((difference - keep_up_to) * inv_ramp, 0.0f, 1.0f);
         const float keep = 1.0f - t * t * (3.0f - 2.0f * t);
         s.weight[i] = w * keep;
