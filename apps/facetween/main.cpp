@@ -25,6 +25,17 @@ int print_error(const std::string& message, int code) {
     return code;
 }
 
+/// The end of a job that a signal stopped. Whatever failed after the signal (a second signal
+/// removes the staged output while the job still writes into it) is a consequence of it; the
+/// discard also waits for one that the signal watcher may have under way, so that nothing is
+/// left behind when the process exits.
+int interrupted(int signal) {
+    facetween::io::discard_output(signal);
+    return print_error(fmt::format("{}; the unfinished output was removed",
+                                   facetween::io::Interrupted(signal).what()),
+                       128 + signal);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -71,18 +82,23 @@ int main(int argc, char** argv) {
             const int code = run();
             // A signal that came after the job's last check point: its output is complete.
             if (const int signal = io::interrupt_signal(); signal != 0 && code == 0)
-                return print_error(
-                    fmt::format("{} after the output was complete", io::Interrupted(signal).what()),
-                    128 + signal);
+                return print_error(fmt::format("{} after the output was complete",
+                                               facetween::io::Interrupted(signal).what()),
+                                   128 + signal);
             return code;
         } catch (const io::Interrupted& e) {
-            return print_error(fmt::format("{}; the unfinished output was removed", e.what()),
-                               128 + e.signal());
+            return interrupted(e.signal());
         } catch (const Error& e) {
+            if (const int signal = io::interrupt_signal())
+                return interrupted(signal);
             return print_error(e.what(), e.exit_code());
         } catch (const std::bad_alloc&) {
+            if (const int signal = io::interrupt_signal())
+                return interrupted(signal);
             return print_error("out of memory", 1);
         } catch (const std::exception& e) {
+            if (const int signal = io::interrupt_signal())
+                return interrupted(signal);
             return print_error(fmt::format("unexpected failure: {}", e.what()), 1);
         }
     }

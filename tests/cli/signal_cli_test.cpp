@@ -311,7 +311,7 @@ TEST_F(SignalTest, TwoSignalsInARow) {
     child.signal(SIGINT);
     const int status = child.wait();
     ASSERT_TRUE(WIFEXITED(status));
-    EXPECT_EQ(WEXITSTATUS(status), 128 + SIGINT);
+    EXPECT_EQ(WEXITSTATUS(status), 128 + SIGINT) << test::read_bytes(logs_ / "err");
     EXPECT_FALSE(fs::exists(dir / "out"));
     EXPECT_TRUE(leftovers(dir, "out").empty());
 }
