@@ -82,9 +82,9 @@ int main(int argc, char** argv) {
             const int code = run();
             // A signal that came after the job's last check point: its output is complete.
             if (const int signal = io::interrupt_signal(); signal != 0 && code == 0)
-                return print_error(fmt::format("{} after the output was complete",
-                                               facetween::io::Interrupted(signal).what()),
-                                   128 + signal);
+                return print_error(
+                    fmt::format("{} after the output was complete", io::Interrupted(signal).what()),
+                    128 + signal);
             return code;
         } catch (const io::Interrupted& e) {
             return interrupted(e.signal());

@@ -140,10 +140,6 @@ void push(const Level& coarse, Level& fine) {
         }
 }
 
-/// Hole filling by a pull-push pyramid (Gortler et al., The Lumigraph, 1996): the known colours
-/// are averaged down to 1 x 1, then every level fills what it does not know from the bilinear
-/// upsampling of the level below. Known face texels keep their colour; weak ones blend into the
-/// fill; the result is smooth across hole borders. Linear in the texel count.
 /// The pyramid of a pull-push fill of `colour` (size x size RGB) with per-texel weights `keep`
 /// in [0, 1]: levels[0] is the complete half-size level, from which a texel's fill is
 /// upsample(levels[0], x, y).
@@ -191,6 +187,10 @@ std::vector<Level> pull_push_pyramid(const std::vector<float>& colour,
     return levels;
 }
 
+/// Hole filling by a pull-push pyramid (Gortler et al., The Lumigraph, 1996): the known colours
+/// are averaged down to 1 x 1, then every level fills what it does not know from the bilinear
+/// upsampling of the level below. Known face texels keep their colour; weak ones blend into the
+/// fill; the result is smooth across hole borders. Linear in the texel count.
 Image pull_push_fill(const std::vector<float>& colour, const std::vector<float>& weight,
                      const UvRaster& raster, const FuseOptions& options) {
     const int size = raster.size;
@@ -288,7 +288,65 @@ struct PhotoSamples {
 /// shows the backdrop, hair or an ear where the model has cheek, and the mirror would copy it to
 /// the other side too.
 PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& other,
-                           const UvRaster& raster, const FuseOptions& options);
+                           const UvRaster& raster, const FuseOptions& options) {
+    const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
+    const float inv_full = 1.0f / options.full_confidence;
+    PhotoSamples s;
+    s.premultiplied.assign(texels * 3, 0.0f);
+    s.weight.assign(texels, 0.0f);
+    bool weak = false;
+    for (std::size_t i = 0; i < texels; ++i) {
+        if (raster.triangle[i] < 0)
+            continue;
+        const auto [w_own, w_other] =
+            photo_weights(own.confidence[i], other.confidence[i], inv_full);
+        const float w = w_own + w_other;
+        if (w <= 0)
+            continue;
+        const std::uint8_t* a = own.color.pixels.data() + 3 * i;
+        const std::uint8_t* b = other.color.pixels.data() + 3 * i;
+        for (int c = 0; c < 3; ++c)
+            s.premultiplied[3 * i + c] = w_own * a[c] + w_other * b[c];
+        s.weight[i] = w;
+        weak = weak || w < 1.0f;
+    }
+    if (options.outlier_difference <= 0 || !weak)
+        return s;
+    // The prediction: a pull-push fill from the fully seen texels alone.
+    std::vector<float> colour(texels * 3, 0.0f), sure(texels, 0.0f);
+    bool any_sure = false;
+    for (std::size_t i = 0; i < texels; ++i)
+        if (s.weight[i] >= 1.0f) {
+            for (int c = 0; c < 3; ++c)
+                colour[3 * i + c] = s.premultiplied[3 * i + c] / s.weight[i];
+            sure[i] = 1.0f;
+            any_sure = true;
+        }
+    if (!any_sure)
+        return s;
+    const std::vector<Level> predicted = pull_push_pyramid(colour, sure, raster.size);
+    // Full weight up to half the allowed difference, none from the difference up.
+    const float keep_up_to = 0.5f * options.outlier_difference;
+    const float inv_ramp = 1.0f / (options.outlier_difference - keep_up_to);
+    for (std::size_t i = 0; i < texels; ++i) {
+        const float w = s.weight[i];
+        if (w <= 0 || w >= 1.0f)
+            continue;
+        float expected[3];
+        upsample(predicted[0], int(i % std::size_t(raster.size)), int(i / std::size_t(raster.size)),
+                 expected);
+        float difference = 0;
+        for (int c = 0; c < 3; ++c)
+            difference =
+                std::max(difference, std::abs(s.premultiplied[3 * i + c] / w - expected[c]));
+        const float t = std::clamp((difference - keep_up_to) * inv_ramp, 0.0f, 1.0f);
+        const float keep = 1.0f - t * t * (3.0f - 2.0f * t);
+        s.weight[i] = w * keep;
+        for (int c = 0; c < 3; ++c)
+            s.premultiplied[3 * i + c] *= keep;
+    }
+    return s;
+}
 
 Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, const UvRaster& raster,
                 const std::vector<int>& symmetry, const Mesh& mesh, const FuseOptions& options) {
@@ -358,67 +416,6 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
     result.coverage = photo_weight / face;
     result.inpainted = static_cast<double>(holes) / face;
     return result;
-}
-
-PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& other,
-                           const UvRaster& raster, const FuseOptions& options) {
-    const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
-    const float inv_full = 1.0f / options.full_confidence;
-    PhotoSamples s;
-    s.premultiplied.assign(texels * 3, 0.0f);
-    s.weight.assign(texels, 0.0f);
-    bool weak = false;
-    for (std::size_t i = 0; i < texels; ++i) {
-        if (raster.triangle[i] < 0)
-            continue;
-        const auto [w_own, w_other] =
-            photo_weights(own.confidence[i], other.confidence[i], inv_full);
-        const float w = w_own + w_other;
-        if (w <= 0)
-            continue;
-        const std::uint8_t* a = own.color.pixels.data() + 3 * i;
-        const std::uint8_t* b = other.color.pixels.data() + 3 * i;
-        for (int c = 0; c < 3; ++c)
-            s.premultiplied[3 * i + c] = w_own * a[c] + w_other * b[c];
-        s.weight[i] = w;
-        weak = weak || w < 1.0f;
-    }
-    if (options.outlier_difference <= 0 || !weak)
-        return s;
-    // The prediction: a pull-push fill from the fully seen texels alone.
-    std::vector<float> colour(texels * 3, 0.0f), sure(texels, 0.0f);
-    bool any_sure = false;
-    for (std::size_t i = 0; i < texels; ++i)
-        if (s.weight[i] >= 1.0f) {
-            for (int c = 0; c < 3; ++c)
-                colour[3 * i + c] = s.premultiplied[3 * i + c] / s.weight[i];
-            sure[i] = 1.0f;
-            any_sure = true;
-        }
-    if (!any_sure)
-        return s;
-    const std::vector<Level> predicted = pull_push_pyramid(colour, sure, raster.size);
-    // Full weight up to half the allowed difference, none from the difference up.
-    const float keep_up_to = 0.5f * options.outlier_difference;
-    const float inv_ramp = 1.0f / (options.outlier_difference - keep_up_to);
-    for (std::size_t i = 0; i < texels; ++i) {
-        const float w = s.weight[i];
-        if (w <= 0 || w >= 1.0f)
-            continue;
-        float expected[3];
-        upsample(predicted[0], int(i % std::size_t(raster.size)), int(i / std::size_t(raster.size)),
-                 expected);
-        float difference = 0;
-        for (int c = 0; c < 3; ++c)
-            difference =
-                std::max(difference, std::abs(s.premultiplied[3 * i + c] / w - expected[c]));
-        const float t = std::clamp((difference - keep_up_to) * inv_ramp, 0.0f, 1.0f);
-        const float keep = 1.0f - t * t * (3.0f - 2.0f * t);
-        s.weight[i] = w * keep;
-        for (int c = 0; c < 3; ++c)
-            s.premultiplied[3 * i + c] *= keep;
-    }
-    return s;
 }
 
 void check_texture(const ExtractedTexture& t, int size, const char* which) {
