@@ -1059,15 +1059,20 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
     int stalls = 0;
     // The best parameters seen with their own matching: a new matching can raise the cost (a
     // vertex the step moved onto a landmark has left the silhouette), so the last state need
-    // not be the best one.
+    // not be the best one. Kept: what the results below read (not the derived rows and shapes).
+    struct Kept {
+        PhotoParams params;
+        std::vector<int> corr_landmark, corr_row;
+    };
     double best_cost = std::numeric_limits<double>::infinity();
     VectorXd best_alpha;
-    std::vector<PhotoState> best_states;
+    std::vector<Kept> best(photos.size());
     const auto keep_if_best = [&](double cost) {
         if (cost < best_cost) {
             best_cost = cost;
             best_alpha = alpha;
-            best_states = states;
+            for (std::size_t p = 0; p < photos.size(); ++p)
+                best[p] = {states[p].params, states[p].corr_landmark, states[p].corr_row};
         }
     };
     set_weights();
@@ -1143,8 +1148,11 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos) const {
     }
     if (best_cost < std::numeric_limits<double>::infinity()) {
         alpha = best_alpha;
-        for (std::size_t p = 0; p < photos.size(); ++p)
-            states[p] = std::move(best_states[p]);
+        for (std::size_t p = 0; p < photos.size(); ++p) {
+            states[p].params = std::move(best[p].params);
+            states[p].corr_landmark = std::move(best[p].corr_landmark);
+            states[p].corr_row = std::move(best[p].corr_row);
+        }
     }
 
     JointFit result;
