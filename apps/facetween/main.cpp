@@ -36,6 +36,13 @@ int interrupted(int signal) {
                        128 + signal);
 }
 
+/// A job's failure, unless a signal came first (then it is the interruption's consequence).
+int failed(const std::string& message, int code) {
+    if (const int signal = facetween::io::interrupt_signal())
+        return interrupted(signal);
+    return print_error(message, code);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -89,17 +96,11 @@ int main(int argc, char** argv) {
         } catch (const io::Interrupted& e) {
             return interrupted(e.signal());
         } catch (const Error& e) {
-            if (const int signal = io::interrupt_signal())
-                return interrupted(signal);
-            return print_error(e.what(), e.exit_code());
+            return failed(e.what(), e.exit_code());
         } catch (const std::bad_alloc&) {
-            if (const int signal = io::interrupt_signal())
-                return interrupted(signal);
-            return print_error("out of memory", 1);
+            return failed("out of memory", 1);
         } catch (const std::exception& e) {
-            if (const int signal = io::interrupt_signal())
-                return interrupted(signal);
-            return print_error(fmt::format("unexpected failure: {}", e.what()), 1);
+            return failed(fmt::format("unexpected failure: {}", e.what()), 1);
         }
     }
     fmt::print("{}", app.help());
