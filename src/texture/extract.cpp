@@ -173,15 +173,35 @@ struct TexelPass {
     const int* tris = nullptr;      // #F x 3
     const float *px = nullptr, *py = nullptr, *pz = nullptr, *cosines = nullptr;
     const float* depth = nullptr;     // box, bw x bh
-    const float* distance = nullptr;  // box at half size, in half-size pixels
-    std::size_t box_stride = 0, half_stride = 0;
+    const float* distance = nullptr;  // box in cells of 2^distance_shift pixels, in cells
+    std::size_t box_stride = 0, distance_stride = 0;
+    int distance_shift = 0;
+    float distance_max_x = 0, distance_max_y = 0;  // the last cell's column and row
     int bx0 = 0, by0 = 0, bw = 0, bh = 0;
-    float tolerance = 0, inv_fade = 0;
+    float tolerance = 0;
+    // The fade, in cells: 0 up to fade_start, 1 from fade_start + 1 / inv_fade; read bilinearly
+    // below bilinear_below (a cell more, for the nearest cell's error).
+    float inv_fade = 0, fade_start = 0, bilinear_below = 0;
     const std::uint32_t* box_rgbx = nullptr;  // the photo over the box, bw x bh, RGBX
     float max_x = 0, max_y = 0;               // photo width - 1, height - 1
     std::uint8_t* color = nullptr;            // size x size RGB
     float* confidence = nullptr;              // size x size
 };
+
+/// The distance to the silhouette (in cells) at box pixel coordinates (x, y), bilinearly
+/// between the centres of the cells (cell k's centre is at pixel (k + 0.5) * step - 0.5).
+float bilinear_distance(const TexelPass& c, float x, float y) {
+    const float to_cell = 1.0f / static_cast<float>(1 << c.distance_shift);
+    const float offset = 0.5f * (1.0f - to_cell);
+    const float dx = std::clamp(x * to_cell - offset, 0.0f, c.distance_max_x);
+    const float dy = std::clamp(y * to_cell - offset, 0.0f, c.distance_max_y);
+    const int x0 = std::min(static_cast<int>(dx), static_cast<int>(c.distance_max_x) - 1);
+    const int y0 = std::min(static_cast<int>(dy), static_cast<int>(c.distance_max_y) - 1);
+    const float wx = dx - static_cast<float>(x0), wy = dy - static_cast<float>(y0);
+    const float* d0 = c.distance + static_cast<std::size_t>(y0) * c.distance_stride + x0;
+    const float* d1 = d0 + c.distance_stride;
+    return (1 - wy) * ((1 - wx) * d0[0] + wx * d0[1]) + wy * ((1 - wx) * d1[0] + wx * d1[1]);
+}
 
 void sample_rows(const TexelPass c, int row_begin, int row_end) {
     for (int ty = row_begin; ty < row_end; ++ty) {
@@ -243,9 +263,26 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
                 static_cast<int>(std::clamp(rx, 1.0f, static_cast<float>(c.bw - 2))));
             const std::size_t iy = static_cast<std::size_t>(
                 static_cast<int>(std::clamp(ry, 1.0f, static_cast<float>(c.bh - 2))));
-            const bool front = pz >= c.depth[iy * c.box_stride + ix] - c.tolerance;
-            const float fade =
-                std::min(1.0f, c.distance[(iy >> 1) * c.half_stride + (ix >> 1)] * c.inv_fade);
+            // The depth is read at the nearest pixel centre, up to 0.71 pixels away: on a steep
+            // surface it differs from the texel's own by up to 0.71 x the depth slope (tan of
+            // the view angle), so there the tolerance grows by the slope (capped at 8 per
+            // pixel), or steep texels would fail the test in patches.
+            const float front_depth = c.depth[iy * c.box_stride + ix] - c.tolerance;
+            bool front = pz >= front_depth;
+            if (!front && facing > 0) {
+                const float cosine = std::max(facing, 0.125f);
+                front = pz >= front_depth - std::sqrt(1.0f - cosine * cosine) / cosine;
+            }
+            // The distance to the silhouette at the nearest cell, and where the fade is under
+            // way, bilinearly: one pixel of a small photo spans many texels of a grazing surface,
+            // and a stepped distance would cut the fade into teeth along its triangles.
+            const std::size_t cx = ix >> c.distance_shift, cy = iy >> c.distance_shift;
+            float distance = c.distance[cy * c.distance_stride + cx];
+            if (distance < c.bilinear_below)
+                distance = bilinear_distance(c, rx - 0.5f, ry - 0.5f);
+            // The fade starts 2 pixels in: a bilinear photo sample next to an uncovered pixel
+            // may reach into the background.
+            const float fade = std::clamp((distance - c.fade_start) * c.inv_fade, 0.0f, 1.0f);
             const float confidence =
                 facing * fade * fade * (3.0f - 2.0f * fade);  // smoothstep fade
             if (!(inside & front & (facing > 0) & (confidence > 0)))
@@ -318,19 +355,21 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
         fail(ErrorKind::input,
              "texture extraction: the fitted face is only {:.1f} x {:.1f} pixels in the photo",
              box_w, box_h);
-    if (box_w > photo.width || box_h > photo.height)
-        fail(ErrorKind::input,
-             "texture extraction: the photo ({} x {}) is smaller than the fitted face box ({:.0f} "
-             "x {:.0f} pixels)",
-             photo.width, photo.height, box_w, box_h);
+    // A tight crop may cut off the forehead or the chin of the mesh (those texels are then
+    // unseen); a photo that shows less than half of the fitted face box is not this fit's photo.
     const float inside_w = std::min<float>(x_max, photo.width - 1.0f) - std::max(x_min, 0.0f);
     const float inside_h = std::min<float>(y_max, photo.height - 1.0f) - std::max(y_min, 0.0f);
-    if (inside_w <= 0 || inside_h <= 0 || inside_w * inside_h < 0.5f * box_w * box_h)
+    if (inside_w <= 0 || inside_h <= 0 || inside_w * inside_h < 0.5f * box_w * box_h) {
+        if (box_w > photo.width || box_h > photo.height)
+            fail(ErrorKind::input,
+                 "texture extraction: the photo ({} x {}) is smaller than the fitted face box "
+                 "({:.0f} x {:.0f} pixels) and shows less than half of it",
+                 photo.width, photo.height, box_w, box_h);
         fail(ErrorKind::input,
              "texture extraction: the fitted face box ({:.0f}, {:.0f}) - ({:.0f}, {:.0f}) lies "
-             "mostly outside the {} x {} "
-             "photo (a fit of another photo?)",
+             "mostly outside the {} x {} photo (a fit of another photo?)",
              x_min, y_min, x_max, y_max, photo.width, photo.height);
+    }
 
     // Depth buffer over the face box (inside the photo), with a 1-pixel empty frame so the
     // distance to the silhouette is measured to the photo border too.
@@ -339,42 +378,72 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     const int bx1 = std::min(photo.width - 1, static_cast<int>(std::ceil(x_max))) + 1;
     const int by1 = std::min(photo.height - 1, static_cast<int>(std::ceil(y_max))) + 1;
     const int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
+    // The depth buffer and the photo over the box as RGBX (edge pixels repeated outside the
+    // photo; texels sample it bilinearly with aligned 32-bit loads and no clamping), in bands of
+    // rows in parallel: each band scans every triangle clipped to its rows.
     cv::Mat depth(bh, bw, CV_32F, cv::Scalar(-std::numeric_limits<float>::infinity()));
     float* const depth_rows = depth.ptr<float>();  // continuous, bw floats per row
-    for (Eigen::Index f = 0; f < fitted.triangles.rows(); ++f) {
-        const int i0 = fitted.triangles(f, 0), i1 = fitted.triangles(f, 1),
-                  i2 = fitted.triangles(f, 2);
-        const float z0 = p.z[i0], z1 = p.z[i1], z2 = p.z[i2];
-        detail::scan_triangle({p.x[i0] - bx0, p.y[i0] - by0}, {p.x[i1] - bx0, p.y[i1] - by0},
-                              {p.x[i2] - bx0, p.y[i2] - by0}, 1, 1, bw - 2, bh - 2,
-                              [&](int x, int y, float b0, float b1, float b2) {
-                                  const float z = b0 * z0 + b1 * z1 + b2 * z2;
-                                  float& d = depth_rows[static_cast<std::size_t>(y) * bw + x];
-                                  d = std::max(d, z);
-                              });
+    std::vector<std::uint32_t> box_rgbx(static_cast<std::size_t>(bw) * bh);
+    const int bands = std::clamp(bh / 64, 1, 4 * std::max(1, cv::getNumThreads()));
+    cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
+        const int row_begin = range.start * bh / bands, row_end = range.end * bh / bands;
+        const int y_lo = std::max(1, row_begin), y_hi = std::min(bh - 2, row_end - 1);
+        for (Eigen::Index f = 0; f < fitted.triangles.rows(); ++f) {
+            const int i0 = fitted.triangles(f, 0), i1 = fitted.triangles(f, 1),
+                      i2 = fitted.triangles(f, 2);
+            const float z0 = p.z[i0], z1 = p.z[i1], z2 = p.z[i2];
+            detail::scan_triangle({p.x[i0] - bx0, p.y[i0] - by0}, {p.x[i1] - bx0, p.y[i1] - by0},
+                                  {p.x[i2] - bx0, p.y[i2] - by0}, 1, y_lo, bw - 2, y_hi,
+                                  [&](int x, int y, float b0, float b1, float b2) {
+                                      const float z = b0 * z0 + b1 * z1 + b2 * z2;
+                                      float& d = depth_rows[static_cast<std::size_t>(y) * bw + x];
+                                      d = std::max(d, z);
+                                  });
+        }
+        for (int y = row_begin; y < row_end; ++y) {
+            const std::uint8_t* src = photo.at(0, std::clamp(by0 + y, 0, photo.height - 1));
+            std::uint32_t* dst = box_rgbx.data() + static_cast<std::size_t>(y) * bw;
+            for (int x = 0; x < bw; ++x) {
+                const std::uint8_t* q = src + 3 * std::clamp(bx0 + x, 0, photo.width - 1);
+                dst[x] =
+                    std::uint32_t(q[0]) | (std::uint32_t(q[1]) << 8) | (std::uint32_t(q[2]) << 16);
+            }
+        }
+    });
+    // Distance to the silhouette: of every covered cell, to the nearest cell outside the face
+    // (or the photo's border, through the empty frame). Cells are pixels for a small face, 2 x 2
+    // pixels (covered when all four are) once the fade spans 16 pixels or more, a quarter of the
+    // work for a pixel of error.
+    const int shift = options.silhouette_fade * box_w >= 16 ? 1 : 0;
+    const int step = 1 << shift;
+    const int cw = (bw + step - 1) / step, ch = (bh + step - 1) / step;
+    cv::Mat covered(ch, cw, CV_8U, cv::Scalar(0));
+    for (int y = 0; y + step <= bh; y += step) {
+        std::uint8_t* out = covered.ptr<std::uint8_t>(y >> shift);
+        for (int x = 0; x + step <= bw; x += step) {
+            bool all = true;
+            for (int k = 0; k < step * step; ++k)
+                all = all && depth.at<float>(y + k / step, x + k % step) >
+                                 -std::numeric_limits<float>::infinity();
+            out[x >> shift] = all ? 255 : 0;
+        }
     }
-    // Distance to the silhouette at half resolution (a half-size pixel counts as covered when
-    // all four of its pixels have a depth): the fade spans some 20 pixels, so a pixel of error does
-    // not matter, and this is a quarter of the work.
-    const int hw = (bw + 1) / 2, hh = (bh + 1) / 2;
-    cv::Mat covered_half(hh, hw, CV_8U, cv::Scalar(0));
-    for (int y = 0; y + 1 < bh; y += 2) {
-        const float* r0 = depth.ptr<float>(y);
-        const float* r1 = depth.ptr<float>(y + 1);
-        std::uint8_t* out = covered_half.ptr<std::uint8_t>(y / 2);
-        constexpr float empty = -std::numeric_limits<float>::infinity();
-        for (int x = 0; x + 1 < bw; x += 2)
-            out[x / 2] = (r0[x] > empty && r0[x + 1] > empty && r1[x] > empty && r1[x + 1] > empty)
-                             ? 255
-                             : 0;
+    // Holes inside the face (an open mouth, whose teeth the lips' texels may rightly show) are
+    // no silhouette: only what is connected to the empty frame counts as outside.
+    cv::floodFill(covered, cv::Point(0, 0), cv::Scalar(128));
+    for (int y = 0; y < ch; ++y) {
+        std::uint8_t* row = covered.ptr<std::uint8_t>(y);
+        for (int x = 0; x < cw; ++x)
+            row[x] = row[x] == 128 ? 0 : 255;
     }
-    cv::Mat silhouette_distance;  // in half-size pixels
-    cv::distanceTransform(covered_half, silhouette_distance, cv::DIST_L2, cv::DIST_MASK_3);
+    cv::Mat silhouette_distance;  // in cells
+    cv::distanceTransform(covered, silhouette_distance, cv::DIST_L2, cv::DIST_MASK_3);
 
     const std::vector<float> cosines = facing_cosines(fitted, camera);
     const float tolerance = options.depth_tolerance * std::hypot(box_w, box_h);
-    const float inv_fade =  // per half-size pixel of distance
-        options.silhouette_fade > 0 ? 2.0f / (options.silhouette_fade * box_w) : 1e30f;
+    const float inv_fade =  // per cell of distance
+        options.silhouette_fade > 0 ? static_cast<float>(step) / (options.silhouette_fade * box_w)
+                                    : 1e30f;
 
     const int size = raster.size;
     ExtractedTexture result;
@@ -387,18 +456,6 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     const float* depth_data = depth.ptr<float>();
     const float* distance_data = silhouette_distance.ptr<float>();
     const std::size_t box_stride = static_cast<std::size_t>(bw);
-    const std::size_t half_stride = static_cast<std::size_t>(hw);
-    // The photo over the box as RGBX (edge pixels repeated outside the photo): texels inside the
-    // box sample it bilinearly with aligned 32-bit loads and no clamping.
-    std::vector<std::uint32_t> box_rgbx(static_cast<std::size_t>(bw) * bh);
-    for (int y = 0; y < bh; ++y) {
-        const std::uint8_t* src = photo.at(0, std::clamp(by0 + y, 0, photo.height - 1));
-        std::uint32_t* dst = box_rgbx.data() + static_cast<std::size_t>(y) * bw;
-        for (int x = 0; x < bw; ++x) {
-            const std::uint8_t* q = src + 3 * std::clamp(bx0 + x, 0, photo.width - 1);
-            dst[x] = std::uint32_t(q[0]) | (std::uint32_t(q[1]) << 8) | (std::uint32_t(q[2]) << 16);
-        }
-    }
 
     TexelPass pass;
     pass.size = size;
@@ -412,14 +469,19 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     pass.cosines = cosines.data();
     pass.depth = depth_data;
     pass.distance = distance_data;
+    pass.distance_stride = static_cast<std::size_t>(cw);
+    pass.distance_shift = shift;
+    pass.distance_max_x = static_cast<float>(cw - 1);
+    pass.distance_max_y = static_cast<float>(ch - 1);
     pass.box_stride = box_stride;
-    pass.half_stride = half_stride;
     pass.bx0 = bx0;
     pass.by0 = by0;
     pass.bw = bw;
     pass.bh = bh;
     pass.tolerance = tolerance;
     pass.inv_fade = inv_fade;
+    pass.fade_start = 1.5f / static_cast<float>(step);
+    pass.bilinear_below = pass.fade_start + 1.0f / inv_fade + 1.0f;
     pass.box_rgbx = box_rgbx.data();
     pass.max_x = max_x;
     pass.max_y = max_y;

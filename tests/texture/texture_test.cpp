@@ -264,6 +264,36 @@ TEST(ExtractTexture, HiddenSurfaceIsRejectedByTheDepthBuffer) {
     EXPECT_EQ(front_red, front);
 }
 
+TEST(ExtractTexture, TightCropLeavesWhatIsCutOffUnseen) {
+    // The hemisphere's box is 300 x 300 pixels, the photo 260 high: its top and bottom are cut
+    // off (as a tight face crop cuts off forehead and chin), but most of it is in the photo.
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const ScaledOrthoCamera camera = camera_with_yaw(0, 150, {200, 130});
+    ExtractOptions options;
+    options.size = texture_size;
+    const ExtractedTexture t =
+        extract_texture(photograph(camera, false, 400, 260), mesh, camera, raster, options);
+    int cut_off = 0, cut_off_seen = 0;
+    for (int y = 0; y < texture_size; ++y)
+        for (int x = 0; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            // The surface's y (model units) under this texel; it is out of the photo beyond
+            // +-130 / 150 = +-0.87.
+            const float surface_y = (0.5f - texel_uv(x, y, texture_size).y()) / uv_radius;
+            if (raster.covers(i) && std::abs(surface_y) > 0.9f) {
+                ++cut_off;
+                cut_off_seen += t.confidence[i] > 0;
+            }
+        }
+    ASSERT_GT(cut_off, 100);
+    EXPECT_EQ(cut_off_seen, 0);
+    const Comparison confident = compare(t.color, &t.confidence, 0.3f, raster);
+    EXPECT_GT(confident.compared, 0.6 * raster.face_texels);
+    EXPECT_LT(confident.mean_error, 3.0);
+    EXPECT_EQ(compare(t.color, &t.confidence, 0.0f, raster).green, 0) << "background in the face";
+}
+
 TEST(ExtractTexture, RefusesBadRequests) {
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);

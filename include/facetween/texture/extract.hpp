@@ -45,8 +45,9 @@ struct ExtractedTexture {
 /// near the silhouette. Uses all cores.
 /// Throws Error(usage) for bad options or a raster of another size or topology; Error(input) when
 /// the photo is empty or not RGB, the projection is not finite, the projected face box is smaller
-/// than 8 pixels, larger than the photo, or less than half inside the photo (a fit that does not
-/// belong to this photo).
+/// than 8 pixels, or less than half of it is inside the photo (a fit that does not belong to this
+/// photo, or a photo smaller than the face). A tight crop that cuts off part of the mesh is fine:
+/// the texels outside the photo are unseen.
 ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
                                  const ScaledOrthoCamera& camera, const UvRaster& raster,
                                  const ExtractOptions& options = {});
