@@ -231,6 +231,23 @@ TEST(MorphJob, PhotosOfVeryDifferentSizes) {
     EXPECT_GE(result.coverage, 0.7);
 }
 
+TEST(MorphJob, TightGreyscaleCrops) {
+    // 150 x 150 greyscale crops: the fitted mesh reaches past the photo's top and bottom, which
+    // is no reason to refuse the pair; what is cut off is filled.
+    const fs::path a = pair_photo("faceapi_raj1.png"), b = pair_photo("faceapi_raj2.png");
+    FACETWEEN_REQUIRE_DATA(a);
+    FACETWEEN_REQUIRE_DATA(b);
+    test::TempDir dir;
+    pipeline::MorphOptions options;
+    options.frames = 4;
+    options.gif = options.glb = options.meshes = false;
+    const auto result = pipeline::run_morph(resources(), a, b, dir / "out", options);
+    std::printf("face-api.js crops: coverage %.3f\n", result.coverage);
+    EXPECT_GT(result.coverage, 0.5);
+    EXPECT_TRUE(fs::exists(dir / "out" / "sheet.png"));
+    EXPECT_TRUE(fs::exists(dir / "out" / "report.json"));
+}
+
 TEST(MorphJob, NoFaceInBLeavesNoOutput) {
     const fs::path a = pair_photo("london_005_neutral.jpg");
     const fs::path b = test::faces_dir() / "bad" / "nofaces_stim_mountains_640.jpg";
