@@ -280,8 +280,8 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             float distance = c.distance[cy * c.distance_stride + cx];
             if (distance < c.bilinear_below)
                 distance = bilinear_distance(c, rx - 0.5f, ry - 0.5f);
-            // The fade starts 2 pixels in: a bilinear photo sample next to an uncovered pixel
-            // may reach into the background.
+            // The fade starts 1.5 pixels in: a bilinear photo sample closer to an uncovered
+            // pixel may reach into the background.
             const float fade = std::clamp((distance - c.fade_start) * c.inv_fade, 0.0f, 1.0f);
             const float confidence =
                 facing * fade * fade * (3.0f - 2.0f * fade);  // smoothstep fade
@@ -480,7 +480,7 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     pass.bh = bh;
     pass.tolerance = tolerance;
     pass.inv_fade = inv_fade;
-    pass.fade_start = 1.5f / static_cast<float>(step);
+    pass.fade_start = options.silhouette_fade > 0 ? 1.5f / static_cast<float>(step) : 0.0f;
     pass.bilinear_below = pass.fade_start + 1.0f / inv_fade + 1.0f;
     pass.box_rgbx = box_rgbx.data();
     pass.max_x = max_x;

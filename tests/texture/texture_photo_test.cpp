@@ -170,14 +170,32 @@ void run_pair(const std::string& name_a, const std::string& name_b, bool assert_
                     100.0 * regions.area[k] / face,
                     regions.weight[k] / std::max(1.0, regions.area[k]));
 
+    // The most any extraction could take from these photos: the face texels that either photo
+    // sees at all (front-most and facing its camera), at any view angle, with no silhouette fade.
+    {
+        ExtractOptions bare;
+        bare.silhouette_fade = 0;
+        const ExtractedTexture ba = extract_texture(photo_a, fa.mesh, fa.camera, s.raster, bare);
+        const ExtractedTexture bb = extract_texture(photo_b, fb.mesh, fb.camera, s.raster, bare);
+        std::int64_t seen = 0;
+        for (std::size_t i = 0; i < ba.confidence.size(); ++i)
+            seen += s.raster.triangle[i] >= 0 && (ba.confidence[i] > 0 || bb.confidence[i] > 0);
+        const double ceiling = static_cast<double>(seen) / face;
+        std::printf("  seen at all by either photo: %.3f of the face UV area\n", ceiling);
+        EXPECT_LE(fused.coverage_a, ceiling + 1e-6);
+    }
+
     if (assert_quality) {
-        // Measured 0.72-0.82 on these frontal pairs: the SFM UV map reaches round the sides of
+        // Measured 0.71-0.81 on these frontal pairs: the SFM UV map reaches round the sides of
         // the face and under the chin, which a frontal photo sees at grazing angles or not at all
-        // (see the printed bands; the target of 0.9 of the whole UV area is not met).
+        // (see the printed bands; the target of 0.9 of the whole UV area is not met, though the
+        // photos see 0.94-0.98 of it at some angle: the rest is seen within a few pixels of the
+        // silhouette, where the confidence is the cosine of a view angle beyond 75 degrees and
+        // fades to keep the background out).
         EXPECT_GE(fused.coverage_a, 0.7) << name_a;
         EXPECT_GE(fused.coverage_b, 0.7) << name_b;
         // Where the surface faces a frontal camera within 60 degrees (60 % of the UV area), at
-        // least 0.9 of it comes from the photos (measured 0.95-0.99).
+        // least 0.9 of it comes from the photos (measured 0.955-0.986).
         for (int k = 0; k < 2; ++k)
             EXPECT_GE(regions.weight[k] / regions.area[k], 0.9)
                 << name_a << ": angle " << RegionCoverage::edges[k] << "-"
