@@ -312,19 +312,18 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
     }
     if (options.outlier_difference <= 0 || !weak)
         return s;
-    // The prediction: a pull-push fill from the fully seen texels alone.
-    std::vector<float> colour(texels * 3, 0.0f), sure(texels, 0.0f);
+    // The prediction: a pull-push fill from the fully seen texels alone (weight 1, so their
+    // premultiplied colour is their colour; the pyramid reads colours only where `sure` is set).
+    std::vector<float> sure(texels, 0.0f);
     bool any_sure = false;
     for (std::size_t i = 0; i < texels; ++i)
         if (s.weight[i] >= 1.0f) {
-            for (int c = 0; c < 3; ++c)
-                colour[3 * i + c] = s.premultiplied[3 * i + c] / s.weight[i];
             sure[i] = 1.0f;
             any_sure = true;
         }
     if (!any_sure)
         return s;
-    const std::vector<Level> predicted = pull_push_pyramid(colour, sure, raster.size);
+    const std::vector<Level> predicted = pull_push_pyramid(s.premultiplied, sure, raster.size);
     // Full weight up to half the allowed difference, none from the difference up.
     const float keep_up_to = 0.5f * options.outlier_difference;
     const float inv_ramp = 1.0f / (options.outlier_difference - keep_up_to);
