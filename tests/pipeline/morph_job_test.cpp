@@ -29,6 +29,14 @@ fs::path pair_photo(const std::string& name) {
     return test::faces_dir() / "pairs" / name;
 }
 
+/// Options for a short job: 4 frames; no GIF, GLB or OBJ sequence.
+pipeline::MorphOptions short_job() {
+    pipeline::MorphOptions options;
+    options.frames = 4;
+    options.gif = options.glb = options.meshes = false;
+    return options;
+}
+
 /// Runs a shell command, returning its stdout (and its exit status in `status`).
 std::string run(const std::string& command, int* status = nullptr) {
     std::string out;
@@ -192,9 +200,7 @@ TEST(MorphJob, TwoDifferentPeopleWorkAndWarnWhenTheSharedFitIsPoor) {
     const fs::path a = pair_photo("london_001_neutral.jpg"), b = pair_photo("london_042_smile.jpg");
     FACETWEEN_REQUIRE_DATA(a);
     test::TempDir dir;
-    pipeline::MorphOptions options;
-    options.frames = 4;
-    options.gif = options.glb = options.meshes = false;
+    pipeline::MorphOptions options = short_job();
     const auto result = pipeline::run_morph(resources(), a, b, dir / "out", options);
     const nlohmann::json report = read_json(dir / "out" / "report.json");
     const double worst = std::max(report["inputs"][0]["fit"]["nme_model"].get<double>(),
@@ -222,9 +228,7 @@ TEST(MorphJob, PhotosOfVeryDifferentSizes) {
             for (int c = 0; c < 3; ++c)
                 small.at(x, y)[c] = full.at(4 * x + 2, 4 * y + 2)[c];
     io::save_image(dir / "small.png", small);
-    pipeline::MorphOptions options;
-    options.frames = 4;
-    options.gif = options.glb = options.meshes = false;
+    pipeline::MorphOptions options = short_job();
     const auto result =
         pipeline::run_morph(resources(), a, dir / "small.png", dir / "out", options);
     EXPECT_LT(result.nme[1], 0.02);
@@ -238,9 +242,7 @@ TEST(MorphJob, TightGreyscaleCrops) {
     FACETWEEN_REQUIRE_DATA(a);
     FACETWEEN_REQUIRE_DATA(b);
     test::TempDir dir;
-    pipeline::MorphOptions options;
-    options.frames = 4;
-    options.gif = options.glb = options.meshes = false;
+    pipeline::MorphOptions options = short_job();
     const auto result = pipeline::run_morph(resources(), a, b, dir / "out", options);
     std::printf("face-api.js crops: coverage %.3f\n", result.coverage);
     EXPECT_GT(result.coverage, 0.5);
