@@ -294,6 +294,53 @@ TEST(ExtractTexture, TightCropLeavesWhatIsCutOffUnseen) {
     EXPECT_EQ(compare(t.color, &t.confidence, 0.0f, raster).green, 0) << "background in the face";
 }
 
+TEST(ExtractTexture, AHoleInsideTheOutlineIsNoSilhouette) {
+    // The hemisphere with its front cap cut out (like the gap between open lips): the texels
+    // round the hole keep the confidence they have without any fade, those at the outline fade.
+    const Mesh full = hemisphere();
+    Mesh mesh = full;
+    std::vector<Eigen::Vector3i> kept;
+    for (Eigen::Index f = 0; f < full.triangles.rows(); ++f) {
+        float z = 0;
+        for (int k = 0; k < 3; ++k)
+            z += full.vertices(full.triangles(f, k), 2) / 3;
+        if (z < 0.97f)  // the cap within about 14 degrees of the pole goes
+            kept.push_back(full.triangles.row(f).transpose());
+    }
+    ASSERT_LT(kept.size(), static_cast<std::size_t>(full.triangles.rows()));
+    mesh.triangles.resize(static_cast<Eigen::Index>(kept.size()), 3);
+    for (std::size_t f = 0; f < kept.size(); ++f)
+        mesh.triangles.row(static_cast<Eigen::Index>(f)) = kept[f].transpose();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const ScaledOrthoCamera camera = camera_with_yaw(0);
+    const Image photo = photograph(camera);
+    ExtractOptions options, no_fade;
+    options.size = no_fade.size = texture_size;
+    no_fade.silhouette_fade = 0;
+    const ExtractedTexture t = extract_texture(photo, mesh, camera, raster, options);
+    const ExtractedTexture u = extract_texture(photo, mesh, camera, raster, no_fade);
+    int near_hole = 0, faded = 0, rim = 0, rim_faded = 0;
+    for (int y = 0; y < texture_size; ++y)
+        for (int x = 0; x < texture_size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+            if (!raster.covers(i) || u.confidence[i] <= 0)
+                continue;
+            const float r = (texel_uv(x, y, texture_size) - Eigen::Vector2f(0.5f, 0.5f)).norm() /
+                            uv_radius;  // sin of the polar angle
+            if (r < 0.4f) {
+                ++near_hole;
+                faded += t.confidence[i] < u.confidence[i] - 1e-4f;
+            } else if (r > 0.97f) {
+                ++rim;
+                rim_faded += t.confidence[i] < u.confidence[i] - 1e-4f;
+            }
+        }
+    ASSERT_GT(near_hole, 100);
+    EXPECT_EQ(faded, 0);
+    ASSERT_GT(rim, 100);
+    EXPECT_GT(rim_faded, rim / 2);
+}
+
 TEST(ExtractTexture, RefusesBadRequests) {
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);

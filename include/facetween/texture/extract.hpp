@@ -19,11 +19,13 @@ namespace facetween::texture {
 struct ExtractOptions {
     int size = 1024;  ///< texture width and height in texels, 256..4096; must equal raster.size
     /// A texel is visible when its surface point is within this distance of the front-most depth
-    /// at its pixel, as a fraction of the projected face box diagonal (0..0.5).
+    /// at its pixel, as a fraction of the projected face box diagonal (0..0.5); on steep surface
+    /// the tolerance grows by the depth's change over the pixel.
     float depth_tolerance = 0.01f;
     /// Confidence fades to 0 over this distance from the face's silhouette in the photo, as a
-    /// fraction of the projected face box width (0..0.5), so that background next to the outline
-    /// never gets into the texture with weight.
+    /// fraction of the projected face box width (0..0.5), and is 0 within 1.5 pixels of it, so
+    /// that background next to the outline never gets into the texture with weight. Holes inside
+    /// the outline (an open mouth) are no silhouette. 0 turns the fade and the margin off.
     float silhouette_fade = 0.03f;
 
     /// Throws Error(usage) for a value out of range.
