@@ -3,6 +3,7 @@
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <mutex>
 #include <string_view>
@@ -142,23 +143,151 @@ std::vector<EGLDisplay> displays_of(const std::string& platform, std::string& wh
     return displays;
 }
 
-/// eglInitialize once per display per process: EGL displays are shared by every context, and
-/// terminating one would pull the rug from under the others.
-bool initialize_once(EGLDisplay display, std::string& why) {
-    static std::mutex mutex;
-    static std::vector<EGLDisplay> initialized;
-    std::lock_guard lock(mutex);
-    for (EGLDisplay d : initialized) {
-        if (d == display)
+/// The EGL displays this process initialised, and how many of its contexts live on each. A
+/// display that served a renderer stays initialised until the process ends: terminating it would
+/// pull the rug from under other contexts on it, re-initialising llvmpipe costs 40-60 ms, and
+/// terminating the last one unloads the driver, which leaves its allocations behind. A display
+/// that was only a rejected candidate (llvmpipe through the device platform after the surfaceless
+/// one) is terminated as soon as nothing uses it: every initialised Mesa display runs threads of
+/// its own (llvmpipe's rasterisers, the shader cache queue) for the rest of the process. Never
+/// destroyed, so a context destroyed during static destruction still finds it.
+class Displays {
+public:
+    static Displays& instance() {
+        static Displays& displays = *new Displays;
+        return displays;
+    }
+
+    /// Initialises `display` unless it is already; counts one user of it.
+    bool acquire(EGLDisplay display, std::string& why) {
+        const std::lock_guard lock(mutex_);
+        if (Entry* entry = find(display)) {
+            ++entry->users;
             return true;
+        }
+        EGLint major = 0, minor = 0;
+        if (!eglInitialize(display, &major, &minor)) {
+            why = last_error("eglInitialize");
+            return false;
+        }
+        entries_.push_back({display, 1, false});
+        return true;
     }
-    EGLint major = 0, minor = 0;
-    if (!eglInitialize(display, &major, &minor)) {
-        why = last_error("eglInitialize");
-        return false;
+
+    /// One user of `display` less; `served`: a renderer used it. A display left without users
+    /// that never served is terminated.
+    void release(EGLDisplay display, bool served) {
+        const std::lock_guard lock(mutex_);
+        Entry* entry = find(display);
+        if (!entry)
+            return;
+        entry->served = entry->served || served;
+        if (--entry->users == 0 && !entry->served) {
+            eglTerminate(display);
+            entries_.erase(entries_.begin() + (entry - entries_.data()));
+        }
     }
-    initialized.push_back(display);
-    return true;
+
+private:
+    struct Entry {
+        EGLDisplay display;
+        int users;
+        bool served;
+    };
+
+    Entry* find(EGLDisplay display) {
+        const auto it = std::find_if(entries_.begin(), entries_.end(),
+                                     [&](const Entry& e) { return e.display == display; });
+        return it == entries_.end() ? nullptr : &*it;
+    }
+
+    std::mutex mutex_;
+    std::vector<Entry> entries_;
+};
+
+/// A context tried on one display: it holds one use of the display until adopted or discarded.
+struct Candidate {
+    EGLDisplay display = nullptr;
+    EGLContext context = nullptr;
+    EGLSurface surface = nullptr;
+    bool software = false;
+};
+
+void discard(Candidate& candidate) {
+    if (candidate.context == nullptr)
+        return;
+    if (candidate.surface != nullptr)
+        eglDestroySurface(candidate.display, candidate.surface);
+    eglDestroyContext(candidate.display, candidate.context);
+    Displays::instance().release(candidate.display, false);
+    candidate = {};
+}
+
+/// An OpenGL 3.3 core context on `display`, made current once to ask what renders it and left
+/// not current; none (and `why`) when the display cannot give one.
+Candidate open_context(EGLDisplay display, std::string& why) {
+    if (!Displays::instance().acquire(display, why))
+        return {};
+    Candidate candidate{display};
+    if (!eglBindAPI(EGL_OPENGL_API)) {
+        why = last_error("eglBindAPI(EGL_OPENGL_API)");
+        Displays::instance().release(display, false);
+        return {};
+    }
+    // Surface type 0: any config, since frames go to framebuffer objects, not surfaces.
+    const EGLint config_attributes[] = {EGL_RENDERABLE_TYPE,
+                                        EGL_OPENGL_BIT,
+                                        EGL_SURFACE_TYPE,
+                                        0,
+                                        EGL_RED_SIZE,
+                                        8,
+                                        EGL_GREEN_SIZE,
+                                        8,
+                                        EGL_BLUE_SIZE,
+                                        8,
+                                        EGL_NONE};
+    EGLConfig config = nullptr;
+    EGLint config_count = 0;
+    if (!eglChooseConfig(display, config_attributes, &config, 1, &config_count) ||
+        config_count < 1) {
+        why = "no EGL config supports desktop OpenGL";
+        Displays::instance().release(display, false);
+        return {};
+    }
+    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                         3,
+                                         EGL_CONTEXT_MINOR_VERSION,
+                                         3,
+                                         EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                         EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+                                         EGL_NONE};
+    candidate.context = eglCreateContext(display, config, EGL_NO_CONTEXT, context_attributes);
+    if (candidate.context == EGL_NO_CONTEXT) {
+        why = last_error("eglCreateContext(OpenGL 3.3 core)");
+        Displays::instance().release(display, false);
+        return {};
+    }
+    if (!eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, candidate.context)) {
+        // Without EGL_KHR_surfaceless_context a context needs some surface current.
+        const EGLint pbuffer_attributes[] = {EGL_WIDTH, 16, EGL_HEIGHT, 16, EGL_NONE};
+        candidate.surface = eglCreatePbufferSurface(display, config, pbuffer_attributes);
+        if (candidate.surface == EGL_NO_SURFACE ||
+            !eglMakeCurrent(display, candidate.surface, candidate.surface, candidate.context)) {
+            why = last_error("eglMakeCurrent");
+            if (candidate.surface == EGL_NO_SURFACE)
+                candidate.surface = nullptr;
+            discard(candidate);
+            return {};
+        }
+    }
+    const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+    const std::string_view name = renderer ? renderer : "";
+    candidate.software = name.find("llvmpipe") != std::string_view::npos ||
+                         name.find("softpipe") != std::string_view::npos ||
+                         name.find("swrast") != std::string_view::npos;
+    // Released again: every use goes through a Scope, on whichever thread.
+    eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    return candidate;
 }
 
 }  // namespace
@@ -168,105 +297,39 @@ EglContext::EglContext() {
     // With the default order, a software context is only the fallback to a hardware one.
     const char* env = std::getenv("FACETWEEN_EGL_PLATFORM");
     const bool search_hardware = !env || !*env;
-    struct Candidate {
-        EGLDisplay display = nullptr;
-        EGLContext context = nullptr;
-        EGLSurface surface = nullptr;
-        std::string platform;
-    } fallback;
+    Candidate fallback;
+    std::string fallback_platform;
+    const auto adopt = [&](const Candidate& chosen, const std::string& platform) {
+        display_ = chosen.display;
+        context_ = chosen.context;
+        surface_ = chosen.surface;
+        platform_ = platform;
+    };
     for (const std::string& platform : requested_platforms()) {
         std::string why;
-        const std::vector<EGLDisplay> displays = displays_of(platform, why);
-        for (EGLDisplay display : displays) {
-            if (!initialize_once(display, why))
+        for (EGLDisplay display : displays_of(platform, why)) {
+            Candidate candidate = open_context(display, why);
+            if (candidate.context == nullptr)
                 continue;
-            if (!eglBindAPI(EGL_OPENGL_API)) {
-                why = last_error("eglBindAPI(EGL_OPENGL_API)");
-                continue;
-            }
-            // Surface type 0: any config, since frames go to framebuffer objects, not surfaces.
-            const EGLint config_attributes[] = {EGL_RENDERABLE_TYPE,
-                                                EGL_OPENGL_BIT,
-                                                EGL_SURFACE_TYPE,
-                                                0,
-                                                EGL_RED_SIZE,
-                                                8,
-                                                EGL_GREEN_SIZE,
-                                                8,
-                                                EGL_BLUE_SIZE,
-                                                8,
-                                                EGL_NONE};
-            EGLConfig config = nullptr;
-            EGLint config_count = 0;
-            if (!eglChooseConfig(display, config_attributes, &config, 1, &config_count) ||
-                config_count < 1) {
-                why = "no EGL config supports desktop OpenGL";
-                continue;
-            }
-            const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION,
-                                                 3,
-                                                 EGL_CONTEXT_MINOR_VERSION,
-                                                 3,
-                                                 EGL_CONTEXT_OPENGL_PROFILE_MASK,
-                                                 EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
-                                                 EGL_NONE};
-            EGLContext context =
-                eglCreateContext(display, config, EGL_NO_CONTEXT, context_attributes);
-            if (context == EGL_NO_CONTEXT) {
-                why = last_error("eglCreateContext(OpenGL 3.3 core)");
-                continue;
-            }
-            EGLSurface surface = EGL_NO_SURFACE;
-            if (!eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context)) {
-                // Without EGL_KHR_surfaceless_context a context needs some surface current.
-                const EGLint pbuffer_attributes[] = {EGL_WIDTH, 16, EGL_HEIGHT, 16, EGL_NONE};
-                surface = eglCreatePbufferSurface(display, config, pbuffer_attributes);
-                if (surface == EGL_NO_SURFACE ||
-                    !eglMakeCurrent(display, surface, surface, context)) {
-                    why = last_error("eglMakeCurrent");
-                    if (surface != EGL_NO_SURFACE)
-                        eglDestroySurface(display, surface);
-                    eglDestroyContext(display, context);
-                    continue;
-                }
-            }
-            const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
-            const std::string_view name = renderer ? renderer : "";
-            const bool software = name.find("llvmpipe") != std::string_view::npos ||
-                                  name.find("softpipe") != std::string_view::npos ||
-                                  name.find("swrast") != std::string_view::npos;
-            // Released again: every use goes through a Scope, on whichever thread.
-            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-            if (software && search_hardware && fallback.context == nullptr) {
+            if (candidate.software && search_hardware) {
                 // Mesa's surfaceless platform can land on llvmpipe on a machine whose GPU only
-                // an EGL device (e.g. NVIDIA's driver) reaches: keep looking, keep this one.
-                fallback = {display, context, surface, platform};
+                // an EGL device (e.g. NVIDIA's driver) reaches: keep looking, keep the first.
+                if (fallback.context == nullptr) {
+                    fallback = candidate;
+                    fallback_platform = platform;
+                } else {
+                    discard(candidate);
+                }
                 continue;
             }
-            if (software && search_hardware) {
-                if (surface != EGL_NO_SURFACE)
-                    eglDestroySurface(display, surface);
-                eglDestroyContext(display, context);
-                continue;
-            }
-            if (fallback.context != nullptr) {
-                if (fallback.surface != nullptr)
-                    eglDestroySurface(fallback.display, fallback.surface);
-                eglDestroyContext(fallback.display, fallback.context);
-            }
-            display_ = display;
-            context_ = context;
-            surface_ = surface;
-            platform_ = platform;
+            discard(fallback);
+            adopt(candidate, platform);
             return;
         }
         attempts.push_back(fmt::format("{}: {}", platform, why.empty() ? "no display" : why));
     }
     if (fallback.context != nullptr) {
-        display_ = fallback.display;
-        context_ = fallback.context;
-        surface_ = fallback.surface;
-        platform_ = fallback.platform;
+        adopt(fallback, fallback_platform);
         return;
     }
     std::string tried;
@@ -286,6 +349,8 @@ EglContext::~EglContext() {
         eglDestroySurface(display_, surface_);
     if (context_)
         eglDestroyContext(display_, context_);
+    if (display_)
+        Displays::instance().release(display_, true);
 }
 
 EglContext::Scope::Scope(const EglContext& context) {

@@ -6,8 +6,9 @@
 namespace facetween::render::detail {
 
 /// Owns one EGL context (and a tiny pbuffer where surfaceless contexts are not supported).
-/// The displays themselves are initialised once per process and never terminated, so several
-/// contexts can live side by side.
+/// Several contexts can live side by side: a display that served a context stays initialised
+/// until the process exits; one that was only tried and rejected is terminated again
+/// (egl_context.cpp, Displays).
 class EglContext {
 public:
     /// Tries the platforms of FACETWEEN_EGL_PLATFORM (default: surfaceless, device, default)

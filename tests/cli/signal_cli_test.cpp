@@ -249,8 +249,8 @@ void run_interrupted(const std::vector<std::string>& args, const fs::path& dir,
     const int status = child.wait();
     ASSERT_TRUE(WIFEXITED(status))
         << "ended by signal " << WTERMSIG(status) << " instead of exiting";
-    EXPECT_EQ(WEXITSTATUS(status), 128 + c.signal);
     const std::string err = test::read_bytes(err_file);
+    EXPECT_EQ(WEXITSTATUS(status), 128 + c.signal) << err;
     EXPECT_NE(err.find("facetween: error: interrupted by SIG"), std::string::npos) << err;
     EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
     EXPECT_TRUE(leftovers(dir, "out").empty())
@@ -330,7 +330,7 @@ TEST_F(SignalTest, AnInterruptedForcedRunKeepsTheEarlierOut) {
         child.signal(s);
         const int status = child.wait();
         ASSERT_TRUE(WIFEXITED(status));
-        EXPECT_EQ(WEXITSTATUS(status), 128 + s);
+        EXPECT_EQ(WEXITSTATUS(status), 128 + s) << test::read_bytes(logs_ / "err");
         EXPECT_EQ(listing(dir / "out"), before);
         EXPECT_EQ(test::read_bytes(dir / "out" / "report.json"), "{\"earlier\": true}\n");
         EXPECT_TRUE(leftovers(dir, "out").empty());

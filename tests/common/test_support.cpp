@@ -6,6 +6,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <iostream>
 #include <random>
 #include <sstream>
 
@@ -79,6 +80,11 @@ CliResult run_cli(const std::vector<std::string>& args) {
     result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     result.out = read_bytes(out_file);
     result.err = read_bytes(err_file);
+    // A sanitizer's report (or its own failure) in the child goes to the test's output, beside
+    // the failure it causes (most often an unexpected exit code).
+    if (result.err.find("Sanitizer") != std::string::npos ||
+        result.err.find("runtime error:") != std::string::npos)
+        std::cerr << "stderr of facetween " << (args.empty() ? "" : args[0]) << ":\n" << result.err;
     return result;
 }
 

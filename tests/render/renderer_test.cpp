@@ -1,6 +1,9 @@
 #include "facetween/render/renderer.hpp"
 
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
 #include <string>
 #include <thread>
 
@@ -323,6 +326,34 @@ TEST(Renderer, SeveralRenderersLiveSideBySide) {
     first.render(quad.vertices, normals, front_view, Framing{{0, 0, 0}, 2.0f}, frame_a);
     EXPECT_EQ(frame_a.pixels, frame_b.pixels);
     EXPECT_EQ(brightness(frame_a, 16, 16), 3 * 255);
+}
+
+/// How many threads of this process carry each name (/proc/self/task/*/comm).
+std::map<std::string, int> thread_names() {
+    std::map<std::string, int> names;
+    for (const auto& task : std::filesystem::directory_iterator("/proc/self/task")) {
+        std::string name;
+        std::getline(std::ifstream(task.path() / "comm"), name);
+        ++names[name];
+    }
+    return names;
+}
+
+TEST(Renderer, RejectedDisplaysLeaveNoDriverThreadsBehind) {
+    // With the default order llvmpipe is found through the surfaceless platform and again
+    // through the EGL device; the second display is tried and rejected, and must not keep a
+    // second set of llvmpipe's rasteriser threads ("llvmpipe-0", ...) running.
+    const Renderer renderer(flat_options(8));
+    if (std::string(renderer.gl_renderer()).find("llvmpipe") == std::string::npos)
+        GTEST_SKIP() << "renders on " << renderer.gl_renderer() << ", not llvmpipe";
+    const Renderer another(flat_options(8));
+    const auto names = thread_names();
+    ASSERT_TRUE(names.count("llvmpipe-0")) << "no llvmpipe rasteriser thread found";
+    for (const auto& [name, count] : names) {
+        if (name.rfind("llvmpipe-", 0) == 0) {
+            EXPECT_EQ(count, 1) << name << ": one set of rasteriser threads per display in use";
+        }
+    }
 }
 
 TEST(Renderer, RendersFromAnotherThreadThanTheOneThatMadeIt) {
