@@ -33,8 +33,37 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 #     ("<unknown module>": by all signs a library of the GLX/Mesa stack under Xvfb, unloaded
 #     again), so no suppression can name it; ASan and UBSan still check the run.
 exclude="${ASAN_EXCLUDE:-^(package_consumer|ViewerTest\.ScreenshotMatchesTheOffscreenRenderer)\$}"
+# LeakSanitizer's own tracer (the thread that stops the others to scan them at exit) crashes now
+# and then: "Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error", exit code
+# 1, after a test that passed (a fault of the sanitizer runtime, reported upstream as
+# google/sanitizers#1353; no leak report, nothing found). A failed test whose output shows exactly
+# that, and only such tests, run once more; any other failure, a leak report included, stands.
+tracer_crash='LeakSanitizer has encountered a fatal error'
+log="$build/Testing/sanitize-ctest.log"
+mkdir -p "$build/Testing"
 status=0
-ctest --test-dir "$build" --output-on-failure -j "$jobs" -E "$exclude" "$@" || status=1
+ctest --test-dir "$build" --output-on-failure -j "$jobs" -E "$exclude" "$@" 2>&1 | tee "$log" ||
+  status=1
+if [ $status -ne 0 ] && [ -s "$build/Testing/Temporary/LastTestsFailed.log" ]; then
+  crashed=() other=()
+  while IFS=: read -r _ name; do
+    # The failed test's block: from its result line to the next test's start or result line.
+    if awk -v name="$name" -v sign="$tracer_crash" '
+        index($0, "Test #") && index($0, ": " name " ") && index($0, "***") { inside = 1; next }
+        inside && ($0 ~ /^ *Start +[0-9]+: / || $0 ~ /^ *[0-9]+\/[0-9]+ Test +#/) { inside = 0 }
+        inside && index($0, sign) { found = 1 }
+        END { exit !found }' "$log"; then
+      crashed+=("$name")
+    else
+      other+=("$name")
+    fi
+  done <"$build/Testing/Temporary/LastTestsFailed.log"
+  if [ ${#other[@]} -eq 0 ] && [ ${#crashed[@]} -gt 0 ]; then
+    echo "sanitize: LeakSanitizer's tracer crashed at exit in ${crashed[*]}; running them once more"
+    status=0
+    ctest --test-dir "$build" --output-on-failure --rerun-failed || status=1
+  fi
+fi
 if [ -z "${ASAN_EXCLUDE:-}" ] && [ $# -eq 0 ]; then
   ASAN_OPTIONS="${ASAN_OPTIONS/detect_leaks=1/detect_leaks=0}" \
     ctest --test-dir "$build" --output-on-failure -R '^ViewerTest\.ScreenshotMatchesTheOffscreenRenderer$' ||
