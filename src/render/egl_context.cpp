@@ -274,9 +274,7 @@ Candidate open_context(EGLDisplay display, std::string& why) {
         if (candidate.surface == EGL_NO_SURFACE ||
             !eglMakeCurrent(display, candidate.surface, candidate.surface, candidate.context)) {
             why = last_error("eglMakeCurrent");
-            if (candidate.surface == EGL_NO_SURFACE)
-                candidate.surface = nullptr;
-            discard(candidate);
+            discard(candidate);  // EGL_NO_SURFACE is null: a failed pbuffer is not destroyed
             return {};
         }
     }
