@@ -266,11 +266,12 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             // The depth is read at the nearest pixel centre, up to 0.71 pixels away: on a steep
             // surface it differs from the texel's own by up to 0.71 x the depth slope (tan of
             // the view angle), so there the tolerance grows by the slope (capped at 8 per
-            // pixel), or steep texels would fail the test in patches.
+            // pixel; the cosine clamped to 1, as interpolated ones can pass it), or steep texels
+            // would fail the test in patches.
             const float front_depth = c.depth[iy * c.box_stride + ix] - c.tolerance;
             bool front = pz >= front_depth;
             if (!front && facing > 0) {
-                const float cosine = std::max(facing, 0.125f);
+                const float cosine = std::clamp(facing, 0.125f, 1.0f);
                 front = pz >= front_depth - std::sqrt(1.0f - cosine * cosine) / cosine;
             }
             // The distance to the silhouette at the nearest cell, and where the fade is under
