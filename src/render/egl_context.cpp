@@ -235,17 +235,12 @@ Candidate open_context(EGLDisplay display, std::string& why) {
         return {};
     }
     // Surface type 0: any config, since frames go to framebuffer objects, not surfaces.
-    const EGLint config_attributes[] = {EGL_RENDERABLE_TYPE,
-                                        EGL_OPENGL_BIT,
-                                        EGL_SURFACE_TYPE,
-                                        0,
-                                        EGL_RED_SIZE,
-                                        8,
-                                        EGL_GREEN_SIZE,
-                                        8,
-                                        EGL_BLUE_SIZE,
-                                        8,
+    // clang-format off
+    const EGLint config_attributes[] = {EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT,
+                                        EGL_SURFACE_TYPE, 0,
+                                        EGL_RED_SIZE, 8, EGL_GREEN_SIZE, 8, EGL_BLUE_SIZE, 8,
                                         EGL_NONE};
+    // clang-format on
     EGLConfig config = nullptr;
     EGLint config_count = 0;
     if (!eglChooseConfig(display, config_attributes, &config, 1, &config_count) ||
@@ -254,13 +249,13 @@ Candidate open_context(EGLDisplay display, std::string& why) {
         Displays::instance().release(display, false);
         return {};
     }
-    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION,
-                                         3,
-                                         EGL_CONTEXT_MINOR_VERSION,
-                                         3,
+    // clang-format off
+    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION, 3,
+                                         EGL_CONTEXT_MINOR_VERSION, 3,
                                          EGL_CONTEXT_OPENGL_PROFILE_MASK,
                                          EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
                                          EGL_NONE};
+    // clang-format on
     candidate.context = eglCreateContext(display, config, EGL_NO_CONTEXT, context_attributes);
     if (candidate.context == EGL_NO_CONTEXT) {
         why = last_error("eglCreateContext(OpenGL 3.3 core)");
