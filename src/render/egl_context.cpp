@@ -148,9 +148,11 @@ std::vector<EGLDisplay> displays_of(const std::string& platform, std::string& wh
 /// pull the rug from under other contexts on it, re-initialising llvmpipe costs 40-60 ms, and
 /// terminating the last one unloads the driver, which leaves its allocations behind. A display
 /// that was only a rejected candidate (llvmpipe through the device platform after the surfaceless
-/// one) is terminated as soon as nothing uses it: every initialised Mesa display runs threads of
-/// its own (llvmpipe's rasterisers, the shader cache queue) for the rest of the process. Never
-/// destroyed, so a context destroyed during static destruction still finds it.
+/// one) is terminated as soon as nothing uses it, since every initialised Mesa display runs
+/// threads of its own (llvmpipe's rasterisers, the shader cache queue) for the rest of the
+/// process; it is remembered as software, so that later searches pass it over instead of
+/// initialising it again each time (each round trip also leaves the driver's memory a few MiB
+/// larger). Never destroyed, so a context destroyed during static destruction still finds it.
 class Displays {
 public:
     static Displays& instance() {
@@ -188,6 +190,18 @@ public:
         }
     }
 
+    /// Marks `display` as one that renders in software (llvmpipe and the like).
+    void mark_software(EGLDisplay display) {
+        const std::lock_guard lock(mutex_);
+        if (std::find(software_.begin(), software_.end(), display) == software_.end())
+            software_.push_back(display);
+    }
+
+    bool known_software(EGLDisplay display) {
+        const std::lock_guard lock(mutex_);
+        return std::find(software_.begin(), software_.end(), display) != software_.end();
+    }
+
 private:
     struct Entry {
         EGLDisplay display;
@@ -203,6 +217,7 @@ private:
 
     std::mutex mutex_;
     std::vector<Entry> entries_;
+    std::vector<EGLDisplay> software_;
 };
 
 /// A context tried on one display: it holds one use of the display until adopted or discarded.
@@ -278,6 +293,8 @@ Candidate open_context(EGLDisplay display, std::string& why) {
     candidate.software = name.find("llvmpipe") != std::string_view::npos ||
                          name.find("softpipe") != std::string_view::npos ||
                          name.find("swrast") != std::string_view::npos;
+    if (candidate.software)
+        Displays::instance().mark_software(display);
     // Released again: every use goes through a Scope, on whichever thread.
     eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     return candidate;
@@ -301,6 +318,10 @@ EglContext::EglContext() {
     for (const std::string& platform : requested_platforms()) {
         std::string why;
         for (EGLDisplay display : displays_of(platform, why)) {
+            // A software display would only be rejected again, with a fallback in hand.
+            if (search_hardware && fallback.context != nullptr &&
+                Displays::instance().known_software(display))
+                continue;
             Candidate candidate = open_context(display, why);
             if (candidate.context == nullptr)
                 continue;
