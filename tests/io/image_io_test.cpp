@@ -5,10 +5,12 @@
 #include "facetween/io/image_io.hpp"
 
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <random>
@@ -526,14 +528,43 @@ TEST(ImageLoad, MissingFileDirectoryAndNonRegularFilesAreRefused) {
 }
 
 TEST(ImageLoad, FileWithoutReadPermissionIsRefused) {
-    if (::geteuid() == 0)
-        GTEST_SKIP() << "running as root: permission bits do not stop root from reading";
     test::TempDir dir;
     write(dir / "secret.png", test::encode_cv(textured(8, 8, 1), ".png"));
     fs::permissions(dir / "secret.png", fs::perms::none);
-    EXPECT_NE(input_error([&] { load_image(dir / "secret.png"); }, "secret.png")
-                  .find("permission denied"),
-              std::string::npos);
+    if (::geteuid() != 0) {
+        EXPECT_NE(input_error([&] { load_image(dir / "secret.png"); }, "secret.png")
+                      .find("permission denied"),
+                  std::string::npos);
+        return;
+    }
+    // Permission bits do not stop root: the load runs in a child that became user "nobody"
+    // (65534), reporting through its exit status (0: the expected error; 1: none or another).
+    fs::permissions(dir.path(), fs::perms::owner_all | fs::perms::others_exec);
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+        if (::setgid(65534) != 0 || ::setuid(65534) != 0)
+            ::_exit(2);
+        int result = 1;
+        try {
+            load_image(dir / "secret.png");
+        } catch (const Error& e) {
+            const std::string message = e.what();
+            result = e.kind() == ErrorKind::input &&
+                             message.find("secret.png") != std::string::npos &&
+                             message.find("permission denied") != std::string::npos
+                         ? 0
+                         : 1;
+            if (result != 0)
+                std::fprintf(stderr, "%s\n", e.what());
+        }
+        ::_exit(result);  // no exit handlers: they belong to the test runner
+    }
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    ASSERT_TRUE(WIFEXITED(status));
+    ASSERT_NE(WEXITSTATUS(status), 2) << "could not become user nobody";
+    EXPECT_EQ(WEXITSTATUS(status), 0) << "no input error naming the file and 'permission denied'";
 }
 
 TEST(ImageLoad, FileLargerThanTheLimitIsRefusedBeforeReading) {
