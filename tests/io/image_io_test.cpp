@@ -563,7 +563,8 @@ TEST(ImageLoad, FileWithoutReadPermissionIsRefused) {
     int status = 0;
     ASSERT_EQ(::waitpid(pid, &status, 0), pid);
     ASSERT_TRUE(WIFEXITED(status));
-    ASSERT_NE(WEXITSTATUS(status), 2) << "could not become user nobody";
+    if (WEXITSTATUS(status) == 2)
+        GTEST_SKIP() << "running as root, and this system does not let it become user nobody";
     EXPECT_EQ(WEXITSTATUS(status), 0) << "no input error naming the file and 'permission denied'";
 }
 
