@@ -221,6 +221,7 @@ private:
 };
 
 /// A context tried on one display: it holds one use of the display until adopted or discarded.
+/// (EGL_NO_CONTEXT and EGL_NO_SURFACE are null: a failed creation leaves nothing to destroy.)
 struct Candidate {
     EGLDisplay display = nullptr;
     EGLContext context = nullptr;
@@ -228,12 +229,14 @@ struct Candidate {
     bool software = false;
 };
 
+/// Destroys what the candidate holds and gives its use of the display back (nothing for none).
 void discard(Candidate& candidate) {
-    if (candidate.context == nullptr)
+    if (candidate.display == nullptr)
         return;
     if (candidate.surface != nullptr)
         eglDestroySurface(candidate.display, candidate.surface);
-    eglDestroyContext(candidate.display, candidate.context);
+    if (candidate.context != nullptr)
+        eglDestroyContext(candidate.display, candidate.context);
     Displays::instance().release(candidate.display, false);
     candidate = {};
 }
@@ -246,7 +249,7 @@ Candidate open_context(EGLDisplay display, std::string& why) {
     Candidate candidate{display};
     if (!eglBindAPI(EGL_OPENGL_API)) {
         why = last_error("eglBindAPI(EGL_OPENGL_API)");
-        Displays::instance().release(display, false);
+        discard(candidate);
         return {};
     }
     // Surface type 0: any config, since frames go to framebuffer objects, not surfaces.
@@ -261,7 +264,7 @@ Candidate open_context(EGLDisplay display, std::string& why) {
     if (!eglChooseConfig(display, config_attributes, &config, 1, &config_count) ||
         config_count < 1) {
         why = "no EGL config supports desktop OpenGL";
-        Displays::instance().release(display, false);
+        discard(candidate);
         return {};
     }
     // clang-format off
@@ -274,7 +277,7 @@ Candidate open_context(EGLDisplay display, std::string& why) {
     candidate.context = eglCreateContext(display, config, EGL_NO_CONTEXT, context_attributes);
     if (candidate.context == EGL_NO_CONTEXT) {
         why = last_error("eglCreateContext(OpenGL 3.3 core)");
-        Displays::instance().release(display, false);
+        discard(candidate);
         return {};
     }
     if (!eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, candidate.context)) {
@@ -284,7 +287,7 @@ Candidate open_context(EGLDisplay display, std::string& why) {
         if (candidate.surface == EGL_NO_SURFACE ||
             !eglMakeCurrent(display, candidate.surface, candidate.surface, candidate.context)) {
             why = last_error("eglMakeCurrent");
-            discard(candidate);  // EGL_NO_SURFACE is null: a failed pbuffer is not destroyed
+            discard(candidate);
             return {};
         }
     }
