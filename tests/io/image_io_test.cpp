@@ -10,7 +10,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <random>
@@ -531,34 +530,25 @@ TEST(ImageLoad, FileWithoutReadPermissionIsRefused) {
     test::TempDir dir;
     write(dir / "secret.png", test::encode_cv(textured(8, 8, 1), ".png"));
     fs::permissions(dir / "secret.png", fs::perms::none);
+    const auto refusal = [&] {
+        return input_error([&] { load_image(dir / "secret.png"); }, "secret.png");
+    };
     if (::geteuid() != 0) {
-        EXPECT_NE(input_error([&] { load_image(dir / "secret.png"); }, "secret.png")
-                      .find("permission denied"),
-                  std::string::npos);
+        EXPECT_NE(refusal().find("permission denied"), std::string::npos);
         return;
     }
     // Permission bits do not stop root: the load runs in a child that became user "nobody"
-    // (65534), reporting through its exit status (0: the expected error; 1: none or another).
+    // (65534), reporting through its exit status (0: the expected error; 1: none or another,
+    // which the child's failure messages describe).
     fs::permissions(dir.path(), fs::perms::owner_all | fs::perms::others_exec);
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
     if (pid == 0) {
         if (::setgid(65534) != 0 || ::setuid(65534) != 0)
             ::_exit(2);
-        int result = 1;
-        try {
-            load_image(dir / "secret.png");
-        } catch (const Error& e) {
-            const std::string message = e.what();
-            result = e.kind() == ErrorKind::input &&
-                             message.find("secret.png") != std::string::npos &&
-                             message.find("permission denied") != std::string::npos
-                         ? 0
-                         : 1;
-            if (result != 0)
-                std::fprintf(stderr, "%s\n", e.what());
-        }
-        ::_exit(result);  // no exit handlers: they belong to the test runner
+        const bool refused = refusal().find("permission denied") != std::string::npos;
+        // No exit handlers: they belong to the test runner.
+        ::_exit(refused && !::testing::Test::HasFailure() ? 0 : 1);
     }
     int status = 0;
     ASSERT_EQ(::waitpid(pid, &status, 0), pid);
