@@ -38,7 +38,7 @@ packages=(
   # libraries
   libeigen3-dev libopencv-dev libdlib-dev libdlib-data libblas-dev liblapack-dev
   libjpeg-dev libpng-dev libwebp-dev libtiff-dev libgif-dev libstb-dev libdeflate-dev
-  libcereal-dev libtoml11-dev nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev
+  libcereal-dev libtoml11-dev nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libssl-dev
   libtinygltf-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
   libegl-dev libopengl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libglfw3-dev libimgui-dev
   # tests and benchmarks
@@ -102,9 +102,7 @@ for candidate in "${FACETWEEN_DATA:-}" "$root/../shared/models/sfm"; do
   if [ -n "$candidate" ] && [ -f "$candidate/sfm_shape_3448.bin" ]; then model_src=$candidate; break; fi
 done
 eos_url=https://github.com/patrikhuber/eos/raw/v1.5.0/share
-while read -r sum name; do
-  fetch "$name" "$sum" "$cache/sfm" "$model_src" "$eos_url/$name"
-done <<'SUMS'
+model_sums=$(cat <<'SUMS'
 43750338ae533e7fb981e924b6f67ebde3d292f15ec4fc886ae5af14308ad980 sfm_shape_3448.bin
 a77c81712fc5e8b08a1be4cd2824d51514e5bde6578109ae5240dfb3489efd43 expression_blendshapes_3448.bin
 810810c457184526c7d54305ecbc5da764e2431b5e66025d921a7d424aebfac9 ibug_to_sfm.txt
@@ -112,7 +110,19 @@ c9e69bfa995ab19ac6b27abb07729eb0520a00bb192be12426ca6bce76f3fded sfm_model_conto
 5934e5ec34dd6779fda06d28a1f8d02ca9a238bff882e5ccd6da5af9fffe61d5 sfm_3448_edge_topology.json
 d26e02dbb2cf72bfa88bc6bf6f175bf261bae7aff00509cc0ff277675f2fff47 sfm_reference_symmetry.txt
 SUMS
-say "model files in $cache/sfm (checksums verified)"
+)
+while read -r sum name; do
+  fetch "$name" "$sum" "$cache/sfm" "$model_src" "$eos_url/$name"
+done <<<"$model_sums"
+# facetween checks every model file it reads against $cache/sfm/SHA256SUMS (sha256sum's format),
+# so corruption after setup is found at run time. Written whole and renamed into place; lines of
+# files not installed here are not kept.
+sums_file="$cache/sfm/SHA256SUMS"
+sums_tmp=$(mktemp "$cache/sfm/.SHA256SUMS.XXXXXX")
+awk '{ printf "%s  %s\n", $1, $2 }' <<<"$model_sums" >"$sums_tmp" && chmod 644 "$sums_tmp" ||
+  { rm -f "$sums_tmp"; die "cannot write $sums_file"; }
+if cmp -s "$sums_tmp" "$sums_file"; then rm -f "$sums_tmp"; else mv -f "$sums_tmp" "$sums_file"; fi
+say "model files in $cache/sfm (checksums verified, listed in $sums_file)"
 
 faces_src=""
 [ -d "$root/../shared/faces/pairs" ] && faces_src="$root/../shared/faces/pairs"

@@ -14,6 +14,7 @@
 #include "facetween/core/error.hpp"
 #include "facetween/core/version.hpp"
 #include "facetween/io/image_io.hpp"
+#include "facetween/model/checksums.hpp"
 #include "facetween/pipeline/bench.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 #include "facetween/texture/extract.hpp"
@@ -137,6 +138,7 @@ int run_bench(const BenchArgs& args, const GlobalOptions& global) {
     bench::Timing load_timing;
     load_timing.wall_ms = bench::spread_of({load_once[0]});
     load_timing.cpu_ms = bench::spread_of({load_once[1]});
+    detail(global, "{}", model::describe(resources->face_model().integrity));
 
     detail(global, "the job's stages on {} and {}", photo_paths[0].string(),
            photo_paths[1].string());

@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/model/checksums.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 #include "facetween/pipeline/scene.hpp"
 #include "facetween/viewer/viewer.hpp"
@@ -104,6 +105,7 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
         morph.video = morph.gif = morph.glb = morph.meshes = false;
         TerminalProgress progress(global);
         pipeline::Resources resources(args.model_dir, morph.fit);
+        detail(global, "{}", model::describe(resources.face_model().integrity));
         const pipeline::MorphResult result =
             pipeline::run_morph(resources, args.inputs[0], args.inputs[1], out, morph, progress);
         for (const std::string& warning : result.warnings)

@@ -8,7 +8,7 @@
 #include <toml.hpp>
 
 #include "facetween/core/error.hpp"
-#include "facetween/io/files.hpp"
+#include "facetween/model/checksums.hpp"
 
 #ifndef FACETWEEN_INSTALL_MODEL_DIR
 #define FACETWEEN_INSTALL_MODEL_DIR "/usr/local/share/facetween/sfm"
@@ -19,13 +19,8 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string read_text(const fs::path& path) {
-    try {
-        const std::vector<std::uint8_t> bytes = io::read_file(path, std::uintmax_t(1) << 28);
-        return {bytes.begin(), bytes.end()};
-    } catch (const Error& e) {
-        throw Error(ErrorKind::model,
-                    fmt::format("{} (model file; run scripts/setup.sh to install it)", e.what()));
-    }
+    const std::vector<std::uint8_t> bytes = read_model_file(path, std::uintmax_t(1) << 28);
+    return {bytes.begin(), bytes.end()};
 }
 
 nlohmann::json read_json(const fs::path& path) {
@@ -257,11 +252,23 @@ FaceModel load_face_model(const fs::path& dir) {
     if (!fs::is_directory(dir, ec))
         fail(ErrorKind::model, "model folder {} does not exist; run scripts/setup.sh",
              dir.string());
+    // Each reader checks its file against SHA256SUMS itself (read_model_file); this copy only
+    // records which files were covered. A malformed SHA256SUMS is reported before anything else.
+    const std::optional<Checksums> sums = read_checksums(dir);
+    if (sums)
+        face.integrity.checksums = sums->file;
+    const auto record = [&](const fs::path& path) {
+        if (sums && sums->sha256.contains(path.filename().string()))
+            face.integrity.verified.push_back(path);
+        else
+            face.integrity.unchecked.push_back(path);
+    };
 
     std::vector<fs::path> shapes = candidates(dir, "sfm_shape_", ".bin", "");
     bool loaded = false;
     for (const fs::path& path : shapes) {
         face.model = load_morphable_model(path);  // a named shape file must be valid
+        record(path);
         loaded = true;
         break;
     }
@@ -271,6 +278,7 @@ FaceModel load_face_model(const fs::path& dir) {
                 continue;
             try {
                 face.model = load_morphable_model(path);
+                record(path);
                 loaded = true;
                 break;
             } catch (const Error&) {
@@ -290,6 +298,7 @@ FaceModel load_face_model(const fs::path& dir) {
              "{}: no expression blendshapes (expression_blendshapes_{}.bin); run scripts/setup.sh",
              dir.string(), number);
     Blendshapes shapes_found = load_blendshapes(blend.front());
+    record(blend.front());
     if (shapes_found.deformations.cols() > 0 &&
         shapes_found.deformations.rows() != face.model.mean.size())
         fail(ErrorKind::model,
@@ -302,13 +311,16 @@ FaceModel load_face_model(const fs::path& dir) {
     face.model.blendshape_names = std::move(shapes_found.names);
 
     face.landmarks = load_landmark_mapping(dir / "ibug_to_sfm.txt", vertices);
+    record(dir / "ibug_to_sfm.txt");
     face.contour = load_contour_vertices(dir / "sfm_model_contours.json", vertices);
+    record(dir / "sfm_model_contours.json");
     const std::vector<fs::path> topology = candidates(dir, "sfm_", "_edge_topology.json", number);
     if (topology.empty())
         fail(ErrorKind::model,
              "{}: no edge topology (sfm_{}_edge_topology.json); run scripts/setup.sh", dir.string(),
              number);
     face.edges = load_edge_topology(topology.front(), vertices, face.model.triangles.rows());
+    record(topology.front());
     return face;
 }
 

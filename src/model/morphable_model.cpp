@@ -7,7 +7,7 @@
 #include <Eigen/Geometry>
 
 #include "facetween/core/error.hpp"
-#include "facetween/io/files.hpp"
+#include "facetween/model/checksums.hpp"
 
 namespace facetween::model {
 namespace {
@@ -23,7 +23,13 @@ public:
     std::size_t position() const noexcept { return pos_; }
 
     [[noreturn]] void error(const std::string& field, const std::string& what) const {
-        fail(ErrorKind::model, "{}: {}: {} (at byte {} of {})", name_, field, what, pos_,
+        error_at(field, what, pos_);
+    }
+
+    /// The same for a value that starts at `byte` (a plausibility check after parsing).
+    [[noreturn]] void error_at(const std::string& field, const std::string& what,
+                               std::size_t byte) const {
+        fail(ErrorKind::model, "{}: {}: {} (at byte {} of {})", name_, field, what, byte,
              bytes_.size());
     }
 
@@ -104,12 +110,20 @@ struct PcaFields {
     Eigen::MatrixXf basis;
     Eigen::VectorXf eigenvalues;
     MatrixX3i triangles;
+    /// Byte offsets of the first value of mean, basis and eigenvalues (for messages).
+    std::size_t mean_at = 0, basis_at = 0, eigenvalues_at = 0;
 };
+
+/// Size of a cereal matrix's header (int32 rows, int32 cols) before its values.
+constexpr std::size_t matrix_header_bytes = 2 * sizeof(std::int32_t);
 
 PcaFields read_pca(ArchiveReader& in, const std::string& what) {
     PcaFields pca;
+    pca.mean_at = in.position() + matrix_header_bytes;
     pca.mean = in.vector(what + ".mean");
+    pca.basis_at = in.position() + matrix_header_bytes;
     pca.basis = in.matrix(what + ".basis");
+    pca.eigenvalues_at = in.position() + matrix_header_bytes;
     pca.eigenvalues = in.vector(what + ".eigenvalues");
     const std::uint64_t n = in.count(3 * sizeof(std::int32_t), what + ".triangles");
     pca.triangles.resize(static_cast<Eigen::Index>(n), 3);
@@ -117,6 +131,66 @@ PcaFields read_pca(ArchiveReader& in, const std::string& what) {
     if (n > 0)
         std::memcpy(pca.triangles.data(), triangle_bytes, n * 3 * sizeof(std::int32_t));
     return pca;
+}
+
+// Plausibility bounds, checked on every load (with or without SHA256SUMS), so that a corrupt
+// file cannot become a face metres wide. The Surrey model is in millimetres (a head is about
+// 200 mm). Measured on sfm_shape_3448.bin and expression_blendshapes_3448.bin: mean coordinates
+// within +-105.3 mm; basis entries in [-0.101, 0.129], column lengths 1 +- 2e-9 (orthonormal);
+// eigenvalues 45.6 to 56502 mm^2 (standard deviations 6.8 to 238 mm); blendshape offsets within
+// +-29.1 mm; texture coordinates exactly in [0, 1]. The bounds in mm leave a wide margin for
+// other resolutions and models of the same kind (4x the largest standard deviation, 9x the mean's
+// extent, 34x the largest offset); the unit basis columns and the UV square are exact by
+// definition, so those get only a rounding tolerance (basis) or none (UVs).
+constexpr float plausible_mm = 1000.0f;  ///< |mean coordinate|, |blendshape offset|, sqrt(variance)
+constexpr float basis_length_tolerance = 0.01f;  ///< basis column length within 1 +- this
+
+const char* axis_name(Eigen::Index coordinate) {
+    return coordinate % 3 == 0 ? "x" : coordinate % 3 == 1 ? "y" : "z";
+}
+
+/// Throws unless every entry of the 3V-long `coordinates` (mm) is within +-plausible_mm.
+void check_millimetres(const ArchiveReader& in, const Eigen::VectorXf& coordinates,
+                       const std::string& field, const char* what, std::size_t first_byte) {
+    for (Eigen::Index i = 0; i < coordinates.size(); ++i)
+        if (std::abs(coordinates(i)) > plausible_mm)
+            in.error_at(field,
+                        fmt::format("vertex {} has {} {} = {:g} mm, beyond the plausible +-{:g} mm",
+                                    i / 3, what, axis_name(i), coordinates(i), plausible_mm),
+                        first_byte + static_cast<std::size_t>(i) * sizeof(float));
+}
+
+/// The shape model's values: mean and variances in plausible millimetres, the basis orthonormal
+/// enough that no entry exceeds 1 (+ tolerance) and every column has unit length.
+void check_plausible_shape(const ArchiveReader& in, const PcaFields& shape) {
+    check_millimetres(in, shape.mean, "shape.mean", "coordinate", shape.mean_at);
+    const Eigen::MatrixXf& basis = shape.basis;
+    for (Eigen::Index k = 0; k < basis.cols(); ++k) {
+        for (Eigen::Index i = 0; i < basis.rows(); ++i)
+            if (std::abs(basis(i, k)) > 1 + basis_length_tolerance)
+                in.error_at("shape.basis",
+                            fmt::format("component {} has {:g} at vertex {} {}, beyond the "
+                                        "+-1 of an orthonormal basis",
+                                        k, basis(i, k), i / 3, axis_name(i)),
+                            shape.basis_at +
+                                static_cast<std::size_t>(k * basis.rows() + i) * sizeof(float));
+        const float length = basis.col(k).norm();
+        if (std::abs(length - 1) > basis_length_tolerance)
+            in.error_at(
+                "shape.basis",
+                fmt::format("component {} has length {:g}, not 1 (the basis is orthonormal)", k,
+                            length),
+                shape.basis_at + static_cast<std::size_t>(k * basis.rows()) * sizeof(float));
+    }
+    for (Eigen::Index k = 0; k < shape.eigenvalues.size(); ++k) {
+        const float variance = shape.eigenvalues(k);
+        if (!(variance > 0) || variance > plausible_mm * plausible_mm)
+            in.error_at("shape.eigenvalues",
+                        fmt::format("component {} has variance {:g} mm^2; expected > 0 and at "
+                                    "most {:g} mm^2 (a standard deviation of {:g} mm)",
+                                    k, variance, plausible_mm * plausible_mm, plausible_mm),
+                        shape.eigenvalues_at + static_cast<std::size_t>(k) * sizeof(float));
+    }
 }
 
 }  // namespace
@@ -140,8 +214,6 @@ MorphableModel parse_morphable_model(std::span<const std::uint8_t> bytes, const 
     if (shape.eigenvalues.size() != shape.basis.cols())
         in.error("shape.eigenvalues", fmt::format("has {} entries but the basis has {} columns",
                                                   shape.eigenvalues.size(), shape.basis.cols()));
-    if ((shape.eigenvalues.array() < 0).any())
-        in.error("shape.eigenvalues", "holds a negative variance");
     if (shape.triangles.rows() == 0)
         in.error("shape.triangles", "is empty");
     if (shape.triangles.minCoeff() < 0 || shape.triangles.maxCoeff() >= vertices)
@@ -157,17 +229,24 @@ MorphableModel parse_morphable_model(std::span<const std::uint8_t> bytes, const 
         in.error("texture_coordinates",
                  fmt::format("has {} entries but the model has {} vertices", uv_count, vertices));
     MatrixX2f uvs(vertices, 2);
+    const std::size_t uvs_at = in.position();
     const std::uint8_t* p = in.take(uv_count * 2 * sizeof(double));
     for (Eigen::Index i = 0; i < vertices * 2; ++i) {
         double value;
         std::memcpy(&value, p + i * sizeof(double), sizeof(double));
-        if (!std::isfinite(value))
-            in.error("texture_coordinates", "holds NaN or infinite values");
+        // Also refuses NaN and infinity. Texture coordinates are in the unit square by definition.
+        if (!(value >= 0 && value <= 1))
+            in.error_at("texture_coordinates",
+                        fmt::format("vertex {} has {} = {:g}, outside [0, 1]", i / 2,
+                                    i % 2 == 0 ? "u" : "v", value),
+                        uvs_at + static_cast<std::size_t>(i) * sizeof(double));
         uvs.data()[i] = static_cast<float>(value);
     }
     if (in.left() != 0)
         in.error("end",
                  fmt::format("{} unexpected bytes after the texture coordinates", in.left()));
+    // After the whole file parsed: a truncated or misaligned file is reported as such first.
+    check_plausible_shape(in, shape);
 
     MorphableModel model;
     model.mean = std::move(shape.mean);
@@ -185,9 +264,11 @@ Blendshapes parse_blendshapes(std::span<const std::uint8_t> bytes, const std::st
     const std::uint64_t n = in.count(16, "blendshapes");
     Blendshapes result;
     std::vector<Eigen::VectorXf> columns;
+    std::vector<std::size_t> columns_at;  // byte offset of each deformation's first value
     for (std::uint64_t j = 0; j < n; ++j) {
         const std::string field = fmt::format("blendshapes[{}]", j);
         result.names.push_back(in.string(field + ".name"));
+        columns_at.push_back(in.position() + matrix_header_bytes);
         columns.push_back(in.vector(field + ".deformation"));
         if (columns.back().size() == 0 || columns.back().size() % 3 != 0)
             in.error(
@@ -200,23 +281,15 @@ Blendshapes parse_blendshapes(std::span<const std::uint8_t> bytes, const std::st
     }
     if (in.left() != 0)
         in.error("end", fmt::format("{} unexpected bytes after the last blendshape", in.left()));
+    for (std::size_t j = 0; j < columns.size(); ++j)
+        check_millimetres(in, columns[j], fmt::format("blendshapes[{}].deformation", j), "offset",
+                          columns_at[j]);
     const Eigen::Index rows = columns.empty() ? 0 : columns.front().size();
     result.deformations.resize(rows, static_cast<Eigen::Index>(columns.size()));
     for (std::size_t j = 0; j < columns.size(); ++j)
         result.deformations.col(static_cast<Eigen::Index>(j)) = columns[j];
     return result;
 }
-
-namespace {
-std::vector<std::uint8_t> read_model_file(const std::filesystem::path& path) {
-    try {
-        return io::read_file(path);
-    } catch (const Error& e) {
-        throw Error(ErrorKind::model,
-                    fmt::format("{} (model file; run scripts/setup.sh to install it)", e.what()));
-    }
-}
-}  // namespace
 
 MorphableModel load_morphable_model(const std::filesystem::path& path) {
     return parse_morphable_model(read_model_file(path), path.string());

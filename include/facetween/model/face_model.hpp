@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "facetween/model/checksums.hpp"
 #include "facetween/model/morphable_model.hpp"
 
 namespace facetween::model {
@@ -45,6 +46,7 @@ struct FaceModel {
     ContourVertices contour;
     EdgeTopology edges;
     std::filesystem::path dir;
+    ModelIntegrity integrity;  ///< which of the files read were checked against SHA256SUMS
 };
 
 /// The model folder, looked up in the order of ARCHITECTURE.md: `explicit_dir` when not empty
@@ -56,12 +58,18 @@ std::filesystem::path find_model_dir(const std::filesystem::path& explicit_dir =
 /// Loads every model file of `dir`: the shape model (sfm_shape_*.bin, else the first *.bin that
 /// parses as a MorphableModel), expression_blendshapes_*.bin, ibug_to_sfm.txt,
 /// sfm_model_contours.json and sfm_*_edge_topology.json (for each, the file whose number matches
-/// the shape model's vertex count is preferred). Works for any SFM resolution. Throws
-/// Error(model) naming the file and field on anything missing, malformed or inconsistent with the
-/// shape model (vertex indices out of range, blendshapes of another length).
+/// the shape model's vertex count is preferred). Works for any SFM resolution. When `dir` holds
+/// a SHA256SUMS, every file read that it lists must match its SHA-256 (read_model_file; files it
+/// lists but the model does not need are not read); without one the files load unchecked, which
+/// FaceModel::integrity records. The values are checked for plausibility either way
+/// (parse_morphable_model, parse_blendshapes). Throws Error(model) naming the file and field on
+/// anything missing, malformed, corrupt (checksum mismatch, implausible values) or inconsistent
+/// with the shape model (vertex indices out of range, blendshapes of another length), and naming
+/// SHA256SUMS when that is malformed.
 FaceModel load_face_model(const std::filesystem::path& dir);
 
-/// The individual readers used by load_face_model (Error(model) naming `path` and the field).
+/// The individual readers used by load_face_model, each reading with read_model_file (checked
+/// against the folder's SHA256SUMS) (Error(model) naming `path` and the field).
 /// `vertex_count` bounds the vertex indices; face indices of the topology must be below
 /// `triangle_count`.
 LandmarkMapping load_landmark_mapping(const std::filesystem::path& path, Eigen::Index vertex_count);

@@ -20,7 +20,7 @@ namespace facetween::model {
 struct MorphableModel {
     Eigen::VectorXf mean;         ///< 3V: x0 y0 z0 x1 ...
     Eigen::MatrixXf basis;        ///< 3V x K, orthonormal columns as stored in the file
-    Eigen::VectorXf eigenvalues;  ///< K, variances of the components (>= 0)
+    Eigen::VectorXf eigenvalues;  ///< K, variances of the components (> 0, mm^2)
     Eigen::MatrixXf blendshapes;  ///< 3V x E, column j = deformation of blendshape j
     std::vector<std::string> blendshape_names;  ///< E names ("anger", ..., "surprise")
     MatrixX3i triangles;                        ///< #F x 3, 0-based, as in the file
@@ -48,14 +48,19 @@ struct Blendshapes {
 /// returned model has no blendshapes. `name` is used in messages. Every count is checked against
 /// the bytes left before anything is allocated; throws Error(model) naming `name` and the field on
 /// an unknown version, truncation, inconsistent sizes, out-of-range triangle indices, non-finite
-/// numbers or trailing bytes.
+/// numbers or trailing bytes, and on implausible values (the byte offset of the value named):
+/// a mean coordinate beyond +-1000 mm, a basis entry beyond +-1 or a basis column whose length
+/// is not 1 +- 0.01 (the basis is orthonormal), a variance not in (0, 1000^2] mm^2, a texture
+/// coordinate outside [0, 1].
 MorphableModel parse_morphable_model(std::span<const std::uint8_t> bytes, const std::string& name);
 
 /// Parses an eos blendshapes archive (vector of {string name, 3V x 1 float deformation}). Same
-/// checks and errors as parse_morphable_model; all deformations must have the same length.
+/// checks and errors as parse_morphable_model; all deformations must have the same length and
+/// every offset must be within +-1000 mm.
 Blendshapes parse_blendshapes(std::span<const std::uint8_t> bytes, const std::string& name);
 
-/// Reads and parses the file (Error(model) also when it is missing or unreadable).
+/// Reads the file with read_model_file (checked against its folder's SHA256SUMS when that lists
+/// it) and parses it (Error(model) also when it is missing, unreadable or corrupt).
 MorphableModel load_morphable_model(const std::filesystem::path& path);
 Blendshapes load_blendshapes(const std::filesystem::path& path);
 
