@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 
 #include "facetween/core/progress.hpp"
+#include "facetween/io/image_io.hpp"
 
 namespace facetween::cli {
 
@@ -36,6 +37,15 @@ template <typename... Args>
 void detail(const GlobalOptions& global, fmt::format_string<Args...> format, Args&&... args) {
     if (global.verbose && !global.quiet)
         fmt::print(stderr, "facetween: {}\n", fmt::format(format, std::forward<Args>(args)...));
+}
+
+/// The photo at `path` (io::load_image_with_warnings), each defect its decoder recovered from
+/// printed as a note "facetween: warning: ...".
+inline Image load_photo(const std::string& path, const GlobalOptions& global) {
+    io::DecodedImage decoded = io::load_image_with_warnings(path);
+    for (const std::string& warning : decoded.warnings)
+        note(global, "warning: {}", warning);
+    return std::move(decoded.image);
 }
 
 /// A progress bar on stderr: stage name, percent, elapsed time and an estimate of the time left.

@@ -41,7 +41,7 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
     // Inputs and model first: a failure there leaves nothing behind.
     std::vector<Image> photos;
     for (const std::string& path : args.images)
-        photos.push_back(io::load_image(path));
+        photos.push_back(load_photo(path, global));
     const model::FaceModel face = model::load_face_model(model::find_model_dir(args.model));
 
     std::vector<fit::PhotoInput> inputs;

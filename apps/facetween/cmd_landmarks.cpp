@@ -49,7 +49,7 @@ int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
     if (!args.overlay.empty() && fs::path(args.overlay).extension() != ".png")
         fail(ErrorKind::usage, "--overlay {}: the overlay must be a .png file", args.overlay);
 
-    const Image photo = io::load_image(args.image);
+    const Image photo = load_photo(args.image, global);
     const landmarks::LandmarkDetector detector;
     landmarks::DetectOptions options;
     options.upsample = args.upsample;

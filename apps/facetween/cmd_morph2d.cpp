@@ -40,8 +40,8 @@ int run_morph2d(const Morph2dArgs& args, const GlobalOptions& global) {
     TerminalProgress progress(global);
 
     progress.begin_stage("landmarks");
-    const Image a = io::load_image(args.a);
-    const Image b = io::load_image(args.b);
+    const Image a = load_photo(args.a, global);
+    const Image b = load_photo(args.b, global);
     const landmarks::LandmarkDetector detector;
     const FaceLandmarks landmarks_a = largest_face(detector, a, args.a, global);
     const FaceLandmarks landmarks_b = largest_face(detector, b, args.b, global);

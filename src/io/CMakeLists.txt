@@ -1,6 +1,11 @@
-pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+# The image decoders: each format through its own library and that library's error callbacks.
+find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
+find_package(TIFF REQUIRED)
+pkg_check_modules(WEBP REQUIRED IMPORTED_TARGET libwebp)
 facetween_add_module(io
-  SOURCES files.cpp image_io.cpp obj.cpp png_encoder.cpp pts.cpp
+  SOURCES files.cpp image_decoders.cpp image_io.cpp obj.cpp png_encoder.cpp pts.cpp
   PUBLIC facetween::core opencv_core
-  PRIVATE opencv_imgproc opencv_imgcodecs PkgConfig::STB PkgConfig::LIBDEFLATE)
+  PRIVATE opencv_imgproc opencv_imgcodecs PkgConfig::LIBDEFLATE
+          JPEG::JPEG PNG::PNG TIFF::TIFF PkgConfig::WEBP GIF::GIF)

@@ -1,10 +1,17 @@
 #include "facetween/io/image_io.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <climits>
 #include <cstring>
+#include <iostream>
 #include <mutex>
+#include <sstream>
 
 #include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -13,24 +20,15 @@
 #include "facetween/core/error.hpp"
 #include "facetween/io/cv_image.hpp"
 #include "facetween/io/files.hpp"
+#include "image_decoders.hpp"
 #include "png_encoder.hpp"
-
-// stb_image is compiled here with only its GIF decoder, as private (static) functions: the other
-// decoders are never reachable from untrusted bytes, and the fuzzer and sanitizer builds
-// instrument the code that does run.
-#define STB_IMAGE_STATIC
-#define STBI_ONLY_GIF
-#define STBI_NO_STDIO
-#define STBI_NO_LINEAR
-#define STBI_NO_HDR
-#define STBI_MAX_DIMENSIONS (1 << 16)
-#define STB_IMAGE_IMPLEMENTATION
-#include <stb_image.h>
 
 namespace facetween::io {
 namespace {
 
-using Bytes = std::span<const std::uint8_t>;
+using detail::Bytes;
+using detail::corrupt;
+using detail::truncated;
 
 // Readers of fixed-size integers. Every caller checks that the bytes are there first.
 bool starts_with(Bytes bytes, std::size_t offset, const char* magic) {
@@ -56,8 +54,9 @@ std::uint32_t le32(Bytes b, std::size_t i) {
            (std::uint32_t(b[i + 3]) << 24);
 }
 
-/// CRC-32 as PNG uses it (ISO 3309, polynomial 0xEDB88320, reflected).
-std::uint32_t crc32(Bytes bytes) {
+/// CRC-32 as PNG uses it (ISO 3309, polynomial 0xEDB88320, reflected), continued from `crc`
+/// (start with 0).
+std::uint32_t crc32(std::uint32_t crc, Bytes bytes) {
     static constexpr std::array<std::uint32_t, 256> table = [] {
         std::array<std::uint32_t, 256> t{};
         for (std::uint32_t n = 0; n < 256; ++n) {
@@ -68,7 +67,7 @@ std::uint32_t crc32(Bytes bytes) {
         }
         return t;
     }();
-    std::uint32_t c = 0xFFFFFFFFu;
+    std::uint32_t c = crc ^ 0xFFFFFFFFu;
     for (const std::uint8_t byte : bytes)
         c = table[(c ^ byte) & 0xFF] ^ (c >> 8);
     return c ^ 0xFFFFFFFFu;
@@ -90,19 +89,6 @@ ImageFormat sniff(Bytes bytes) {
     if (starts_with(bytes, 0, "RIFF") && starts_with(bytes, 8, "WEBP"))
         return ImageFormat::webp;
     return ImageFormat::unknown;
-}
-
-template <typename... Args>
-[[noreturn]] void corrupt(const std::string& name, ImageFormat format,
-                          fmt::format_string<Args...> what, Args&&... args) {
-    fail(ErrorKind::input, "{} is not a valid {} image: {}", name, format_name(format),
-         fmt::format(what, std::forward<Args>(args)...));
-}
-
-[[noreturn]] void truncated(const std::string& name, ImageFormat format, std::size_t size,
-                            const char* what) {
-    fail(ErrorKind::input, "{} is a truncated {} file ({} bytes; {})", name, format_name(format),
-         size, what);
 }
 
 /// Reads a TIFF-structured block (TIFF files, EXIF payloads): calls `visit(tag, value)` for the
@@ -216,96 +202,64 @@ ImageInfo jpeg_info(Bytes b, const std::string& name) {
     return info;
 }
 
-ImageInfo png_info(Bytes b, const std::string& name) {
+/// The PNG header check, reading `source` from its start to the end of IEND (streamed: a file
+/// of any size costs a 64 KiB buffer).
+ImageInfo png_info(detail::ByteSource& source, const std::string& name) {
     ImageInfo info{ImageFormat::png};
-    if (b.size() < 33)
-        truncated(name, info.format, b.size(), "no complete IHDR header");
-    if (be32(b, 8) != 13 || !starts_with(b, 12, "IHDR"))
+    std::array<std::uint8_t, 33> head{};
+    if (source.read(head.data(), head.size()) != head.size())
+        truncated(name, info.format, source.offset(), "no complete IHDR header");
+    if (be32(head, 8) != 13 || !starts_with(head, 12, "IHDR"))
         corrupt(name, info.format, "the first chunk is not a 13-byte IHDR");
-    const std::uint32_t w = be32(b, 16), h = be32(b, 20);
+    const std::uint32_t w = be32(head, 16), h = be32(head, 20);
     if (w == 0 || h == 0 || w > INT32_MAX || h > INT32_MAX)
         corrupt(name, info.format, "IHDR declares {} x {} pixels", w, h);
     info.width = static_cast<int>(w);
     info.height = static_cast<int>(h);
+    if (crc32(0, Bytes(head).subspan(12, 17)) != be32(head, 29))
+        corrupt(name, info.format, "chunk IHDR at byte 8 has a bad CRC");
     // Walk every chunk up to IEND: the CRCs must match (the decoder only checks some of them),
     // eXIf gives the orientation, and a missing IEND means the file was cut short.
-    std::size_t i = 8;
+    std::vector<std::uint8_t> data(std::size_t(1) << 16), exif;
     for (;;) {
-        if (b.size() - i < 12)
-            truncated(name, info.format, b.size(), "no IEND chunk");
-        const std::uint32_t length = be32(b, i);
+        const std::uint64_t at = source.offset();
+        std::array<std::uint8_t, 8> chunk{};
+        if (source.read(chunk.data(), 8) != 8)
+            truncated(name, info.format, source.offset(), "no IEND chunk");
+        const std::uint32_t length = be32(chunk, 0);
         if (length > INT32_MAX)
-            corrupt(name, info.format, "chunk length {} at byte {}", length, i);
-        if (b.size() - i - 12 < length)
-            truncated(name, info.format, b.size(), "no IEND chunk");
-        const Bytes type = b.subspan(i + 4, 4);
-        for (const std::uint8_t c : type) {
+            corrupt(name, info.format, "chunk length {} at byte {}", length, at);
+        for (std::size_t k = 4; k < 8; ++k) {
+            const std::uint8_t c = chunk[k];
             if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z')))
-                corrupt(name, info.format, "bad chunk type at byte {}", i + 4);
+                corrupt(name, info.format, "bad chunk type at byte {}", at + 4);
         }
-        const std::string type_name(type.begin(), type.end());
-        if (crc32(b.subspan(i + 4, 4 + length)) != be32(b, i + 8 + length))
-            corrupt(name, info.format, "chunk {} at byte {} has a bad CRC", type_name, i);
-        if (type_name == "eXIf")
-            info.orientation = orientation_from_tiff(b.subspan(i + 8, length));
+        const std::string type_name(chunk.begin() + 4, chunk.end());
+        const bool keep = type_name == "eXIf" && length <= (1u << 20);
+        std::uint32_t crc = crc32(0, Bytes(chunk).subspan(4, 4));
+        exif.clear();
+        for (std::uint32_t left = length; left > 0;) {
+            const std::size_t n = std::min<std::size_t>(left, data.size());
+            if (source.read(data.data(), n) != n)
+                truncated(name, info.format, source.offset(), "no IEND chunk");
+            crc = crc32(crc, Bytes(data).first(n));
+            if (keep)
+                exif.insert(exif.end(), data.begin(), data.begin() + long(n));
+            left -= static_cast<std::uint32_t>(n);
+        }
+        std::array<std::uint8_t, 4> stored{};
+        if (source.read(stored.data(), 4) != 4)
+            truncated(name, info.format, source.offset(), "no IEND chunk");
+        if (crc != be32(stored, 0))
+            corrupt(name, info.format, "chunk {} at byte {} has a bad CRC", type_name, at);
+        if (keep)
+            info.orientation = orientation_from_tiff(exif);
         if (type_name == "IEND")
             break;
-        i += 12 + length;
     }
+    if (!source.error().empty())
+        fail(ErrorKind::input, "cannot read {}: {}", name, source.error());
     return info;
-}
-
-ImageInfo gif_info(Bytes b, const std::string& name) {
-    ImageInfo info{ImageFormat::gif};
-    if (b.size() < 13)
-        truncated(name, info.format, b.size(), "no complete header");
-    info.width = static_cast<int>(le16(b, 6));
-    info.height = static_cast<int>(le16(b, 8));
-    if (info.width == 0 || info.height == 0)
-        corrupt(name, info.format, "header declares {} x {} pixels", info.width, info.height);
-    // Walk every block up to the trailer, so that a file cut short anywhere is refused (as for
-    // the other formats) rather than decoded into a partly empty picture.
-    std::size_t i = 13;
-    const auto skip_colour_table = [&](std::uint8_t flags) {
-        if (flags & 0x80)
-            i += 3 * (std::size_t(2) << (flags & 7));
-    };
-    const auto skip_sub_blocks = [&] {
-        for (;;) {
-            if (i >= b.size())
-                truncated(name, info.format, b.size(), "no trailer");
-            const std::size_t n = b[i];
-            i += 1 + n;
-            if (n == 0)
-                return;
-        }
-    };
-    skip_colour_table(b[10]);
-    bool have_frame = false;
-    for (;;) {
-        if (i >= b.size())
-            truncated(name, info.format, b.size(), "no trailer");
-        const std::uint8_t block = b[i];
-        if (block == 0x21) {  // extension: label, then sub-blocks
-            i += 2;
-            skip_sub_blocks();
-        } else if (block == 0x2C) {  // image descriptor, colour table, LZW code size, data
-            if (b.size() - i < 11)
-                truncated(name, info.format, b.size(), "no trailer");
-            const std::uint8_t flags = b[i + 9];
-            i += 10;
-            skip_colour_table(flags);
-            i += 1;
-            skip_sub_blocks();
-            have_frame = true;
-        } else if (block == 0x3B) {
-            if (!have_frame)
-                corrupt(name, info.format, "no image frame");
-            return info;
-        } else {
-            corrupt(name, info.format, "unknown block 0x{:02x} at byte {}", block, i);
-        }
-    }
 }
 
 ImageInfo bmp_info(Bytes b, const std::string& name) {
@@ -409,95 +363,110 @@ void quiet_opencv() {
                    [] { cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT); });
 }
 
-/// Composites `alpha` (0..255 per pixel) over white, in place on 8-bit RGB.
-void over_white(cv::Mat& rgb, const cv::Mat& alpha) {
-    for (int y = 0; y < rgb.rows; ++y) {
-        auto* p = rgb.ptr<std::uint8_t>(y);
-        const auto* a = alpha.ptr<std::uint8_t>(y);
-        for (int x = 0; x < rgb.cols; ++x) {
-            const int w = a[x];
-            for (int c = 0; c < 3; ++c)
-                p[3 * x + c] =
-                    static_cast<std::uint8_t>((p[3 * x + c] * w + 255 * (255 - w) + 127) / 255);
-        }
-    }
-}
-
-/// Any OpenCV-decoded Mat (1-4 channels, BGR order, 8/16-bit or float) to 8-bit RGB.
-cv::Mat to_rgb8(cv::Mat mat) {
-    if (mat.depth() == CV_16U) {
-        mat.convertTo(mat, CV_8U, 1.0 / 257.0);
-    } else if (mat.depth() == CV_32F || mat.depth() == CV_64F) {
-        mat.convertTo(mat, CV_8U, 255.0);
-    } else if (mat.depth() != CV_8U) {
-        double lo = 0, hi = 0;
-        cv::minMaxLoc(mat.reshape(1), &lo, &hi);
-        const double scale = hi > lo ? 255.0 / (hi - lo) : 1.0;
-        mat.convertTo(mat, CV_8U, scale, -lo * scale);
-    }
-    cv::Mat rgb, alpha;
-    switch (mat.channels()) {
-        case 1:
-            cv::cvtColor(mat, rgb, cv::COLOR_GRAY2RGB);
-            break;
-        case 2: {
-            std::vector<cv::Mat> planes;
-            cv::split(mat, planes);
-            cv::cvtColor(planes[0], rgb, cv::COLOR_GRAY2RGB);
-            alpha = planes[1];
-            break;
-        }
-        case 3:
-            cv::cvtColor(mat, rgb, cv::COLOR_BGR2RGB);
-            break;
-        default:
-            cv::cvtColor(mat, rgb, cv::COLOR_BGRA2RGB);
-            cv::extractChannel(mat, alpha, 3);
-            break;
-    }
-    if (!alpha.empty())
-        over_white(rgb, alpha);
-    return rgb;
-}
-
-/// First frame of a GIF, composited over white (stb_image composes the frame onto the logical
-/// screen, transparent where the frame does not cover it).
-cv::Mat decode_gif(Bytes bytes, const std::string& name) {
+/// A BMP (the one format still decoded by OpenCV: there is no BMP library to use instead) to
+/// RGB: 8-bit grey, BGR or BGRA, alpha composited over white. cv::imdecode prints a failed
+/// header or data read on std::cerr whatever its log level, so std::cerr is captured while it
+/// runs (one BMP at a time, under a lock) and the failure reported in our words.
+Image decode_bmp(Bytes bytes, const std::string& name) {
+    constexpr ImageFormat bmp = ImageFormat::bmp;
     if (bytes.size() > static_cast<std::size_t>(INT_MAX))
-        corrupt(name, ImageFormat::gif, "file too large");
-    int w = 0, h = 0, n = 0;
-    stbi_uc* data =
-        stbi_load_from_memory(bytes.data(), static_cast<int>(bytes.size()), &w, &h, &n, 4);
-    if (!data) {
-        const char* reason = stbi_failure_reason();
-        corrupt(name, ImageFormat::gif, "{}", reason ? reason : "the decoder failed");
-    }
-    cv::Mat rgb, alpha;
-    {
-        const cv::Mat rgba(h, w, CV_8UC4, data);
-        cv::cvtColor(rgba, rgb, cv::COLOR_RGBA2RGB);
-        cv::extractChannel(rgba, alpha, 3);
-    }
-    stbi_image_free(data);
-    over_white(rgb, alpha);
-    return rgb;
-}
-
-cv::Mat decode_opencv(Bytes bytes, const std::string& name, ImageFormat format) {
-    if (bytes.size() > static_cast<std::size_t>(INT_MAX))
-        corrupt(name, format, "file too large");
+        corrupt(name, bmp, "file too large");
     cv::Mat decoded;
-    try {
-        const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U,
-                             const_cast<std::uint8_t*>(bytes.data()));
-        decoded = cv::imdecode(buffer, cv::IMREAD_UNCHANGED | cv::IMREAD_IGNORE_ORIENTATION);
-    } catch (const cv::Exception&) {
-        decoded.release();
+    {
+        static std::mutex cerr_mutex;
+        const std::lock_guard lock(cerr_mutex);
+        std::ostringstream captured;
+        struct Restore {
+            std::streambuf* saved;
+            ~Restore() { std::cerr.rdbuf(saved); }
+        } restore{std::cerr.rdbuf(captured.rdbuf())};
+        try {
+            const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U,
+                                 const_cast<std::uint8_t*>(bytes.data()));
+            decoded = cv::imdecode(buffer, cv::IMREAD_UNCHANGED | cv::IMREAD_IGNORE_ORIENTATION);
+        } catch (const cv::Exception&) {
+            decoded.release();
+        }
     }
-    if (decoded.empty())
-        corrupt(name, format, "the decoder failed (corrupt or truncated data)");
-    return to_rgb8(decoded);
+    if (decoded.empty() || decoded.depth() != CV_8U)
+        corrupt(name, bmp, "the decoder failed (corrupt or truncated data)");
+    cv::Mat rgb;
+    if (decoded.channels() == 1)
+        cv::cvtColor(decoded, rgb, cv::COLOR_GRAY2RGB);
+    else if (decoded.channels() == 3)
+        cv::cvtColor(decoded, rgb, cv::COLOR_BGR2RGB);
+    else
+        cv::cvtColor(decoded, rgb, cv::COLOR_BGRA2RGB);
+    if (decoded.channels() == 4) {
+        for (int y = 0; y < rgb.rows; ++y) {
+            auto* p = rgb.ptr<std::uint8_t>(y);
+            const auto* bgra = decoded.ptr<std::uint8_t>(y);
+            for (int x = 0; x < rgb.cols; ++x)
+                for (int c = 0; c < 3; ++c)
+                    p[3 * x + c] = detail::over_white(p[3 * x + c], bgra[4 * x + 3]);
+        }
+    }
+    return image_from_mat(rgb);
 }
+
+/// The pixels of `bytes`, whose header check gave `info`, with the decoder's warnings.
+DecodedImage decode_pixels(Bytes bytes, const std::string& name, const ImageInfo& info,
+                           const LoadImageOptions& options) {
+    switch (info.format) {
+        case ImageFormat::jpeg:
+            return detail::decode_jpeg(bytes, name);
+        case ImageFormat::png: {
+            detail::ByteSource source(bytes);
+            return detail::decode_png(source, name);
+        }
+        case ImageFormat::gif: {
+            detail::ByteSource source(bytes);
+            return detail::decode_gif(source, name, options.max_pixels);
+        }
+        case ImageFormat::webp:
+            return detail::decode_webp(bytes, name);
+        case ImageFormat::tiff:
+            return detail::decode_tiff(bytes, name);
+        case ImageFormat::bmp:
+            return {decode_bmp(bytes, name), {}};
+        case ImageFormat::unknown:
+            break;
+    }
+    fail(ErrorKind::internal, "{}: no decoder for {}", name, format_name(info.format));
+}
+
+void check_size(const ImageInfo& info, const std::string& name, const LoadImageOptions& options) {
+    const std::int64_t pixels = std::int64_t(info.width) * info.height;
+    if (pixels > options.max_pixels) {
+        fail(ErrorKind::input,
+             "{} declares {} x {} pixels ({:.1f} megapixels), more than the limit of {:.1f} "
+             "megapixels",
+             name, info.width, info.height, double(pixels) / 1e6, double(options.max_pixels) / 1e6);
+    }
+}
+
+/// The decoded picture checked against its header and turned upright.
+DecodedImage finish(DecodedImage decoded, const ImageInfo& info, const std::string& name,
+                    const LoadImageOptions& options) {
+    const Image& image = decoded.image;
+    if (image.width != info.width || image.height != info.height || image.channels != 3 ||
+        image.pixels.size() != image.row_stride() * std::size_t(image.height)) {
+        corrupt(name, info.format, "decoded {} x {} pixels but the header declares {} x {}",
+                image.width, image.height, info.width, info.height);
+    }
+    if (options.apply_orientation && info.orientation != 1)
+        decoded.image = apply_exif_orientation(decoded.image, info.orientation);
+    return decoded;
+}
+
+/// A file descriptor closed on scope exit.
+struct OpenFile {
+    int fd = -1;
+    ~OpenFile() {
+        if (fd >= 0)
+            ::close(fd);
+    }
+};
 
 }  // namespace
 
@@ -527,10 +496,14 @@ ImageInfo read_image_info(Bytes bytes, const std::string& name) {
     switch (sniff(bytes)) {
         case ImageFormat::jpeg:
             return jpeg_info(bytes, name);
-        case ImageFormat::png:
-            return png_info(bytes, name);
-        case ImageFormat::gif:
-            return gif_info(bytes, name);
+        case ImageFormat::png: {
+            detail::ByteSource source(bytes);
+            return png_info(source, name);
+        }
+        case ImageFormat::gif: {
+            detail::ByteSource source(bytes);
+            return detail::gif_info(source, name);
+        }
         case ImageFormat::bmp:
             return bmp_info(bytes, name);
         case ImageFormat::tiff:
@@ -578,31 +551,57 @@ Image apply_exif_orientation(const Image& image, int orientation) {
     return image_from_mat(out);
 }
 
-Image decode_image(Bytes bytes, const std::string& name, const LoadImageOptions& options) {
+DecodedImage decode_image_with_warnings(Bytes bytes, const std::string& name,
+                                        const LoadImageOptions& options) {
     quiet_opencv();
     const ImageInfo info = read_image_info(bytes, name);
-    const std::int64_t pixels = std::int64_t(info.width) * info.height;
-    if (pixels > options.max_pixels) {
-        fail(ErrorKind::input,
-             "{} declares {} x {} pixels ({:.1f} megapixels), more than the limit of {:.1f} "
-             "megapixels",
-             name, info.width, info.height, double(pixels) / 1e6, double(options.max_pixels) / 1e6);
+    check_size(info, name, options);
+    return finish(decode_pixels(bytes, name, info, options), info, name, options);
+}
+
+Image decode_image(Bytes bytes, const std::string& name, const LoadImageOptions& options) {
+    return decode_image_with_warnings(bytes, name, options).image;
+}
+
+DecodedImage load_image_with_warnings(const std::filesystem::path& path,
+                                      const LoadImageOptions& options) {
+    const std::string name = path.string();
+    // GIF and PNG are decoded straight from the file: an animation can be far larger than its
+    // first frame, the only one used (the rest is walked to the trailer, never decoded or held
+    // in memory), and a large PNG need not be in memory beside its pixels. Anything unusual
+    // about the file (missing, not regular, too large, unreadable) is left to read_file below,
+    // which reports it.
+    {
+        OpenFile file{::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC)};
+        struct stat st {};
+        std::uint8_t magic[8] = {};
+        if (file.fd >= 0 && ::fstat(file.fd, &st) == 0 && S_ISREG(st.st_mode) &&
+            std::uintmax_t(st.st_size) <= options.max_file_bytes &&
+            ::read(file.fd, magic, 8) == 8 && ::lseek(file.fd, 0, SEEK_SET) == 0) {
+            const ImageFormat format = sniff(Bytes(magic, 8));
+            if (format == ImageFormat::gif) {
+                detail::ByteSource source(file.fd);
+                DecodedImage decoded = detail::decode_gif(source, name, options.max_pixels);
+                const ImageInfo info{format, decoded.image.width, decoded.image.height};
+                return finish(std::move(decoded), info, name, options);
+            }
+            if (format == ImageFormat::png) {
+                detail::ByteSource header(file.fd);
+                const ImageInfo info = png_info(header, name);
+                check_size(info, name, options);
+                if (::lseek(file.fd, 0, SEEK_SET) != 0)
+                    fail(ErrorKind::input, "cannot read {}: {}", name, std::strerror(errno));
+                detail::ByteSource source(file.fd);
+                return finish(detail::decode_png(source, name), info, name, options);
+            }
+        }
     }
-    const cv::Mat rgb = info.format == ImageFormat::gif ? decode_gif(bytes, name)
-                                                        : decode_opencv(bytes, name, info.format);
-    if (rgb.cols != info.width || rgb.rows != info.height) {
-        corrupt(name, info.format, "decoded {} x {} pixels but the header declares {} x {}",
-                rgb.cols, rgb.rows, info.width, info.height);
-    }
-    Image image = image_from_mat(rgb);
-    if (options.apply_orientation && info.orientation != 1)
-        image = apply_exif_orientation(image, info.orientation);
-    return image;
+    const std::vector<std::uint8_t> bytes = read_file(path, options.max_file_bytes);
+    return decode_image_with_warnings(bytes, name, options);
 }
 
 Image load_image(const std::filesystem::path& path, const LoadImageOptions& options) {
-    const std::vector<std::uint8_t> bytes = read_file(path, options.max_file_bytes);
-    return decode_image(bytes, path.string(), options);
+    return load_image_with_warnings(path, options).image;
 }
 
 std::vector<std::uint8_t> encode_image(const Image& image, const std::string& extension,

@@ -336,7 +336,12 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     std::array<Image, 2> photos;
     {
         StageTimer timer(timings.load);
-        photos = for_both([&](int i) { return io::load_image(paths[i]); });
+        auto loaded = for_both([&](int i) { return io::load_image_with_warnings(paths[i]); });
+        for (int i = 0; i < 2; ++i) {
+            photos[i] = std::move(loaded[i].image);
+            for (std::string& warning : loaded[i].warnings)
+                result.warnings.push_back(std::move(warning));
+        }
     }
     progress.end_stage();
     progress.begin_stage("detect");

@@ -8,3 +8,10 @@ add_dependencies(signal_cli_test facetween_cli)
 # `facetween morph` error paths.
 facetween_add_test(morph_cli_test SOURCES morph_cli_test.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(morph_cli_test facetween_cli)
+# Damaged photos through the command line: exit codes, one error or warning line, no library output.
+find_package(JPEG REQUIRED)
+facetween_add_test(decoder_cli_test
+  SOURCES decoder_cli_test.cpp ../io/image_fixtures.cpp ../io/damaged_images.cpp
+  LIBS nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc JPEG::JPEG GIF::GIF)
+target_include_directories(decoder_cli_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/io)
+add_dependencies(decoder_cli_test facetween_cli)

@@ -1,5 +1,6 @@
 facetween_add_test(io_obj_test SOURCES obj_test.cpp LIBS facetween::io)
 find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
 facetween_add_test(io_test
-  SOURCES image_io_test.cpp pts_test.cpp files_test.cpp image_fixtures.cpp
-  LIBS facetween::io opencv_imgcodecs opencv_imgproc JPEG::JPEG GIF::GIF)
+  SOURCES image_io_test.cpp pts_test.cpp files_test.cpp image_fixtures.cpp damaged_images.cpp
+  LIBS facetween::io opencv_imgcodecs opencv_imgproc JPEG::JPEG GIF::GIF PNG::PNG)

@@ -10,14 +10,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <functional>
 #include <random>
 
 #include <gtest/gtest.h>
+#include <png.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "damaged_images.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/io/cv_image.hpp"
 #include "image_fixtures.hpp"
@@ -566,6 +570,279 @@ TEST(ImageLoad, FileLargerThanTheLimitIsRefusedBeforeReading) {
     EXPECT_NE(
         input_error([&] { load_image(dir / "big.png", options); }, "big.png").find("larger than"),
         std::string::npos);
+}
+
+// ---- the decoder libraries: quiet, and what they recover from ---------------------------------
+
+/// What `f` writes to stderr (file descriptor 2, where the C libraries print), captured in a
+/// temporary file. An exception from `f` is rethrown after stderr is restored.
+std::string stderr_during(const std::function<void()>& f) {
+    test::TempDir dir;
+    const fs::path path = dir / "stderr.txt";
+    std::fflush(stderr);
+    const int saved = ::dup(2);
+    FILE* capture = std::fopen(path.c_str(), "w");
+    if (saved < 0 || !capture)
+        ADD_FAILURE() << "cannot capture stderr";
+    ::dup2(::fileno(capture), 2);
+    std::exception_ptr error;
+    try {
+        f();
+    } catch (...) {
+        error = std::current_exception();
+    }
+    std::fflush(stderr);
+    ::dup2(saved, 2);
+    ::close(saved);
+    std::fclose(capture);
+    if (error)
+        std::rethrow_exception(error);
+    return test::read_bytes(path);
+}
+
+/// A lossy JPEG of a textured picture (its scan data is long enough to damage in places).
+Bytes textured_jpeg(int width, int height) {
+    return test::encode_cv(textured(width, height, 4), ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90});
+}
+
+TEST(ImageDecoders, JpegWhoseDataEndsFarTooEarlyIsRefusedAsTruncated) {
+    // A 1.5 KB file whose header declares 10000 x 10000 pixels: the data ends in the first rows.
+    const Bytes jpeg = test::jpeg_declaring(textured_jpeg(40, 40), 10000, 10000);
+    ASSERT_LT(jpeg.size(), 4000u);
+    std::string message;
+    const std::string printed = stderr_during([&] { message = decode_error(jpeg, "tall.jpg"); });
+    EXPECT_EQ(printed, "");
+    EXPECT_NE(message.find("truncated or corrupt"), std::string::npos) << message;
+    EXPECT_NE(message.find("10000 x 10000"), std::string::npos) << message;
+    // Also when only the height is too large (the data ends two thirds of the way down).
+    const Bytes taller = test::jpeg_declaring(textured_jpeg(64, 64), 64, 96);
+    EXPECT_NE(decode_error(taller, "taller.jpg").find("truncated or corrupt"), std::string::npos);
+}
+
+TEST(ImageDecoders, JpegWithADamagedEndDecodesWithOneWarning) {
+    const Bytes good = textured_jpeg(256, 256);
+    // Scan data garbled close to its end: the decoder recovers; the picture is usable.
+    const Bytes garbled = test::garble_jpeg_scan(good, 0.985, 24, 1);
+    DecodedImage decoded;
+    const std::string printed =
+        stderr_during([&] { decoded = decode_image_with_warnings(garbled, "garbled.jpg"); });
+    EXPECT_EQ(printed, "");
+    EXPECT_EQ(decoded.image.width, 256);
+    EXPECT_EQ(decoded.image.height, 256);
+    ASSERT_EQ(decoded.warnings.size(), 1u);
+    EXPECT_EQ(decoded.warnings[0].rfind("garbled.jpg: ", 0), 0u) << decoded.warnings[0];
+    EXPECT_EQ(decoded.warnings[0].find('\n'), std::string::npos);
+    // The rows before the damage are the undamaged picture's.
+    const Image clean = decode_image(good, "good.jpg");
+    EXPECT_TRUE(std::equal(clean.pixels.begin(), clean.pixels.begin() + 200 * 256 * 3,
+                           decoded.image.pixels.begin()));
+    // Stray bytes between the last row and the end marker: one warning too.
+    Bytes stray = good;
+    stray.insert(stray.end() - 2, {1, 2, 3, 4, 5});
+    const DecodedImage extra = decode_image_with_warnings(stray, "stray.jpg");
+    ASSERT_EQ(extra.warnings.size(), 1u);
+    EXPECT_NE(extra.warnings[0].find("stray.jpg"), std::string::npos);
+    EXPECT_EQ(extra.image.pixels, clean.pixels);
+}
+
+TEST(ImageDecoders, PngWithIendBeforeTheImageDataIsRefusedQuietly) {
+    const Bytes png = test::png_iend_out_of_place();
+    ASSERT_EQ(png.size(), 54u);
+    std::string message;
+    EXPECT_EQ(stderr_during([&] { message = decode_error(png, "iend.png"); }), "");
+    EXPECT_NE(message.find("not a valid PNG"), std::string::npos) << message;
+}
+
+TEST(ImageDecoders, MalformedWebpAndTiffAreRefusedQuietly) {
+    const cv::Mat bgr = textured(48, 32, 6);
+    const Bytes webp =
+        test::garble_webp(test::encode_cv(bgr, ".webp", {cv::IMWRITE_WEBP_QUALITY, 80}));
+    const Bytes tiff = test::tiff_with_unknown_compression(test::encode_cv(bgr, ".tiff"));
+    std::string webp_message, tiff_message;
+    EXPECT_EQ(stderr_during([&] {
+                  webp_message = decode_error(webp, "bad.webp");
+                  tiff_message = decode_error(tiff, "bad.tiff");
+              }),
+              "");
+    EXPECT_NE(webp_message.find("not a valid WebP"), std::string::npos) << webp_message;
+    EXPECT_NE(tiff_message.find("not a valid TIFF"), std::string::npos) << tiff_message;
+}
+
+TEST(ImageDecoders, NoDecoderPrintsAnythingOnDamagedInput) {
+    // Every prefix and many single-byte changes of each format: errors or warnings, never a word
+    // on stderr.
+    std::mt19937 rng(5);
+    const std::string printed = stderr_during([&] {
+        for (const Encoded& file : small_files()) {
+            for (std::size_t length = 0; length < file.bytes.size(); ++length)
+                decode_error(Bytes(file.bytes.begin(), file.bytes.begin() + long(length)),
+                             file.name);
+            for (int trial = 0; trial < 200; ++trial) {
+                Bytes damaged = file.bytes;
+                damaged[rng() % damaged.size()] = static_cast<std::uint8_t>(rng());
+                try {
+                    decode_image_with_warnings(damaged, file.name);
+                } catch (const Error& e) {
+                    EXPECT_EQ(e.kind(), ErrorKind::input) << e.what();
+                }
+            }
+        }
+    });
+    EXPECT_EQ(printed, "");
+}
+
+TEST(ImageDecoders, CleanFilesGiveNoWarnings) {
+    for (const Encoded& file : small_files()) {
+        const DecodedImage decoded = decode_image_with_warnings(file.bytes, file.name);
+        EXPECT_TRUE(decoded.warnings.empty()) << file.name << ": " << decoded.warnings[0];
+    }
+}
+
+// ---- GIF: the first frame only ----------------------------------------------------------------
+
+/// A 300-frame GIF (16 x 12): frame 0 a checkerboard of palette entries 0 and 1, the others
+/// entry 2, then every frame after the first made undecodable.
+Bytes long_gif_with_corrupt_later_frames() {
+    const int w = 16, h = 12;
+    std::vector<Bytes> frames(300, Bytes(w * h, 2));
+    for (int i = 0; i < w * h; ++i)
+        frames[0][static_cast<std::size_t>(i)] = static_cast<std::uint8_t>((i % w + i / w) % 2);
+    return test::gif_with_corrupt_later_frames(
+        test::animated_gif(w, h, {{250, 10, 10}, {10, 250, 10}, {10, 10, 250}}, frames));
+}
+
+void expect_checkerboard(const Image& image) {
+    ASSERT_EQ(image.width, 16);
+    ASSERT_EQ(image.height, 12);
+    for (int y = 0; y < 12; ++y)
+        for (int x = 0; x < 16; ++x)
+            ASSERT_EQ(rgb_at(image, x, y),
+                      (x + y) % 2 ? cv::Vec3i(10, 250, 10) : cv::Vec3i(250, 10, 10))
+                << x << "," << y;
+}
+
+TEST(ImageDecoders, GifFramesAfterTheFirstAreNeverDecoded) {
+    // Later frames no LZW decoder accepts: the GIF still loads, as its first frame, from memory
+    // and from a file (where it is streamed).
+    const Bytes gif = long_gif_with_corrupt_later_frames();
+    expect_checkerboard(decode_image(gif, "long.gif"));
+    test::TempDir dir;
+    write(dir / "long.gif", gif);
+    DecodedImage loaded;
+    EXPECT_EQ(stderr_during([&] { loaded = load_image_with_warnings(dir / "long.gif"); }), "");
+    expect_checkerboard(loaded.image);
+    EXPECT_TRUE(loaded.warnings.empty());
+}
+
+TEST(ImageDecoders, StreamedGifCutShortIsRefused) {
+    // The container is still walked to its trailer: a file cut inside a later frame, or with
+    // its trailer missing, is truncated, as in memory.
+    const Bytes gif = long_gif_with_corrupt_later_frames();
+    test::TempDir dir;
+    for (const std::size_t length : {gif.size() / 2, gif.size() - 1, std::size_t(40)}) {
+        write(dir / "cut.gif", Bytes(gif.begin(), gif.begin() + long(length)));
+        const std::string message = input_error([&] { load_image(dir / "cut.gif"); }, "cut.gif");
+        EXPECT_NE(message.find("truncated"), std::string::npos) << length << ": " << message;
+    }
+    // A screen over the pixel limit is refused before anything is decoded.
+    Bytes huge = gif;
+    huge[6] = huge[7] = huge[8] = huge[9] = 0xFF;
+    write(dir / "huge.gif", huge);
+    EXPECT_NE(input_error([&] { load_image(dir / "huge.gif"); }, "huge.gif").find("65535 x 65535"),
+              std::string::npos);
+}
+
+// ---- PNG: decoded row by row, transformed in the decoder ----------------------------------------
+
+TEST(ImageDecoders, SixteenBitRgbaPngIsScaledThenComposited) {
+    cv::Mat bgra16(3, 40, CV_16UC4);
+    std::mt19937 rng(3);
+    for (int y = 0; y < 3; ++y)
+        for (int x = 0; x < 40; ++x)
+            bgra16.at<cv::Vec4w>(y, x) =
+                cv::Vec4w(static_cast<std::uint16_t>(rng()), static_cast<std::uint16_t>(rng()),
+                          static_cast<std::uint16_t>(rng()),
+                          static_cast<std::uint16_t>(x == 0   ? 0
+                                                     : x == 1 ? 65535
+                                                              : rng()));
+    const Image image = decode_image(test::encode_cv(bgra16, ".png"), "deep-alpha.png");
+    const auto to8 = [](int v) { return static_cast<int>(std::lround(v * 255.0 / 65535.0)); };
+    for (int y = 0; y < 3; ++y) {
+        for (int x = 0; x < 40; ++x) {
+            const cv::Vec4w v = bgra16.at<cv::Vec4w>(y, x);
+            const int a = to8(v[3]);
+            const auto over = [&](int c) { return (to8(c) * a + 255 * (255 - a) + 127) / 255; };
+            ASSERT_EQ(rgb_at(image, x, y), cv::Vec3i(over(v[2]), over(v[1]), over(v[0])))
+                << x << "," << y;
+        }
+    }
+}
+
+/// An Adam7-interlaced PNG of `rgba` (width x height x 4 bytes) written with libpng, or without
+/// its alpha channel when `alpha` is false.
+Bytes interlaced_png(const std::vector<std::uint8_t>& rgba, int width, int height, bool alpha) {
+    Bytes out;
+    png_structp writer = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png_create_info_struct(writer);
+    png_set_write_fn(
+        writer, &out,
+        [](png_structp p, png_bytep data, std::size_t n) {
+            auto* bytes = static_cast<Bytes*>(png_get_io_ptr(p));
+            bytes->insert(bytes->end(), data, data + n);
+        },
+        nullptr);
+    png_set_IHDR(writer, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), 8,
+                 alpha ? PNG_COLOR_TYPE_RGBA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_ADAM7,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    std::vector<std::uint8_t> rows_data;
+    for (std::size_t i = 0; i < rgba.size(); i += 4)
+        rows_data.insert(rows_data.end(), rgba.begin() + long(i),
+                         rgba.begin() + long(i) + (alpha ? 4 : 3));
+    std::vector<png_bytep> rows;
+    for (int y = 0; y < height; ++y)
+        rows.push_back(rows_data.data() + std::size_t(y) * width * (alpha ? 4 : 3));
+    png_set_rows(writer, info, rows.data());
+    png_write_png(writer, info, PNG_TRANSFORM_IDENTITY, nullptr);
+    png_destroy_write_struct(&writer, &info);
+    return out;
+}
+
+TEST(ImageDecoders, InterlacedPngDecodes) {
+    const int w = 23, h = 17;
+    std::vector<std::uint8_t> rgba(std::size_t(w) * h * 4);
+    std::mt19937 rng(8);
+    for (auto& v : rgba)
+        v = static_cast<std::uint8_t>(rng());
+    for (const bool alpha : {false, true}) {
+        SCOPED_TRACE(alpha ? "RGBA" : "RGB");
+        const Image image = decode_image(interlaced_png(rgba, w, h, alpha), "adam7.png");
+        ASSERT_EQ(image.width, w);
+        ASSERT_EQ(image.height, h);
+        for (int i = 0; i < w * h; ++i) {
+            const std::uint8_t* p = &rgba[std::size_t(i) * 4];
+            const int a = alpha ? p[3] : 255;
+            const auto over = [&](int c) { return (c * a + 255 * (255 - a) + 127) / 255; };
+            ASSERT_EQ(rgb_at(image, i % w, i / w), cv::Vec3i(over(p[0]), over(p[1]), over(p[2])))
+                << i;
+        }
+    }
+}
+
+TEST(ImageDecoders, AlphaInWebpAndTiffIsCompositedOverWhite) {
+    cv::Mat bgra(2, 2, CV_8UC4);
+    bgra.at<cv::Vec4b>(0, 0) = {0, 0, 200, 255};  // opaque red
+    bgra.at<cv::Vec4b>(0, 1) = {0, 0, 200, 0};    // transparent: white
+    bgra.at<cv::Vec4b>(1, 0) = {0, 0, 0, 128};    // half-transparent black: mid grey
+    bgra.at<cv::Vec4b>(1, 1) = {90, 60, 30, 255};
+    for (const auto& [ext, params] : std::vector<std::pair<std::string, std::vector<int>>>{
+             {".webp", {cv::IMWRITE_WEBP_QUALITY, 101}}, {".tiff", {}}}) {
+        SCOPED_TRACE(ext);
+        const Image image = decode_image(test::encode_cv(bgra, ext, params), "alpha" + ext);
+        EXPECT_EQ(rgb_at(image, 0, 0), cv::Vec3i(200, 0, 0));
+        EXPECT_EQ(rgb_at(image, 1, 0), cv::Vec3i(255, 255, 255));
+        EXPECT_LE(cv::norm(rgb_at(image, 0, 1) - cv::Vec3i(127, 127, 127), cv::NORM_INF), 1);
+        EXPECT_EQ(rgb_at(image, 1, 1), cv::Vec3i(30, 60, 90));
+    }
 }
 
 }  // namespace

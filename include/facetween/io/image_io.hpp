@@ -39,24 +39,50 @@ struct LoadImageOptions {
 
 /// Reads the header of an encoded image, without decoding pixels, and checks the container:
 /// the format is sniffed from the first bytes; JPEG must reach its end-of-image marker, PNG its
-/// IEND chunk with every chunk CRC correct, GIF its trailer, uncompressed BMP
-/// all its rows, WebP its RIFF size. `name` is used in error messages only.
-/// Throws Error(input) naming `name` for an empty buffer, an unknown format, a truncated file
-/// or a header that cannot be parsed.
+/// IEND chunk with every chunk CRC correct, GIF its trailer (every block is walked, none is
+/// LZW-decoded), uncompressed BMP all its rows, WebP its RIFF size. `name` is used in error
+/// messages only. Throws Error(input) naming `name` for an empty buffer, an unknown format, a
+/// truncated file or a header that cannot be parsed.
 ImageInfo read_image_info(std::span<const std::uint8_t> bytes, const std::string& name);
 
-/// Decodes JPEG, PNG, BMP, TIFF, WebP (OpenCV) or GIF (first frame, stb_image) into an 8-bit RGB
-/// image (3 channels) [pipeline step 1, Load]: grey is expanded, alpha is composited over white,
-/// 16-bit samples are scaled to 8 bits (v * 255 / 65535), CMYK JPEG is converted to RGB, and the
-/// EXIF orientation is applied (the result is the upright picture).
-/// Throws Error(input) naming `name` when the data is empty, not an image, truncated, corrupt,
-/// or larger than options.max_pixels.
+/// A decoded picture and the defects its decoder recovered from.
+struct DecodedImage {
+    Image image;  ///< 8-bit RGB, upright
+    /// One line each, naming the file, in facetween's words (no "warning:" prefix): damaged data
+    /// the decoder worked around, such as JPEG data that ends a few rows early. Empty for a
+    /// clean file.
+    std::vector<std::string> warnings;
+};
+
+/// Decodes JPEG (libjpeg), PNG (libpng), GIF (giflib; the first frame), WebP (libwebp), TIFF
+/// (libtiff; the first directory) or BMP (OpenCV) into an 8-bit RGB image (3 channels)
+/// [pipeline step 1, Load]: grey is expanded, alpha is composited over white, 16-bit samples
+/// are scaled to 8 bits (v * 255 / 65535) inside the decoder, CMYK is converted to RGB, and the
+/// EXIF orientation is applied (the result is the upright picture). Decoding goes row by row
+/// where the format allows (JPEG, non-interlaced PNG, GIF, TIFF strips): beyond the result the
+/// memory used is a few rows. No decoder library ever writes to stderr: their errors become the
+/// Error, their warnings DecodedImage::warnings.
+/// Throws Error(input) naming `name` when the data is empty, not an image, truncated, corrupt
+/// (including a JPEG whose image data ends before nine tenths of the picture), an animated
+/// WebP, or larger than options.max_pixels.
+DecodedImage decode_image_with_warnings(std::span<const std::uint8_t> bytes,
+                                        const std::string& name,
+                                        const LoadImageOptions& options = {});
+
+/// decode_image_with_warnings without the warnings, for images this program wrote itself or
+/// callers that have nowhere to report them.
 Image decode_image(std::span<const std::uint8_t> bytes, const std::string& name,
                    const LoadImageOptions& options = {});
 
-/// Reads and decodes the file at `path` (see decode_image). A missing file, a directory, a
-/// FIFO or device, a symlink loop, an unreadable file or one larger than
+/// Reads and decodes the file at `path` (see decode_image_with_warnings). A GIF is decoded
+/// straight from the file, its first frame only (the rest is walked to the trailer, not
+/// decoded or held in memory); other formats are read into memory first. A missing file, a
+/// directory, a FIFO or device, a symlink loop, an unreadable file or one larger than
 /// options.max_file_bytes is Error(input) naming it.
+DecodedImage load_image_with_warnings(const std::filesystem::path& path,
+                                      const LoadImageOptions& options = {});
+
+/// load_image_with_warnings without the warnings (see decode_image).
 Image load_image(const std::filesystem::path& path, const LoadImageOptions& options = {});
 
 /// How encode_image compresses.
