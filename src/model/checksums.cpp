@@ -85,7 +85,9 @@ Checksums parse_checksums(std::string_view text, const fs::path& file) {
                  "{}: line {}: expected \"<64 hex digits>  <file name>\" (sha256sum's format), "
                  "found {}; run scripts/setup.sh to write it again",
                  file.string(), line_number, printable(line));
-        const std::string name(line.substr(digest_hex_length + 2));
+        std::string name(line.substr(digest_hex_length + 2));
+        if (name.starts_with("./"))  // as `sha256sum ./*` writes it
+            name.erase(0, 2);
         const std::string digest = lowercase(line.substr(0, digest_hex_length));
         const auto [at, inserted] = sums.sha256.emplace(name, digest);
         if (!inserted && at->second != digest)

@@ -49,11 +49,13 @@ const std::string digest_a(64, 'a');
 const std::string digest_b = "0123456789ABCDEF0123456789abcdef0123456789abcdef0123456789abcdef";
 
 TEST(ParseChecksums, ReadsSha256sumsTextAndBinaryLines) {
-    const Checksums sums = parse_checksums(
-        digest_a + "  one.bin\r\n\n   \n" + digest_b + " *two words.txt\n" + digest_a + "  one.bin",
-        "dir/SHA256SUMS");
+    const Checksums sums =
+        parse_checksums(digest_a + "  one.bin\r\n\n   \n" + digest_b + " *two words.txt\n" +
+                            digest_a + "  one.bin\n" + digest_b + "  ./three.json\n",
+                        "dir/SHA256SUMS");
     EXPECT_EQ(sums.file, fs::path("dir/SHA256SUMS"));
-    ASSERT_EQ(sums.sha256.size(), 2u);
+    ASSERT_EQ(sums.sha256.size(), 3u);
+    EXPECT_EQ(sums.sha256.count("three.json"), 1u);
     EXPECT_EQ(sums.sha256.at("one.bin"), digest_a);
     // Upper-case digits are read as lower case, the name taken as it stands.
     EXPECT_EQ(sums.sha256.at("two words.txt"),

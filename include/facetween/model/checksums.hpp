@@ -26,10 +26,10 @@ struct Checksums {
 
 /// Parses the text of a SHA256SUMS file in sha256sum's format: one "<64 hex digits>  <name>"
 /// line per file ("<hex> *<name>" for binary mode also accepted; CRLF line ends and blank lines
-/// are allowed). Names are plain file names of the folder and are matched exactly; lines with
-/// sha256sum's backslash escaping are refused. `file` is used in messages. Throws Error(model)
-/// naming `file` on a malformed line (with its number), a name listed twice with different
-/// digests, or a text listing no file.
+/// are allowed). Names are plain file names of the folder (a leading "./" is dropped) and are
+/// matched exactly; lines with sha256sum's backslash escaping are refused. `file` is used in
+/// messages. Throws Error(model) naming `file` on a malformed line (with its number), a name
+/// listed twice with different digests, or a text listing no file.
 Checksums parse_checksums(std::string_view text, const std::filesystem::path& file);
 
 /// The parsed `dir`/SHA256SUMS, or nullopt when the folder has none. Throws Error(model) naming
