@@ -43,6 +43,7 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
     for (const std::string& path : args.images)
         photos.push_back(load_photo(path, global));
     const model::FaceModel face = model::load_face_model(model::find_model_dir(args.model));
+    detail(global, "{}", model::describe(face.integrity));
 
     std::vector<fit::PhotoInput> inputs;
     std::vector<std::size_t> faces_found;

@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/model/checksums.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 
 namespace facetween::cli {
@@ -64,6 +65,7 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
 
     TerminalProgress progress(global);
     pipeline::Resources resources(args.model_dir, options.fit);
+    detail(global, "{}", model::describe(resources.face_model().integrity));
     const pipeline::MorphResult result =
         pipeline::run_morph(resources, args.a, args.b, args.out, options, progress);
     for (const std::string& warning : result.warnings)

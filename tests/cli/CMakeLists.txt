@@ -15,3 +15,6 @@ facetween_add_test(decoder_cli_test
   LIBS nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc JPEG::JPEG GIF::GIF)
 target_include_directories(decoder_cli_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/io)
 add_dependencies(decoder_cli_test facetween_cli)
+# A corrupt model folder (checksum mismatch, impossible values, malformed SHA256SUMS): exit 5.
+facetween_add_test(model_cli_test SOURCES model_cli_test.cpp)
+add_dependencies(model_cli_test facetween_cli)
