@@ -38,11 +38,19 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
         fail(ErrorKind::usage,
              "--landmarks: {} files given for {} photos (one .pts per photo, in order)",
              args.landmarks.size(), args.images.size());
-    // Inputs and model first: a failure there leaves nothing behind.
+    // OUT claimed first (a second run into it fails at once); a failure anywhere after it
+    // leaves nothing behind.
+    const fs::path model_dir = model::find_model_dir(args.model);
+    io::OutputFolderOptions folder;
+    folder.overwrite = args.overwrite;
+    folder.keep = {args.images.begin(), args.images.end()};
+    folder.keep.insert(folder.keep.end(), args.landmarks.begin(), args.landmarks.end());
+    folder.keep.push_back(model_dir);
+    io::StagedDirectory out(args.output, folder);
     std::vector<Image> photos;
     for (const std::string& path : args.images)
         photos.push_back(load_photo(path, global));
-    const model::FaceModel face = model::load_face_model(model::find_model_dir(args.model));
+    const model::FaceModel face = model::load_face_model(model_dir);
     detail(global, "{}", model::describe(face.integrity));
 
     std::vector<fit::PhotoInput> inputs;
@@ -75,7 +83,6 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
     options.identity_prior_weight = args.identity_prior;
     const fit::JointFit result = fit::Fitter(face, options).fit(inputs);
 
-    io::StagedDirectory out(args.output, args.overwrite);
     nlohmann::json doc;
     doc["model"] = {{"dir", face.dir.string()}, {"vertices", face.model.vertex_count()}};
     doc["identity"] =
@@ -143,7 +150,9 @@ std::function<int()> setup_fit(CLI::App& app, const GlobalOptions& global) {
     app.add_flag("--no-refine", args->no_refine,
                  "keep the pure model meshes (no refinement onto the landmarks)");
     add_identity_prior_option(app, args->identity_prior);
-    app.add_flag("--force,--overwrite", args->overwrite, "replace OUT when it exists");
+    app.add_flag(
+        "--force,--overwrite", args->overwrite,
+        "replace OUT when it exists (only a folder facetween wrote, holding nothing else)");
     app.footer(
         "Exit codes: 0 ok, 2 usage, 3 bad input file or landmarks, 4 no face, 5 model data missing "
         "or corrupt, "

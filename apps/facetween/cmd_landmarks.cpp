@@ -26,6 +26,7 @@ struct LandmarksArgs {
     int face = 0;  // 1-based, 0 = the largest
     bool json = false;
     int upsample = 0;
+    bool force = false;  // replace existing .pts / overlay files
 };
 
 std::vector<Eigen::Vector2f> as_vector(const FaceLandmarks& face) {
@@ -77,12 +78,28 @@ int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
     for (std::size_t i : chosen)
         faces.push_back(found[i].landmarks);
 
-    if (!args.overlay.empty())
-        io::save_image(args.overlay, landmarks::draw_landmarks(photo, faces));
-    if (!args.output.empty()) {
-        for (std::size_t k = 0; k < faces.size(); ++k)
-            io::write_pts(numbered(args.output, k), as_vector(faces[k]));
+    // Every file refused before any is written: no run leaves half of its files.
+    std::vector<fs::path> pts_files;
+    for (std::size_t k = 0; !args.output.empty() && k < faces.size(); ++k)
+        pts_files.push_back(numbered(args.output, k));
+    io::WriteOptions write;
+    write.overwrite = args.force;
+    if (!args.force) {
+        std::vector<fs::path> targets = pts_files;
+        if (!args.overlay.empty())
+            targets.emplace_back(args.overlay);
+        for (const fs::path& target : targets) {
+            std::error_code ec;
+            if (fs::exists(fs::symlink_status(target, ec)))
+                fail(ErrorKind::output,
+                     "{} already exists; it is kept (pass --force to replace it)", target.string());
+        }
     }
+    if (!args.overlay.empty())
+        io::write_file_atomic(
+            args.overlay, io::encode_image(landmarks::draw_landmarks(photo, faces), "png"), write);
+    for (std::size_t k = 0; k < pts_files.size(); ++k)
+        io::write_text_atomic(pts_files[k], io::format_pts(as_vector(faces[k])), write);
     if (args.json) {
         nlohmann::json doc;
         doc["path"] = args.image;
@@ -126,6 +143,7 @@ std::function<int()> setup_landmarks(CLI::App& app, const GlobalOptions& global)
     app.add_flag("--all-faces", args->all_faces, "output every face found, largest first");
     app.add_option("--face", args->face, "output face N (1 = largest)")->check(CLI::PositiveNumber);
     app.add_flag("--json", args->json, "print the faces as JSON on stdout (0-based pixels)");
+    app.add_flag("--force", args->force, "replace the -o and --overlay files when they exist");
     app.add_option("--upsample", args->upsample,
                    "upsample the photo N times (x2) before detection, for small faces")
         ->check(CLI::Range(0, 3));

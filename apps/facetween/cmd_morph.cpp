@@ -7,7 +7,9 @@
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/io/files.hpp"
 #include "facetween/model/checksums.hpp"
+#include "facetween/model/face_model.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 
 namespace facetween::cli {
@@ -63,6 +65,12 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.fit.refine = !args.no_refine;
     options.validate();
 
+    // A bad OUT is refused before the models load (run_morph checks it again, and claims it).
+    io::OutputFolderOptions folder;
+    folder.overwrite = options.force;
+    folder.keep = {args.a, args.b, model::find_model_dir(args.model_dir)};
+    io::check_output_folder(args.out, folder);
+
     TerminalProgress progress(global);
     pipeline::Resources resources(args.model_dir, options.fit);
     detail(global, "{}", model::describe(resources.face_model().integrity));
@@ -112,7 +120,8 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
     add_identity_prior_option(app, args->options.fit.identity_prior_weight);
     app.add_option("--model", args->model_dir,
                    "folder with the Surrey Face Model files (default: the lookup in README)");
-    app.add_flag("--force", args->options.force, "replace OUT if it exists");
+    app.add_flag("--force", args->options.force,
+                 "replace OUT if it exists (only a folder facetween wrote, holding nothing else)");
     app.footer(
         "Writes OUT/report.json, sheet.png, morph.mp4, morph.gif, morph.glb, meshes/, "
         "landmarks_a/b.png, fit_a/b.png.\n"

@@ -36,7 +36,10 @@ FaceLandmarks largest_face(const landmarks::LandmarkDetector& detector, const Im
 
 int run_morph2d(const Morph2dArgs& args, const GlobalOptions& global) {
     // Refuse an existing OUT before the slow work.
-    io::StagedDirectory out(args.output, args.overwrite);
+    io::OutputFolderOptions folder;
+    folder.overwrite = args.overwrite;
+    folder.keep = {args.a, args.b};
+    io::StagedDirectory out(args.output, folder);
     TerminalProgress progress(global);
 
     progress.begin_stage("landmarks");
@@ -84,7 +87,9 @@ std::function<int()> setup_morph2d(CLI::App& app, const GlobalOptions& global) {
     app.add_option("--sheet-height", args->sheet_height,
                    "height of one cell of sheet.png in pixels (default 256)")
         ->check(CLI::Range(16, 2048));
-    app.add_flag("--force,--overwrite", args->overwrite, "replace OUT when it exists");
+    app.add_flag(
+        "--force,--overwrite", args->overwrite,
+        "replace OUT when it exists (only a folder facetween wrote, holding nothing else)");
     app.footer(
         "Landmarks on both photos plus the image corners and edge midpoints are "
         "Delaunay-triangulated; "

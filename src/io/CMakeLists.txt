@@ -9,3 +9,4 @@ facetween_add_module(io
   PUBLIC facetween::core opencv_core
   PRIVATE opencv_imgproc opencv_imgcodecs PkgConfig::LIBDEFLATE
           JPEG::JPEG PNG::PNG TIFF::TIFF PkgConfig::WEBP GIF::GIF)
+target_link_libraries(facetween_io PRIVATE nlohmann_json::nlohmann_json)  # the output folder marker

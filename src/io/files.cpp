@@ -1,6 +1,8 @@
 #include "facetween/io/files.hpp"
 
 #include <fcntl.h>
+#include <pwd.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -10,10 +12,13 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <system_error>
-#include <unordered_map>
+
+#include <nlohmann/json.hpp>
 
 #include "facetween/core/error.hpp"
 
@@ -54,11 +59,15 @@ struct FileDescriptor {
 struct OutputEntry {
     fs::path path;
     bool pending = true;
+    /// A folder created for the output (a missing parent of OUT): removed only while empty.
+    bool only_if_empty = false;
 };
 
 struct OutputRegistry {
     std::mutex mutex;
-    std::unordered_map<std::uint64_t, OutputEntry> entries;
+    /// By registration order: discard_output() removes the newest first (a staged folder before
+    /// the lock beside it, an inner created parent before an outer one).
+    std::map<std::uint64_t, OutputEntry> entries;
     std::uint64_t next_id = 1;
     std::atomic<int> signal{0};
 };
@@ -182,8 +191,13 @@ void discard_output(int signal) noexcept {
     std::lock_guard lock(r.mutex);
     int none = 0;
     r.signal.compare_exchange_strong(none, signal);
-    for (auto& [id, entry] : r.entries) {
+    for (auto it = r.entries.rbegin(); it != r.entries.rend(); ++it) {
+        const OutputEntry& entry = it->second;
         std::error_code ec;
+        if (entry.only_if_empty) {
+            fs::remove(entry.path, ec);  // rmdir: fails, as it should, when not empty
+            continue;
+        }
         // Renamed away first: a writer then finds its folder gone instead of filling it again.
         fs::path doomed = entry.path;
         doomed += ".discard";
@@ -314,56 +328,358 @@ void write_text_atomic(const fs::path& path, const std::string& text, const Writ
         path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), options);
 }
 
-StagedDirectory::StagedDirectory(fs::path target, bool overwrite)
-    : target_(std::move(target)), overwrite_(overwrite) {
-    if (target_.filename().empty())
-        target_ = target_.parent_path();  // "out/" -> "out"
-    // "." or ".." would replace (and with overwrite, delete) a folder the user is standing in.
-    if (target_.empty() || target_.filename().empty() || target_.filename() == "." ||
-        target_.filename() == ".." || target_ == target_.root_path())
+// --- Output folders ---------------------------------------------------------------------------
+
+namespace {
+
+/// The files of an output folder, by path relative to it ('/'-separated): the size of a regular
+/// file, nullopt for a folder.
+using Manifest = std::map<std::string, std::optional<std::uintmax_t>>;
+
+/// "out/" -> "out"; refuses a name that is no folder ("." or ".." would replace, and with
+/// overwrite delete, a folder the user is standing in).
+fs::path output_target(fs::path target) {
+    if (target.filename().empty())
+        target = target.parent_path();
+    if (target.empty() || target.filename().empty() || target.filename() == "." ||
+        target.filename() == ".." || target == target.root_path())
         fail(ErrorKind::output, "'{}' cannot be an output folder: name a new folder",
-             target_.string());
+             target.string());
+    return target;
+}
+
+/// The lock file of an output folder: `.NAME.lock` beside it.
+fs::path lock_file_of(const fs::path& target) {
+    std::string name = ".";  // appended piecewise, as in hidden_sibling()
+    name += target.filename().string();
+    name += ".lock";
+    return target.parent_path() / name;
+}
+
+[[noreturn]] void fail_busy(const fs::path& target) {
+    fail(ErrorKind::output,
+         "another facetween run is writing {} now; wait for it to finish or choose another folder",
+         target.string());
+}
+
+/// `path` absolute, with its symbolic links resolved as far as it exists.
+fs::path resolved(const fs::path& path) {
     std::error_code ec;
-    const fs::file_status status = fs::symlink_status(target_, ec);
-    if (fs::exists(status)) {
-        if (!overwrite_)
-            fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
-                 target_.string());
-        if (!fs::is_directory(fs::status(target_, ec)))
-            fail(ErrorKind::output, "{} exists and is not a folder; it is kept", target_.string());
+    const fs::path absolute = fs::absolute(path, ec);
+    if (ec)
+        return path.lexically_normal();
+    const fs::path canonical = fs::weakly_canonical(absolute, ec);
+    return ec ? absolute.lexically_normal() : canonical;
+}
+
+/// True when `inner` is `outer` or lies inside it (both resolved).
+bool is_within(const fs::path& inner, const fs::path& outer) {
+    auto o = outer.begin();
+    for (auto i = inner.begin(); o != outer.end(); ++o, ++i) {
+        if (i == inner.end() || *i != *o)
+            return o->empty() && std::next(o) == outer.end();  // "a/b/" holds "a/b"
     }
+    return true;
+}
+
+/// The home folder of the user in the password database ("" when there is none).
+std::string password_home() {
+    std::vector<char> buffer(16384);
+    passwd entry{};
+    passwd* found = nullptr;
+    if (::getpwuid_r(::getuid(), &entry, buffer.data(), buffer.size(), &found) != 0 || !found ||
+        !found->pw_dir)
+        return {};
+    return found->pw_dir;
+}
+
+/// Refuses a `target` that is, or holds, a path the job must never replace.
+void check_not_protected(const fs::path& target, const OutputFolderOptions& options) {
+    const fs::path folder = resolved(target);
+    const auto refuse_if_within = [&](const fs::path& path, const std::string& what) {
+        if (path.empty() || !is_within(resolved(path), folder))
+            return;
+        fail(ErrorKind::output,
+             "{} {} {}: facetween never replaces such a folder; choose a new folder for the output",
+             target.string(), resolved(path) == folder ? "is" : "holds", what);
+    };
+    std::error_code ec;
+    refuse_if_within(fs::current_path(ec), "the current folder");
+    if (const char* home = std::getenv("HOME"); home && *home)
+        refuse_if_within(home, fmt::format("your home folder {}", home));
+    if (const std::string home = password_home(); !home.empty())
+        refuse_if_within(home, fmt::format("your home folder {}", home));
+    for (const fs::path& path : options.keep)
+        refuse_if_within(path, fmt::format("{}, which this run reads", path.string()));
+}
+
+/// Everything under `dir` (not following links), except the marker at its top.
+Manifest list_folder(const fs::path& dir) {
+    Manifest files;
+    for (const fs::directory_entry& entry : fs::recursive_directory_iterator(dir)) {
+        const std::string name = entry.path().lexically_relative(dir).generic_string();
+        if (name == output_marker_name)
+            continue;
+        if (entry.is_directory())
+            files.emplace(name, std::nullopt);
+        else
+            files.emplace(name, entry.file_size());
+    }
+    return files;
+}
+
+/// The marker of `target`, parsed; Error(output) when it is missing or not facetween's.
+Manifest read_marker(const fs::path& target) {
+    const fs::path path = target / output_marker_name;
+    std::error_code ec;
+    if (!fs::is_regular_file(fs::symlink_status(path, ec)))
+        fail(ErrorKind::output,
+             "{} was not written by facetween (it has no {} file), so --force does not replace "
+             "it; it is kept: choose a new folder, or empty it yourself",
+             target.string(), output_marker_name);
+    Manifest files;
+    try {
+        const std::vector<std::uint8_t> bytes = read_file(path, std::uintmax_t(1) << 24);
+        const nlohmann::json doc = nlohmann::json::parse(bytes.begin(), bytes.end());
+        if (doc.at("written_by") != "facetween")
+            throw std::invalid_argument("written_by");
+        for (const auto& [name, value] : doc.at("files").items()) {
+            if (value == "folder")
+                files.emplace(name, std::nullopt);
+            else
+                files.emplace(name, value.get<std::uintmax_t>());
+        }
+    } catch (const std::exception&) {
+        fail(ErrorKind::output,
+             "{}: its {} file is not one facetween wrote, so --force does not replace it; it is "
+             "kept: choose a new folder",
+             target.string(), output_marker_name);
+    }
+    return files;
+}
+
+/// What `target` (an existing folder) holds, when it may be replaced; Error(output) saying why
+/// not otherwise.
+Manifest replaceable_contents(const fs::path& target, const OutputFolderOptions& options) {
+    std::error_code ec;
+    const fs::file_status status = fs::symlink_status(target, ec);
+    if (fs::is_symlink(status))
+        fail(ErrorKind::output,
+             "{} is a symbolic link; it is kept (facetween replaces only a folder it wrote): "
+             "choose a new folder",
+             target.string());
+    if (!fs::is_directory(status))
+        fail(ErrorKind::output, "{} exists and is not a folder; it is kept", target.string());
+    check_not_protected(target, options);
+    if (fs::is_empty(target, ec) && !ec)
+        return {};
+    const Manifest written = read_marker(target);
+    try {
+        for (const fs::directory_entry& entry : fs::recursive_directory_iterator(target)) {
+            const std::string name = entry.path().lexically_relative(target).generic_string();
+            if (name == output_marker_name)
+                continue;
+            const auto it = written.find(name);
+            if (it == written.end())
+                fail(ErrorKind::output,
+                     "{} holds {}, which facetween did not write, so --force does not replace "
+                     "it; it is kept: move that away or choose a new folder",
+                     target.string(), name);
+            const fs::file_status type = entry.symlink_status();
+            const bool same = it->second
+                                  ? fs::is_regular_file(type) && entry.file_size() == *it->second
+                                  : fs::is_directory(type);
+            if (!same)
+                fail(ErrorKind::output,
+                     "{}: {} has changed since facetween wrote it, so --force does not replace "
+                     "the folder; it is kept: move it away or choose a new folder",
+                     target.string(), name);
+        }
+    } catch (const fs::filesystem_error& e) {
+        fail(ErrorKind::output, "cannot look into {}: {}; it is kept", target.string(),
+             e.code().message());
+    }
+    return written;
+}
+
+/// Writes the marker listing everything in `dir`.
+void write_marker(const fs::path& dir) {
+    nlohmann::json files = nlohmann::json::object();
+    for (const auto& [name, size] : list_folder(dir)) {
+        if (size)
+            files[name] = *size;
+        else
+            files[name] = "folder";
+    }
+    const nlohmann::json doc = {{"written_by", "facetween"}, {"format", 1}, {"files", files}};
+    write_text_atomic(dir / output_marker_name, doc.dump(1) + "\n");
+}
+
+/// Deletes from `dir` (an earlier output, swapped out) the files its marker listed, then the
+/// folder; anything else in it (something that appeared after the check) is kept, in the
+/// folder renamed to `target.kept-XXXX`.
+void remove_replaced(const fs::path& dir, const Manifest& files, const fs::path& target) {
+    std::error_code ec;
+    for (auto it = files.rbegin(); it != files.rend(); ++it)  // a folder's files before it
+        fs::remove(dir / it->first, ec);
+    fs::remove(dir / output_marker_name, ec);
+    if (fs::remove(dir, ec) || !fs::exists(fs::symlink_status(dir, ec)))
+        return;
+    fs::path kept = target;
+    kept += ".kept-" + random_suffix();
+    fs::rename(dir, kept, ec);
+}
+
+}  // namespace
+
+namespace {
+
+/// check_output_folder() but for the lock (which the StagedDirectory asking holds itself).
+void check_target(const fs::path& target, const OutputFolderOptions& options) {
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(target, ec)))
+        return;
+    if (!options.overwrite)
+        fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
+             target.string());
+    replaceable_contents(target, options);
+}
+
+}  // namespace
+
+void check_output_folder(const fs::path& target_path, const OutputFolderOptions& options) {
+    const fs::path target = output_target(target_path);
+    // A run holding the target's lock now (see StagedDirectory): refused before any slow work.
+    const FileDescriptor lock(::open(lock_file_of(target).c_str(), O_RDONLY | O_CLOEXEC));
+    if (lock.fd >= 0 && ::flock(lock.fd, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK)
+        fail_busy(target);
+    check_target(target, options);
+}
+
+StagedDirectory::StagedDirectory(fs::path target, const OutputFolderOptions& options)
+    : target_(output_target(std::move(target))), options_(options) {
+    check_output_folder(target_, options_);
     fs::path parent = target_.parent_path();
     if (parent.empty())
         parent = ".";
-    if (!fs::is_directory(parent, ec)) {
-        fs::create_directories(parent, ec);
-        if (ec)
-            fail(ErrorKind::output, "cannot create {}: {}", parent.string(), ec.message());
-    }
-    staging_ = hidden_sibling(parent / target_.filename(), ".partial-");
     OutputRegistry& r = registry();
-    std::lock_guard lock(r.mutex);
-    // Registered and created in one step, so a discard_output() sees it or it is never made.
-    const std::uint64_t id = register_output_locked(r, staging_);
-    if (::mkdir(staging_.c_str(), 0777) != 0) {
-        const int error = errno;
-        r.entries.erase(id);
-        fail(ErrorKind::output, "cannot write into {}: {}", parent.string(), std::strerror(error));
+    try {
+        // The missing parents, outermost first, each registered as it is made.
+        std::vector<fs::path> missing;
+        std::error_code ec;
+        for (fs::path p = parent; !p.empty() && !fs::exists(fs::symlink_status(p, ec));
+             p = p.parent_path()) {
+            missing.push_back(p);
+            if (p == p.parent_path())
+                break;
+        }
+        for (auto it = missing.rbegin(); it != missing.rend(); ++it) {
+            std::lock_guard lock(r.mutex);
+            const std::uint64_t id = register_output_locked(r, *it);
+            if (::mkdir(it->c_str(), 0777) != 0) {
+                const int error = errno;
+                r.entries.erase(id);
+                fail(ErrorKind::output, "cannot create {}: {}", it->string(), std::strerror(error));
+            }
+            r.entries.at(id).pending = false;
+            r.entries.at(id).only_if_empty = true;
+            created_parents_.emplace_back(*it, id);
+        }
+        lock_target();
+        // Again, now that no other run can commit the target meanwhile.
+        check_target(target_, options_);
+        staging_ = hidden_sibling(parent / target_.filename(), ".partial-");
+        std::lock_guard lock(r.mutex);
+        // Registered and created in one step, so a discard_output() sees it or it is never made.
+        const std::uint64_t id = register_output_locked(r, staging_);
+        if (::mkdir(staging_.c_str(), 0777) != 0) {
+            const int error = errno;
+            r.entries.erase(id);
+            fail(ErrorKind::output, "cannot write into {}: {}", parent.string(),
+                 std::strerror(error));
+        }
+        registration_ = id;
+    } catch (...) {
+        release();
+        throw;
     }
-    registration_ = id;
+}
+
+void StagedDirectory::lock_target() {
+    lock_path_ = lock_file_of(target_);
+    OutputRegistry& r = registry();
+    // A lock file unlinked by the run that held it between our open and our flock is retried.
+    for (int attempt = 0; attempt < 16; ++attempt) {
+        std::unique_lock lock(r.mutex);
+        const std::uint64_t id = register_output_locked(r, lock_path_);
+        r.entries.at(id).pending = false;
+        const int fd = ::open(lock_path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+        if (fd < 0) {
+            const int error = errno;
+            r.entries.erase(id);
+            fail(ErrorKind::output, "cannot write into {}: {}", lock_path_.parent_path().string(),
+                 std::strerror(error));
+        }
+        lock.unlock();
+        if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+            const int error = errno;
+            ::close(fd);
+            unregister_output(id);
+            if (error == EWOULDBLOCK)
+                fail_busy(target_);
+            fail(ErrorKind::output, "cannot lock {}: {}", lock_path_.string(),
+                 std::strerror(error));
+        }
+        struct stat held {
+        }, named{};
+        if (::fstat(fd, &held) == 0 && ::stat(lock_path_.c_str(), &named) == 0 &&
+            held.st_dev == named.st_dev && held.st_ino == named.st_ino) {
+            lock_fd_ = fd;
+            lock_registration_ = id;
+            return;
+        }
+        ::close(fd);
+        unregister_output(id);
+    }
+    fail(ErrorKind::output, "cannot lock {}: it keeps being replaced", lock_path_.string());
+}
+
+void StagedDirectory::release() noexcept {
+    if (lock_fd_ >= 0) {
+        ::unlink(lock_path_.c_str());  // while still locked: no other run holds this file
+        ::close(lock_fd_);
+        lock_fd_ = -1;
+    }
+    unregister_output(lock_registration_);
+    lock_registration_ = 0;
+    std::error_code ec;
+    for (auto it = created_parents_.rbegin(); it != created_parents_.rend(); ++it) {
+        if (!committed_)
+            fs::remove(it->first, ec);  // rmdir: only while empty
+        unregister_output(it->second);
+    }
+    created_parents_.clear();
 }
 
 StagedDirectory::~StagedDirectory() {
-    // Not committed: the unfinished output. Committed: the earlier result, if one was swapped
-    // out into the staging path (already gone otherwise).
-    std::error_code ec;
-    fs::remove_all(staging_, ec);
+    if (!committed_) {
+        std::error_code ec;
+        fs::remove_all(staging_, ec);
+    }
     unregister_output(registration_);
+    release();
 }
 
 void StagedDirectory::commit() {
     if (committed_)
         fail(ErrorKind::internal, "{} was already committed", target_.string());
+    write_marker(staging_);
+    std::error_code ec;
+    const bool exists = fs::exists(fs::symlink_status(target_, ec));
+    if (exists && !options_.overwrite)
+        fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
+             target_.string());
+    const Manifest replaced = exists ? replaceable_contents(target_, options_) : Manifest{};
     OutputRegistry& r = registry();
     // Held until the folder is in place: an interruption comes before the commit (nothing at
     // `target`, an earlier folder untouched) or after it (the folder complete).
@@ -374,20 +690,13 @@ void StagedDirectory::commit() {
         if (auto it = r.entries.find(registration_); it != r.entries.end())
             it->second.pending = false;
     };
-    std::error_code ec;
-    const bool exists = fs::exists(fs::symlink_status(target_, ec));
-    if (exists && !overwrite_)
-        fail(ErrorKind::output, "{} already exists; choose another folder or pass --force",
-             target_.string());
     if (exists) {
-        if (!fs::is_directory(fs::status(target_, ec)))
-            fail(ErrorKind::output, "{} exists and is not a folder; it is kept", target_.string());
         // One atomic swap: readers see the old folder or the new one, never neither.
         if (::renameat2(AT_FDCWD, staging_.c_str(), AT_FDCWD, target_.c_str(), RENAME_EXCHANGE) ==
             0) {
             done();
             lock.unlock();
-            fs::remove_all(staging_, ec);  // now holds the earlier result
+            remove_replaced(staging_, replaced, target_);  // now holds the earlier result
             return;
         }
         const int error = errno;
@@ -411,10 +720,11 @@ void StagedDirectory::commit() {
             fail(ErrorKind::output, "cannot move results into {}: {}", target_.string(),
                  ec.message());
         }
+        // The old folder is no discard_output() matter any more: only its listed files go.
+        r.entries.erase(old_id);
         done();
         lock.unlock();
-        fs::remove_all(old, ec);
-        unregister_output(old_id);
+        remove_replaced(old, replaced, target_);
         return;
     }
     // rename(2) would silently replace an empty folder created meanwhile: refuse that.

@@ -319,6 +319,19 @@ const std::vector<int>& Resources::symmetry() {
 
 // --- The job --------------------------------------------------------------------------------
 
+namespace {
+
+/// Where the job may write OUT: --force as overwrite; the photos and the model folder kept.
+io::OutputFolderOptions output_folder_options(const Resources& resources, const fs::path& a,
+                                              const fs::path& b, const MorphOptions& options) {
+    io::OutputFolderOptions folder;
+    folder.overwrite = options.force;
+    folder.keep = {a, b, resources.face_model().dir};
+    return folder;
+}
+
+}  // namespace
+
 MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b,
                       const fs::path& out, const MorphOptions& options, Progress& progress) {
     options.validate();
@@ -328,7 +341,7 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     const std::array<fs::path, 2> paths{a, b};
 
     // Refuse an existing or unwritable OUT before any work.
-    io::StagedDirectory staged(out, options.force);
+    io::StagedDirectory staged(out, output_folder_options(resources, a, b, options));
     const fs::path dir = staged.path();
 
     // 1. Load and detect, the two photos in parallel.

@@ -23,6 +23,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "facetween/io/files.hpp"
 #include "test_support.hpp"
 
 extern char** environ;
@@ -195,8 +196,10 @@ void expect_complete_out(const fs::path& out) {
                           "meshes/t0.0.obj", "meshes/t1.0.obj", "viewer/scene.json"}) {
         EXPECT_TRUE(files.count(f)) << out << " lacks " << f;
     }
+    EXPECT_TRUE(files.count(io::output_marker_name)) << out << " lacks its marker";
     for (const std::string& f : files)
-        EXPECT_TRUE(f[0] != '.' && f.find("/.") == std::string::npos)
+        EXPECT_TRUE(f == io::output_marker_name ||
+                    (f[0] != '.' && f.find("/.") == std::string::npos))
             << "hidden (temporary) file " << f << " in " << out;
     std::ifstream in(out / "report.json");
     const nlohmann::json report = nlohmann::json::parse(in, nullptr, false);
@@ -318,9 +321,13 @@ TEST_F(SignalTest, TwoSignalsInARow) {
 
 TEST_F(SignalTest, AnInterruptedForcedRunKeepsTheEarlierOut) {
     const fs::path dir = dir_.path();
-    fs::create_directories(dir / "out" / "meshes");
-    test::write_bytes(dir / "out" / "report.json", "{\"earlier\": true}\n");
-    test::write_bytes(dir / "out" / "meshes" / "keep.obj", "v 0 0 0\n");
+    {  // an earlier OUT, as facetween writes it (only such a folder is replaced by --force)
+        io::StagedDirectory earlier(dir / "out", {});
+        fs::create_directories(earlier.path() / "meshes");
+        test::write_bytes(earlier.path() / "report.json", "{\"earlier\": true}\n");
+        test::write_bytes(earlier.path() / "meshes" / "keep.obj", "v 0 0 0\n");
+        earlier.commit();
+    }
     const std::set<std::string> before = listing(dir / "out");
     for (const int s : {SIGINT, SIGTERM}) {
         SCOPED_TRACE(s);

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
@@ -85,6 +86,18 @@ CliResult run_cli(const std::vector<std::string>& args) {
     if (result.err.find("Sanitizer") != std::string::npos ||
         result.err.find("runtime error:") != std::string::npos)
         std::cerr << "stderr of facetween " << (args.empty() ? "" : args[0]) << ":\n" << result.err;
+    // The contract of every failure (exit codes 1 to 127; 128 + N is a signal): one line,
+    // "facetween: error: ...", and nothing else on stderr. Verbose runs print their details.
+    const bool verbose = std::any_of(args.begin(), args.end(), [](const std::string& a) {
+        return a == "-v" || a == "--verbose";
+    });
+    if (result.exit_code > 0 && result.exit_code < 128 && !verbose) {
+        EXPECT_TRUE(result.err.rfind("facetween: error: ", 0) == 0 &&
+                    result.err.find('\n') == result.err.size() - 1)
+            << "exit code " << result.exit_code << " must come with exactly one error line on "
+            << "stderr; facetween " << (args.empty() ? "" : args[0]) << " printed:\n"
+            << result.err;
+    }
     return result;
 }
 
@@ -94,6 +107,19 @@ void expect_one_error_line(const CliResult& result, const std::string& needle) {
     EXPECT_EQ(result.err.find('\n'), result.err.size() - 1) << "more than one line: " << result.err;
     EXPECT_NE(result.err.find(needle), std::string::npos)
         << "no '" << needle << "' in: " << result.err;
+}
+
+ScopedEnv::ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (const char* old = std::getenv(name))
+        old_ = old;
+    ::setenv(name, value.c_str(), 1);
+}
+
+ScopedEnv::~ScopedEnv() {
+    if (old_)
+        ::setenv(name_, old_->c_str(), 1);
+    else
+        ::unsetenv(name_);
 }
 
 void write_bytes(const fs::path& path, const std::string& bytes) {

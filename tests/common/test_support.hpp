@@ -2,6 +2,7 @@
 // Helpers shared by the tests: where the shared test data lives, and running the CLI.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,11 +42,28 @@ struct CliResult {
 };
 
 /// Runs the facetween CLI ($FACETWEEN_CLI, set by CTest) with `args`, capturing both streams.
+/// Every run that fails (exit code 1..127) without -v/--verbose is checked to have printed
+/// exactly one line on stderr, "facetween: error: ..." (a test failure otherwise), so each
+/// error-path test holds the CLI to its one-line contract.
 CliResult run_cli(const std::vector<std::string>& args);
 
 /// Expects exactly one line on stderr, starting with "facetween: error: " and mentioning
 /// `needle` (the CLI's error convention).
 void expect_one_error_line(const CliResult& result, const std::string& needle);
+
+/// Sets an environment variable for the life of the object (children started meanwhile, such
+/// as run_cli()'s, inherit it); the earlier value, or its absence, is restored after.
+class ScopedEnv {
+public:
+    ScopedEnv(const char* name, const std::string& value);
+    ~ScopedEnv();
+    ScopedEnv(const ScopedEnv&) = delete;
+    ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+private:
+    const char* name_;
+    std::optional<std::string> old_;
+};
 
 /// Writes bytes to a file (test fixtures).
 void write_bytes(const std::filesystem::path& path, const std::string& bytes);

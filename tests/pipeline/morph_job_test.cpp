@@ -269,22 +269,34 @@ TEST(MorphJob, ExistingOutputIsKeptUnlessForced) {
     const fs::path a = pair_photo("london_025_neutral.jpg"), b = pair_photo("london_025_smile.jpg");
     FACETWEEN_REQUIRE_DATA(a);
     test::TempDir dir;
-    fs::create_directories(dir / "out");
-    test::write_bytes(dir / "out" / "keep.txt", "earlier result");
     pipeline::MorphOptions options;
     options.frames = 3;
     options.gif = options.glb = options.meshes = options.video = false;
-    try {
-        pipeline::run_morph(resources(), a, b, dir / "out", options);
-        FAIL() << "expected an output error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.kind(), ErrorKind::output);
-    }
-    EXPECT_EQ(test::read_bytes(dir / "out" / "keep.txt"), "earlier result");
+    const auto output_error = [&] {
+        try {
+            pipeline::run_morph(resources(), a, b, dir / "out", options);
+        } catch (const Error& e) {
+            return e.kind() == ErrorKind::output;
+        }
+        return false;
+    };
+    // A folder of the user's: refused, with or without force.
+    fs::create_directories(dir / "out");
+    test::write_bytes(dir / "out" / "keep.txt", "earlier result");
+    EXPECT_TRUE(output_error());
     options.force = true;
+    EXPECT_TRUE(output_error()) << "force replaces only a folder facetween wrote";
+    EXPECT_EQ(test::read_bytes(dir / "out" / "keep.txt"), "earlier result");
+    fs::remove_all(dir / "out");
+    // The job's own OUT: kept without force, replaced with it.
+    options.force = false;
     pipeline::run_morph(resources(), a, b, dir / "out", options);
-    EXPECT_FALSE(fs::exists(dir / "out" / "keep.txt"));
+    EXPECT_TRUE(output_error());
+    options.force = true;
+    const auto before = fs::last_write_time(dir / "out" / "report.json");
+    pipeline::run_morph(resources(), a, b, dir / "out", options);
     EXPECT_TRUE(fs::exists(dir / "out" / "report.json"));
+    EXPECT_GE(fs::last_write_time(dir / "out" / "report.json"), before);
 }
 
 TEST(MorphJob, UnwritableOutputIsAnOutputError) {

@@ -75,18 +75,46 @@ void write_file_atomic(const std::filesystem::path& path, std::span<const std::u
 void write_text_atomic(const std::filesystem::path& path, const std::string& text,
                        const WriteOptions& options = {});
 
+/// The file facetween writes into every output folder it commits: a list of what it wrote
+/// (`{"written_by": "facetween", "format": 1, "files": {"report.json": 1234, "meshes":
+/// "folder", ...}}`, sizes in bytes), so that a later run with overwrite can tell its own
+/// folder from anyone else's.
+inline constexpr const char* output_marker_name = ".facetween-output";
+
+/// How an output folder may be placed (see check_output_folder()).
+struct OutputFolderOptions {
+    /// Replace an existing target (the command line's --force). Only a folder that facetween
+    /// wrote (it holds output_marker_name) and that holds nothing else than what its marker
+    /// lists, unchanged, is ever replaced; an empty folder too (nothing is lost).
+    bool overwrite = false;
+    /// Paths the job reads (its input photos, the model folder): a target that is one of them
+    /// or holds one of them is refused, with or without overwrite. The current folder and the
+    /// user's home folder ($HOME and the password database's) are always protected this way.
+    std::vector<std::filesystem::path> keep;
+};
+
+/// Checks, without creating anything, that `target` may become an output folder under
+/// `options`: it names a folder ("", ".", "..", "/" do not), it is not and does not hold a
+/// protected path (OutputFolderOptions::keep, the current folder, the home folder), and it does
+/// not exist, or overwrite is asked and it is a replaceable folder (see OutputFolderOptions).
+/// Throws Error(output) whose message says why and what to do. StagedDirectory runs the same
+/// check; a program calls this to refuse a bad OUT before its slow work (loading models).
+void check_output_folder(const std::filesystem::path& target, const OutputFolderOptions& options);
+
 /// An output folder built in a temporary sibling (`.NAME.partial-XXXX` beside `target`) and
 /// renamed into place by commit(), so that a failed run never leaves a partial folder at
 /// `target` and never loses an earlier one. The destructor removes the temporary folder when
-/// commit() was not reached. The folder is registered for interruption (see interrupt_output()):
-/// the constructor and commit() throw Interrupted once it was called.
+/// commit() was not reached, and then the missing parents of `target` the constructor created.
+/// While the object lives it holds a lock on `target` (the file `.NAME.lock` beside it, locked
+/// with flock): a second StagedDirectory for the same target, in this or another process, is
+/// refused at once. The folder is registered for interruption (see interrupt_output()): the
+/// constructor and commit() throw Interrupted once it was called.
 class StagedDirectory {
 public:
-    /// Creates the temporary folder (and the missing parents of `target`). Refuses with
-    /// Error(output) when `target` exists and `overwrite` is false, when `target` exists and is
-    /// not a folder, when it names no folder ("", ".", "/"), or when the parent folder cannot be
-    /// written.
-    StagedDirectory(std::filesystem::path target, bool overwrite);
+    /// Runs check_output_folder(), creates the missing parents of `target`, takes the lock and
+    /// creates the temporary folder. Throws Error(output) when the check fails, another run
+    /// holds the lock, or the parent folder cannot be written; whatever it created is removed.
+    StagedDirectory(std::filesystem::path target, const OutputFolderOptions& options);
     ~StagedDirectory();
     StagedDirectory(const StagedDirectory&) = delete;
     StagedDirectory& operator=(const StagedDirectory&) = delete;
@@ -94,18 +122,29 @@ public:
     /// The temporary folder to write into.
     const std::filesystem::path& path() const noexcept { return staging_; }
     const std::filesystem::path& target() const noexcept { return target_; }
-    /// Moves the staged folder to `target` in one rename. With overwrite, an existing `target`
-    /// is swapped out atomically (renameat2 RENAME_EXCHANGE where the file system has it) and
-    /// then deleted; without it, a `target` that appeared meanwhile is kept and commit throws
+    /// Writes the marker (output_marker_name, listing everything in the temporary folder) and
+    /// moves the folder to `target` in one rename. With overwrite, an existing `target` is
+    /// checked again (check_output_folder()), swapped out atomically (renameat2
+    /// RENAME_EXCHANGE where the file system has it) and then its listed files are deleted;
+    /// anything that appeared in it after the check is kept, in `NAME.kept-XXXX` beside it.
+    /// Without overwrite, a `target` that appeared meanwhile is kept and commit throws
     /// Error(output). On failure the staged folder stays until the destructor.
     void commit();
 
 private:
+    void lock_target();
+    void release() noexcept;
+
     std::filesystem::path target_;
     std::filesystem::path staging_;
-    bool overwrite_ = false;
+    OutputFolderOptions options_;
     bool committed_ = false;
     std::uint64_t registration_ = 0;  ///< this folder's entry among the registered output
+    std::filesystem::path lock_path_;
+    int lock_fd_ = -1;
+    std::uint64_t lock_registration_ = 0;
+    /// Parents of `target` the constructor created, outermost first, with their registrations.
+    std::vector<std::pair<std::filesystem::path, std::uint64_t>> created_parents_;
 };
 
 }  // namespace facetween::io

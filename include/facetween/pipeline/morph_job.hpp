@@ -40,7 +40,7 @@ struct MorphOptions {
     bool gif = true;        ///< write morph.gif
     bool glb = true;        ///< write morph.glb
     bool meshes = true;     ///< write meshes/t*.obj with .mtl and textures
-    bool force = false;     ///< replace an existing OUT
+    bool force = false;     ///< replace an existing OUT (only one facetween wrote: io/files.hpp)
     IdentityMode identity = IdentityMode::shared;
     fit::FitOptions fit;
     /// How the sheet and the still views are rendered; width and height are taken from `size`.
