@@ -121,7 +121,11 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
         entry["fit"] = {{"landmark_error_px", photo.landmark_error_px},
                         {"nme", photo.nme},
                         {"nme_model", photo.nme_model},
-                        {"correspondences", photo.correspondences.landmark.size()}};
+                        {"correspondences", photo.correspondences.landmark.size()},
+                        {"projected_landmarks", nlohmann::json::array()}};
+        for (const auto& p : fit::projected_landmarks(photo))
+            entry["fit"]["projected_landmarks"].push_back(p ? nlohmann::json{p->x(), p->y()}
+                                                            : nlohmann::json(nullptr));
         doc["inputs"].push_back(entry);
         detail(global, "{}: nme {:.4f} (model only {:.4f}), yaw {:.1f} pitch {:.1f} roll {:.1f}",
                args.images[i], photo.nme, photo.nme_model, photo.pose.yaw_deg, photo.pose.pitch_deg,

@@ -78,9 +78,11 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
         pipeline::run_morph(resources, args.a, args.b, args.out, options, progress);
     for (const std::string& warning : result.warnings)
         note(global, "warning: {}", warning);
-    note(global, "wrote {} ({} files): NME {:.4f} / {:.4f}, texture coverage {:.3f}, {:.2f} s",
-         result.out.string(), result.files.size(), result.nme[0], result.nme[1], result.coverage,
-         result.timings.total / 1000.0);
+    note(global,
+         "wrote {} ({} files): NME of the model fit {:.4f} / {:.4f}, texture coverage {:.3f}, "
+         "{:.2f} s",
+         result.out.string(), result.files.size(), result.nme_model[0], result.nme_model[1],
+         result.coverage, result.timings.total / 1000.0);
     const pipeline::Timings& t = result.timings;
     detail(global,
            "timings (ms): load {:.0f}, detect {:.0f}, landmarks {:.0f}, fit {:.1f}, texture "

@@ -206,6 +206,14 @@ nlohmann::json pose_json(const fit::Pose& pose) {
     return {{"yaw", pose.yaw_deg}, {"pitch", pose.pitch_deg}, {"roll", pose.roll_deg}};
 }
 
+/// fit::projected_landmarks as JSON: [x, y] or null per landmark.
+nlohmann::json projected_landmarks_json(const fit::PhotoFit& fit) {
+    nlohmann::json points = nlohmann::json::array();
+    for (const auto& p : fit::projected_landmarks(fit))
+        points.push_back(p ? nlohmann::json{p->x(), p->y()} : nlohmann::json(nullptr));
+    return points;
+}
+
 std::vector<float> to_vector(const Eigen::VectorXf& v) {
     return {v.data(), v.data() + v.size()};
 }
@@ -401,7 +409,7 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         }
     }
     for (int i = 0; i < 2; ++i)
-        result.nme[i] = fits[i].nme;
+        result.nme[i] = fits[i].nme, result.nme_model[i] = fits[i].nme_model;
     if (options.identity == IdentityMode::shared) {
         const double worst = std::max(fits[0].nme_model, fits[1].nme_model);
         if (worst > different_people_nme) {
@@ -594,7 +602,8 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         in["fit"] = {{"landmark_error_px", fits[i].landmark_error_px},
                      {"nme", fits[i].nme},
                      {"nme_model", fits[i].nme_model},
-                     {"points", fits[i].correspondences.vertex.size()}};
+                     {"points", fits[i].correspondences.vertex.size()},
+                     {"projected_landmarks", projected_landmarks_json(fits[i])}};
         if (options.identity == IdentityMode::separate)
             in["identity"] = to_vector(identities[i]);
         report["inputs"].push_back(in);

@@ -1,6 +1,7 @@
 // Tests of `facetween fit`: outputs and fit.json on a real pair, and the exit codes of its
 // error paths (usage 2, input 3, no face 4, model 5).
 
+#include <cmath>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -36,6 +37,26 @@ TEST(FitCli, WritesMeshesOverlaysAndFitJson) {
         EXPECT_LE(input["fit"]["nme_model"].get<double>(), 0.03);
         EXPECT_LE(input["fit"]["nme"].get<double>(), 0.012);
         EXPECT_GE(input["fit"]["landmark_error_px"].get<double>(), 0.0);
+        // The model's landmarks in the photo: 68, null where the model has no vertex, and
+        // their mean distance to the detected points over the outer-eye-corner distance is the
+        // nme_model the fit reports.
+        const auto& projected = input["fit"]["projected_landmarks"];
+        const auto& detected = input["landmarks"];
+        ASSERT_EQ(projected.size(), 68u);
+        double sum = 0;
+        int count = 0;
+        for (std::size_t k = 0; k < 68; ++k) {
+            if (projected[k].is_null())
+                continue;
+            sum += std::hypot(projected[k][0].get<double>() - detected[k][0].get<double>(),
+                              projected[k][1].get<double>() - detected[k][1].get<double>());
+            ++count;
+        }
+        EXPECT_EQ(count, 66);
+        const double eyes =
+            std::hypot(detected[36][0].get<double>() - detected[45][0].get<double>(),
+                       detected[36][1].get<double>() - detected[45][1].get<double>());
+        EXPECT_NEAR(sum / count / eyes, input["fit"]["nme_model"].get<double>(), 1e-5);
     }
     EXPECT_EQ(doc["inputs"][0]["path"], (pairs / "london_005_neutral.jpg").string());
     // OBJ: 1-based faces with uvs and normals.

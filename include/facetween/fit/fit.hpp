@@ -6,6 +6,7 @@
 // onto the detected landmarks, which 6 blendshapes cannot reach.
 
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -150,5 +151,12 @@ struct ReprojectionError {
 ReprojectionError reprojection_error(const MatrixX3f& vertices, const ScaledOrthoCamera& camera,
                                      const FaceLandmarks& landmarks,
                                      const Correspondences& correspondences);
+
+/// Where the fitted model (fit.model_mesh, before the refinement, which pins the landmarks)
+/// puts each of the `landmark_count` ibug landmarks in the photo: 0-based pixels through
+/// fit.camera, nullopt for a landmark without a vertex in fit.correspondences (the SFM has
+/// none for ibug 61 and 65). The figures to score a fit against one's own annotations.
+std::vector<std::optional<Eigen::Vector2f>> projected_landmarks(const PhotoFit& fit,
+                                                                int landmark_count = 68);
 
 }  // namespace facetween::fit

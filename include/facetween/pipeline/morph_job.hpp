@@ -90,6 +90,7 @@ struct MorphResult {
     std::vector<std::string> files;     ///< files written, relative to out
     std::vector<std::string> warnings;  ///< things the user should know (also in report.json)
     double nme[2] = {0, 0};             ///< NME after refinement of A and B
+    double nme_model[2] = {0, 0};       ///< NME of the model fit alone (the informative one)
     double coverage = 0;                ///< texture coverage (both photos' mean)
     Timings timings;
 };
