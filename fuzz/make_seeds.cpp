@@ -51,7 +51,12 @@ Bytes tiny_model() {
     Archive a;
     a.raw(std::uint32_t{1});  // class version
     a.matrix(12, 1, 0.0f);    // mean
-    a.matrix(12, 2, 0.1f);    // basis
+    // basis: two orthonormal columns (the loader refuses a basis that is not): entries 0 and
+    // 13 are 1, which is (0, 0) and (1, 1) in column-major order
+    a.raw(std::int32_t{12});
+    a.raw(std::int32_t{2});
+    for (std::int32_t i = 0; i < 24; ++i)
+        a.raw(i == 0 || i == 13 ? 1.0f : 0.0f);
     a.matrix(2, 1, 1.0f);     // eigenvalues
     a.raw(std::uint64_t{2});  // triangles
     for (const std::int32_t v : {0, 1, 2, 0, 2, 3})
