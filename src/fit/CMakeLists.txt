@@ -1,4 +1,5 @@
 facetween_add_module(fit
-  SOURCES fit.cpp overlay.cpp
+  SOURCES fit.cpp prepare.cpp fit_state.cpp contour.cpp solve.cpp refine.cpp projection.cpp
+          overlay.cpp
   PUBLIC facetween::model facetween::core
   PRIVATE facetween::io opencv_imgproc)

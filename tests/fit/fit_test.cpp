@@ -618,6 +618,61 @@ void expect_error(F&& body, ErrorKind kind, const std::string& needle) {
     }
 }
 
+TEST(PerFitOptions, IdentityPriorWeightTakesEffectOnOneFitter) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    std::mt19937 rng(5);
+    const Synthetic a = make_synthetic(rng, random_identity(rng), 1.0);
+    const Fitter& f = fitter();
+    FitOptions loose = f.options(), stiff = f.options();
+    loose.identity_prior_weight = 0.1;
+    stiff.identity_prior_weight = 200.0;
+    const JointFit first = f.fit({a.input}, loose);
+    const JointFit second = f.fit({a.input}, stiff);
+    const JointFit again = f.fit({a.input}, loose);
+    // A heavier prior pulls the identity towards the mean face; the same options give the
+    // same fit again (nothing of the previous call stays in the Fitter).
+    EXPECT_LT(second.identity.norm(), 0.8f * first.identity.norm());
+    EXPECT_GT((first.identity - second.identity).norm(), 0.1f);
+    EXPECT_EQ(first.identity, again.identity);
+    // fit(photos) keeps using the constructor's options.
+    EXPECT_EQ(f.fit({a.input}).identity, f.fit({a.input}, f.options()).identity);
+}
+
+TEST(PerFitOptions, RefineCanBeTurnedOffPerFit) {
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    std::mt19937 rng(6);
+    const Synthetic a = make_synthetic(rng, random_identity(rng), 1.0);
+    const Fitter& f = fitter();
+    ASSERT_TRUE(f.options().refine);
+    FitOptions plain = f.options();
+    plain.refine = false;
+    const JointFit unrefined = f.fit({a.input}, plain);
+    const JointFit refined = f.fit({a.input});
+    EXPECT_EQ(unrefined.photos[0].mesh.vertices, unrefined.photos[0].model_mesh.vertices);
+    EXPECT_NE(refined.photos[0].mesh.vertices, refined.photos[0].model_mesh.vertices);
+    // The solve itself does not depend on the refinement.
+    EXPECT_EQ(unrefined.photos[0].model_mesh.vertices, refined.photos[0].model_mesh.vertices);
+    // A refinement the Fitter did not prepare, or other precomputed options, are refused.
+    FitOptions no_refine;
+    no_refine.refine = false;
+    const Fitter bare(sfm(), no_refine);
+    FitOptions want = no_refine;
+    want.refine = true;
+    expect_error([&] { bare.fit({a.input}, want); }, ErrorKind::usage, "refine");
+    FitOptions radius = f.options();
+    radius.refine_radius = 20;
+    expect_error([&] { f.fit({a.input}, radius); }, ErrorKind::usage, "refine_radius");
+    FitOptions spacing = f.options();
+    spacing.handle_spacing = 1;
+    expect_error([&] { f.fit({a.input}, spacing); }, ErrorKind::usage, "handle_spacing");
+    FitOptions contour = f.options();
+    contour.fit_contour = false;
+    expect_error([&] { f.fit({a.input}, contour); }, ErrorKind::usage, "fit_contour");
+    FitOptions bad = f.options();
+    bad.tolerance = -1;
+    expect_error([&] { f.fit({a.input}, bad); }, ErrorKind::usage, "tolerance");
+}
+
 TEST(BadInput, IsRejectedWithClearErrors) {
     FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
     const Fitter& f = fitter();

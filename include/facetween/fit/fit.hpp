@@ -19,6 +19,8 @@ namespace facetween::fit {
 
 /// Options of fit_photos / Fitter. Data terms are measured in model units (reprojection error
 /// divided by the camera scale), so the prior weights do not depend on the photo's size.
+/// A Fitter precomputes with fit_contour, refine, refine_radius and handle_spacing; the others
+/// can change from one Fitter::fit call to the next (see Fitter::fit(photos, options)).
 struct FitOptions {
     /// Levenberg-Marquardt steps on pose, expression and identity, at most (the contour
     /// correspondences are matched again before each step).
@@ -125,8 +127,16 @@ public:
     /// Error(input) naming the photo (1-based) and point for non-finite landmarks, landmarks on
     /// one line or one point, landmarks far outside the photo or a non-positive photo size.
     JointFit fit(const std::vector<PhotoInput>& photos) const;
+    /// The same with per-fit `options` in place of the constructor's. The options the Fitter
+    /// precomputes with must agree with the constructor's: fit_contour, refine_radius and
+    /// handle_spacing equal, refine only if the Fitter was built with refine (a fit without the
+    /// refinement is always possible); otherwise Error(usage) naming the option. Throws
+    /// Error(usage) on bad options too, and as fit(photos) on bad photos.
+    JointFit fit(const std::vector<PhotoInput>& photos, const FitOptions& options) const;
 
+    /// The options the Fitter was built with (those fit(photos) uses).
     const FitOptions& options() const noexcept;
+    /// The model the Fitter fits (the one given to the constructor).
     const model::FaceModel& model() const noexcept;
 
 private:
