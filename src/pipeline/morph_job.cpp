@@ -397,11 +397,12 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         for (int i = 0; i < 2; ++i)
             inputs[i] = {marks[i], photos[i].width, photos[i].height};
         if (options.identity == IdentityMode::shared) {
-            fit::JointFit joint = resources.fitter().fit({inputs[0], inputs[1]});
+            fit::JointFit joint = resources.fitter().fit({inputs[0], inputs[1]}, options.fit);
             identities = {joint.identity, joint.identity};
             fits = {std::move(joint.photos[0]), std::move(joint.photos[1])};
         } else {
-            auto single = for_both([&](int i) { return resources.fitter().fit({inputs[i]}); });
+            auto single =
+                for_both([&](int i) { return resources.fitter().fit({inputs[i]}, options.fit); });
             for (int i = 0; i < 2; ++i) {
                 identities[i] = single[i].identity;
                 fits[i] = std::move(single[i].photos[0]);
@@ -615,7 +616,7 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
                        {"identity_components", m.identity_count()},
                        {"expressions", m.blendshape_names},
                        {"dir", resources.face_model().dir.string()}};
-    const fit::FitOptions& fit_options = resources.fitter().options();
+    const fit::FitOptions& fit_options = options.fit;  // what the job fitted with
     report["fit"] = {{"identity_prior_weight", fit_options.identity_prior_weight},
                      {"refine", fit_options.refine}};
     report["texture"] = {{"size", options.texture_size},     {"coverage", result.coverage},

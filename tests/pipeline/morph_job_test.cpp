@@ -299,6 +299,32 @@ TEST(MorphJob, ExistingOutputIsKeptUnlessForced) {
     EXPECT_GE(fs::last_write_time(dir / "out" / "report.json"), before);
 }
 
+TEST(MorphJob, PerJobFitOptionsTakeEffect) {
+    const fs::path a = pair_photo("london_005_neutral.jpg"), b = pair_photo("london_005_smile.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    test::TempDir dir;
+    pipeline::MorphOptions options;
+    options.frames = 2;
+    options.size = 64;
+    options.texture_size = 256;
+    options.gif = options.glb = options.meshes = options.video = false;
+    std::vector<nlohmann::json> reports;
+    for (const double weight : {0.2, 50.0}) {  // two jobs, one Resources
+        options.fit.identity_prior_weight = weight;
+        const fs::path out = dir / fmt::format("out_{}", weight);
+        pipeline::run_morph(resources(), a, b, out, options);
+        reports.push_back(nlohmann::json::parse(test::read_bytes(out / "report.json")));
+        EXPECT_EQ(reports.back()["fit"]["identity_prior_weight"].get<double>(), weight);
+    }
+    const auto first = reports[0]["identity"].get<std::vector<double>>();
+    const auto second = reports[1]["identity"].get<std::vector<double>>();
+    ASSERT_EQ(first.size(), second.size());
+    double norm_first = 0, norm_second = 0;
+    for (std::size_t k = 0; k < first.size(); ++k)
+        norm_first += first[k] * first[k], norm_second += second[k] * second[k];
+    EXPECT_GT(norm_first, 4 * norm_second) << "a strong prior keeps the identity near the mean";
+}
+
 TEST(MorphJob, UnwritableOutputIsAnOutputError) {
     const fs::path a = pair_photo("london_025_neutral.jpg");
     FACETWEEN_REQUIRE_DATA(a);

@@ -42,6 +42,9 @@ struct MorphOptions {
     bool meshes = true;     ///< write meshes/t*.obj with .mtl and textures
     bool force = false;     ///< replace an existing OUT (only one facetween wrote: io/files.hpp)
     IdentityMode identity = IdentityMode::shared;
+    /// The fit's settings for this job (Fitter::fit(photos, options): the prior weights,
+    /// iterations and refine may differ from the Resources'; the options its precomputation
+    /// depends on must match them, else Error(usage) naming the field).
     fit::FitOptions fit;
     /// How the sheet and the still views are rendered; width and height are taken from `size`.
     render::RenderOptions render;
