@@ -34,10 +34,8 @@ const std::vector<fit::PhotoInput>& pair() {
         std::vector<fit::PhotoInput> out;
         for (const char* name : {"london_001_neutral.jpg", "london_001_smile.jpg"}) {
             const Image photo = io::load_image(shared / "faces" / "pairs" / name);
-            const auto faces = detector.detect(photo);
-            if (faces.empty())
-                throw Error(ErrorKind::no_face, name);
-            out.push_back({faces.front().landmarks, photo.width, photo.height});
+            out.push_back(
+                {detector.detect_largest(photo, name).landmarks, photo.width, photo.height});
         }
         return out;
     }();

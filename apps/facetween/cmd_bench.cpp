@@ -147,11 +147,8 @@ int run_bench(const BenchArgs& args, const GlobalOptions& global) {
     // Each stage again, timed, on the outputs of the one before (photo A where the job runs both
     // photos in parallel).
     const bench::Timing detect = bench::time_calls(
-        [&] {
-            if (resources->detector().detect(photos[0]).empty())
-                fail(ErrorKind::no_face, "no face found in {}", photo_paths[0].string());
-        },
-        reps, batch_seconds);
+        [&] { resources->detector().detect_largest(photos[0], photo_paths[0].string()); }, reps,
+        batch_seconds);
     const bench::Timing fit_timing = bench::time_calls(
         [&] { pair.fit = resources->fitter().fit(pair.inputs); }, reps, batch_seconds);
     const texture::UvRaster& raster = resources->uv_raster(job.texture_size);

@@ -65,17 +65,16 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
         }
         if (!detector)
             detector = std::make_unique<landmarks::LandmarkDetector>();
-        const auto found = detector->detect(photos[i]);
-        if (found.empty())
-            fail(ErrorKind::no_face, "no face found in {}", args.images[i]);
-        if (found.size() > 1)
-            note(global, "found {} faces in {}; using the largest", found.size(), args.images[i]);
+        const landmarks::LargestFace found = detector->detect_largest(photos[i], args.images[i]);
+        if (found.faces_found > 1)
+            note(global, "found {} faces in {}; using the largest", found.faces_found,
+                 args.images[i]);
         fit::PhotoInput input;
-        input.landmarks = found.front().landmarks;
+        input.landmarks = found.landmarks;
         input.image_width = photos[i].width;
         input.image_height = photos[i].height;
         inputs.push_back(input);
-        faces_found.push_back(found.size());
+        faces_found.push_back(found.faces_found);
     }
 
     fit::FitOptions options;

@@ -55,8 +55,7 @@ int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
     landmarks::DetectOptions options;
     options.upsample = args.upsample;
     const std::vector<landmarks::DetectedFace> found = detector.detect(photo, options);
-    if (found.empty())
-        fail(ErrorKind::no_face, "no face found in {}", args.image);
+    landmarks::require_face(found.size(), args.image);
 
     std::vector<std::size_t> chosen;
     if (args.all_faces) {

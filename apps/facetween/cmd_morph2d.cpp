@@ -26,12 +26,10 @@ struct Morph2dArgs {
 
 FaceLandmarks largest_face(const landmarks::LandmarkDetector& detector, const Image& photo,
                            const std::string& path, const GlobalOptions& global) {
-    const std::vector<landmarks::DetectedFace> found = detector.detect(photo);
-    if (found.empty())
-        fail(ErrorKind::no_face, "no face found in {}", path);
-    if (found.size() > 1)
-        note(global, "found {} faces in {}; using the largest", found.size(), path);
-    return found[0].landmarks;
+    const landmarks::LargestFace found = detector.detect_largest(photo, path);
+    if (found.faces_found > 1)
+        note(global, "found {} faces in {}; using the largest", found.faces_found, path);
+    return found.landmarks;
 }
 
 int run_morph2d(const Morph2dArgs& args, const GlobalOptions& global) {

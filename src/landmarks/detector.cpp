@@ -121,6 +121,18 @@ std::vector<DetectedFace> LandmarkDetector::detect(const Image& image,
     return faces;
 }
 
+void require_face(std::size_t faces_found, const std::string& name) {
+    if (faces_found == 0)
+        fail(ErrorKind::no_face, "no face found in {}", name);
+}
+
+LargestFace LandmarkDetector::detect_largest(const Image& image, const std::string& name,
+                                             const DetectOptions& options) const {
+    const std::vector<std::pair<Rect, double>> boxes = detect_boxes(image, options);
+    require_face(boxes.size(), name);
+    return {place_landmarks(image, boxes.front().first), boxes.size()};
+}
+
 std::vector<std::pair<Rect, double>> LandmarkDetector::detect_boxes(
     const Image& image, const DetectOptions& options) const {
     if (image.empty() || image.channels != 3)

@@ -91,10 +91,7 @@ PreparedPair prepare_pair(Resources& resources, const std::array<Image, 2>& phot
                           const std::array<std::string, 2>& names, int texture_size) {
     PreparedPair pair;
     for (int i = 0; i < 2; ++i) {
-        const auto faces = resources.detector().detect(photos[i]);
-        if (faces.empty())
-            fail(ErrorKind::no_face, "no face found in {}", names[i]);
-        pair.landmarks[i] = faces.front().landmarks;
+        pair.landmarks[i] = resources.detector().detect_largest(photos[i], names[i]).landmarks;
         pair.inputs.push_back({pair.landmarks[i], photos[i].width, photos[i].height});
     }
     pair.fit = resources.fitter().fit(pair.inputs);

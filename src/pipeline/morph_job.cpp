@@ -372,8 +372,7 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         boxes = for_both([&](int i) { return resources.detector().detect_boxes(photos[i]); });
     }
     for (int i = 0; i < 2; ++i) {
-        if (boxes[i].empty())
-            fail(ErrorKind::no_face, "no face found in {}", paths[i].string());
+        landmarks::require_face(boxes[i].size(), paths[i].string());
         if (boxes[i].size() > 1)
             result.warnings.push_back(fmt::format("{} faces found in {}; the largest is used",
                                                   boxes[i].size(), paths[i].string()));

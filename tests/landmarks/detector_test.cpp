@@ -138,7 +138,15 @@ TEST(Landmarks, NoFaceInLandscapeOrBlankImage) {
     const fs::path dir = test::faces_dir() / "bad";
     FACETWEEN_REQUIRE_DATA(dir);
     for (const char* name : {"nofaces_stim_mountains_640.jpg", "nofaces_faceapi_white.png"}) {
-        EXPECT_TRUE(detector().detect(io::load_image(dir / name)).empty()) << name;
+        const Image image = io::load_image(dir / name);
+        EXPECT_TRUE(detector().detect(image).empty()) << name;
+        try {
+            detector().detect_largest(image, name);
+            ADD_FAILURE() << name << ": detect_largest found a face";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.kind(), ErrorKind::no_face);
+            EXPECT_EQ(std::string(e.what()), std::string("no face found in ") + name);
+        }
     }
 }
 
@@ -148,6 +156,14 @@ TEST(Landmarks, SeveralFacesComeLargestFirst) {
     const auto faces = detector().detect(io::load_image(path));
     ASSERT_EQ(faces.size(), 2u);
     EXPECT_GE(faces[0].landmarks.box.area(), faces[1].landmarks.box.area());
+    // The largest alone: the same box and points as detect()'s first, and the count.
+    const landmarks::LargestFace largest =
+        detector().detect_largest(io::load_image(path), path.string());
+    EXPECT_EQ(largest.faces_found, 2u);
+    EXPECT_EQ(largest.landmarks.box.left, faces[0].landmarks.box.left);
+    EXPECT_EQ(largest.landmarks.box.width, faces[0].landmarks.box.width);
+    for (int k = 0; k < 68; ++k)
+        EXPECT_EQ(largest.landmarks.points[k], faces[0].landmarks.points[k]) << k;
 }
 
 TEST(Landmarks, DownscaledDetectionKeepsFullResolutionPoints) {

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -39,6 +40,16 @@ struct DetectedFace {
     double score = 0.0;
 };
 
+/// The face a single-face job uses (the largest) and how many faces the photo shows.
+struct LargestFace {
+    FaceLandmarks landmarks;
+    std::size_t faces_found = 0;
+};
+
+/// Throws Error(no_face) "no face found in NAME" when `faces_found` is 0: the one place where an
+/// empty detection becomes the documented error (exit 4).
+void require_face(std::size_t faces_found, const std::string& name);
+
 /// Detects faces and places their landmarks. Loading the 99 MB predictor takes about a second:
 /// construct one LandmarkDetector per process and reuse it. detect() is safe to call from several
 /// threads at once.
@@ -55,6 +66,12 @@ public:
     /// All faces in `image` (8-bit RGB), largest box first, with their 68 points. Empty when
     /// there is none. Same as detect_boxes() followed by place_landmarks() for each box.
     std::vector<DetectedFace> detect(const Image& image, const DetectOptions& options = {}) const;
+
+    /// The largest face with its 68 points (placed for that face only), and the number of faces
+    /// found; Error(no_face) naming `name` (the photo's path, for the message) when there is
+    /// none.
+    LargestFace detect_largest(const Image& image, const std::string& name,
+                               const DetectOptions& options = {}) const;
 
     /// Face boxes only (full-resolution pixels) with their detector scores, largest first.
     std::vector<std::pair<Rect, double>> detect_boxes(const Image& image,
