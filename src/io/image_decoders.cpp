@@ -759,7 +759,7 @@ void tiff_rows_to_rgb(const std::uint32_t* raster, std::size_t count, std::uint8
 
 }  // namespace
 
-DecodedImage decode_tiff(Bytes bytes, const std::string& name) {
+DecodedImage decode_tiff(Bytes bytes, const std::string& name, std::int64_t max_pixels) {
     TiffState state;
     state.bytes = bytes;
     const auto failed = [&](const char* what) -> std::string {
@@ -790,6 +790,11 @@ DecodedImage decode_tiff(Bytes bytes, const std::string& name) {
     reader.req_orientation = reader.orientation;  // as stored: decode_image applies orientation
 
     const std::uint32_t width = reader.width, height = reader.height;
+    // The image libtiff decodes may be another than the one the header check read: its size is
+    // checked again before anything is allocated.
+    if (width == 0 || height == 0 || std::int64_t(width) * std::int64_t(height) > max_pixels)
+        fail(ErrorKind::input, "{}: the TIFF image is {} x {} pixels, more than the {} allowed",
+             name, width, height, max_pixels);
     std::uint32_t band = 0;
     if (TIFFIsTiled(file.get()))
         TIFFGetField(file.get(), TIFFTAG_TILELENGTH, &band);

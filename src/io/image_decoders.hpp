@@ -91,6 +91,7 @@ DecodedImage decode_webp(Bytes bytes, const std::string& name);
 
 /// The first directory of a TIFF through libtiff's RGBA interface (any photometric libtiff
 /// converts, 1..16-bit samples), in bands of strips or tiles, as stored (no orientation applied).
-DecodedImage decode_tiff(Bytes bytes, const std::string& name);
+/// Error(input) when the image libtiff decodes has more than `max_pixels` pixels.
+DecodedImage decode_tiff(Bytes bytes, const std::string& name, std::int64_t max_pixels);
 
 }  // namespace facetween::io::detail

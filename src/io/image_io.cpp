@@ -426,7 +426,7 @@ DecodedImage decode_pixels(Bytes bytes, const std::string& name, const ImageInfo
         case ImageFormat::webp:
             return detail::decode_webp(bytes, name);
         case ImageFormat::tiff:
-            return detail::decode_tiff(bytes, name);
+            return detail::decode_tiff(bytes, name, options.max_pixels);
         case ImageFormat::bmp:
             return {decode_bmp(bytes, name), {}};
         case ImageFormat::unknown:
