@@ -303,11 +303,10 @@ TEST(MorphJob, PerJobFitOptionsTakeEffect) {
     const fs::path a = pair_photo("london_005_neutral.jpg"), b = pair_photo("london_005_smile.jpg");
     FACETWEEN_REQUIRE_DATA(a);
     test::TempDir dir;
-    pipeline::MorphOptions options;
-    options.frames = 2;
+    pipeline::MorphOptions options = short_job();
     options.size = 64;
     options.texture_size = 256;
-    options.gif = options.glb = options.meshes = options.video = false;
+    options.video = false;
     std::vector<nlohmann::json> reports;
     for (const double weight : {0.2, 50.0}) {  // two jobs, one Resources
         options.fit.identity_prior_weight = weight;
