@@ -57,6 +57,7 @@ find_package(GIF REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(src)
+add_subdirectory(bench/harness)
 add_subdirectory(apps/facetween)
 if(FACETWEEN_BUILD_VIEWER AND EXISTS "${PROJECT_SOURCE_DIR}/viewer/CMakeLists.txt")
   add_subdirectory(viewer)

@@ -12,7 +12,7 @@
 
 #include <filesystem>
 
-#include "facetween/pipeline/bench.hpp"
+#include "bench_harness.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 
 namespace {
@@ -31,7 +31,7 @@ void run_job(benchmark::State& state, const pipeline::MorphOptions& options) {
     const fs::path out =
         fs::temp_directory_path() / ("facetween_job_bench_" + std::to_string(getpid()));
     pipeline::Timings sum;
-    const double cpu_start = pipeline::bench::process_cpu_seconds();
+    const double cpu_start = facetween::bench::process_cpu_seconds();
     for (auto _ : state) {
         const pipeline::MorphResult result =
             pipeline::run_morph(resources(), dir / "london_001_neutral.jpg",
@@ -43,7 +43,7 @@ void run_job(benchmark::State& state, const pipeline::MorphOptions& options) {
     }
     const double n = double(state.iterations());
     state.counters["process_cpu_ms"] =
-        1e3 * (pipeline::bench::process_cpu_seconds() - cpu_start) / n;
+        1e3 * (facetween::bench::process_cpu_seconds() - cpu_start) / n;
     fs::remove_all(out);
     for (const auto& [name, value] : {std::pair{"load_ms", sum.load},
                                       {"detect_ms", sum.detect},

@@ -8,7 +8,7 @@
 // Inputs: the London pair 001 through the job's stages (detection, joint fit, textures) with the
 // model of ../shared/models/sfm (FACETWEEN_SHARED_DIR); the finer models are its
 // sfm_shape_<N>.bin where present, else model::subdivide of the 3448-vertex model (the same
-// code as `facetween bench`: pipeline/bench.hpp).
+// code as `facetween bench`: bench/harness).
 // Counters: ratio_to_memcpy = CPU time per frame / CPU time of a memcpy moving the same bytes
 // (reads + writes); ratio_to_output_copy = the same against a memcpy of the output only (the
 // in-between vertices: a stricter bound that ignores the second input).
@@ -20,20 +20,19 @@
 #include <memory>
 #include <vector>
 
-#include "facetween/io/image_io.hpp"
-#include "facetween/pipeline/bench.hpp"
+#include "bench_harness.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 
 namespace {
 namespace fs = std::filesystem;
 using namespace facetween;
-namespace fb = pipeline::bench;
+namespace fb = facetween::bench;
 
 const fs::path shared = FACETWEEN_SHARED_DIR;
 
 struct Setup {
     std::unique_ptr<pipeline::Resources> resources;
-    fb::PreparedPair pair;
+    pipeline::PairResult pair;
     std::map<Eigen::Index, std::unique_ptr<fb::FrameWorkload>> workloads;  ///< by vertices, size
 };
 
@@ -42,11 +41,8 @@ Setup& setup() {
         Setup s;
         s.resources = std::make_unique<pipeline::Resources>(shared / "models" / "sfm");
         const fs::path dir = shared / "faces" / "pairs";
-        const std::array<std::string, 2> names{(dir / "london_001_neutral.jpg").string(),
-                                               (dir / "london_001_smile.jpg").string()};
-        const std::array<Image, 2> photos{io::load_image(names[0]), io::load_image(names[1])};
-        s.pair =
-            fb::prepare_pair(*s.resources, photos, names, pipeline::MorphOptions{}.texture_size);
+        s.pair = pipeline::prepare(*s.resources,
+                                   {dir / "london_001_neutral.jpg", dir / "london_001_smile.jpg"});
         return s;
     }();
     return s;
@@ -61,13 +57,12 @@ fb::FrameWorkload& workload(Eigen::Index vertices, int size = pipeline::MorphOpt
     if (it == s.workloads.end()) {
         const fb::ModelAtResolution model =
             fb::model_at_resolution(s.resources->face_model(), vertices);
-        const pipeline::MorphOptions job;
-        render::RenderOptions options = job.render;
-        options.width = options.height = size;
-        options.samples = job.animation_samples;
+        pipeline::MorphOptions job;
+        job.size = size;
         it = s.workloads
                  .emplace(key, std::make_unique<fb::FrameWorkload>(
-                                   fb::frame_inputs(s.pair, model.model), options))
+                                   fb::scene_at_resolution(s.pair, model.model),
+                                   fb::frame_render_options(job)))
                  .first;
     }
     return *it->second;

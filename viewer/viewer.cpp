@@ -17,13 +17,11 @@
 #include <imgui.h>
 #include <imgui_impl_glfw.h>
 #include <imgui_impl_opengl3.h>
-#include <opencv2/imgproc.hpp>
 
 #include "facetween/animate/mesh_morph.hpp"
 #include "facetween/core/error.hpp"
-#include "facetween/io/cv_image.hpp"
 #include "facetween/io/image_io.hpp"
-#include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/render/face_drawer.hpp"
 
 namespace facetween::viewer {
@@ -205,13 +203,6 @@ double ms_since(Clock::time_point start) {
     return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-/// The texture downscaled to size x size (area averaging), for the playback texture morph.
-Image downscaled(const Image& texture, int size) {
-    cv::Mat small;
-    cv::resize(io::mat_view(texture), small, cv::Size(size, size), 0, 0, cv::INTER_AREA);
-    return io::image_from_mat(small);
-}
-
 }  // namespace
 
 void ViewerOptions::validate() const {
@@ -234,148 +225,247 @@ void ViewerOptions::validate() const {
     r.validate();
 }
 
-ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& options) {
-    options.validate();
-    const char* display = std::getenv("DISPLAY");
-    if (!display || !*display)
-        fail_no_display("DISPLAY is not set");
-    // Everything that can refuse the scene comes before the window opens.
-    const morph::TextureMorph texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
-                                            scene.uv_landmarks_b);
-    const animate::MeshMorph mesh_morph(scene.a, scene.b, scene.triangles);
+namespace {
 
-    const bool screenshot_mode = !options.screenshot.empty();
-    GlfwSession glfw;
-    Window window(options.width, options.height, !screenshot_mode);
-
-    render::FaceDrawer drawer;
-    // The mouth cap closes the slit between the lips, as in `morph`'s frames.
-    MatrixX3i drawn(scene.triangles.rows() + scene.mouth_cap.rows(), 3);
-    drawn << scene.triangles, scene.mouth_cap;
-    drawer.set_topology(drawn, scene.uvs);
-    // Still frames get the renderer's multisampling, frames while playing playback_samples (as
-    // `morph` renders its animation frames: multisampling costs several times a frame on
-    // llvmpipe).
-    SceneTarget still_target(options.shading.samples), playback_target(options.playback_samples);
-    const Image untextured(1, 1, 3, 200);
-
-    MatrixX3f vertices(mesh_morph.vertex_count(), 3), normals(mesh_morph.vertex_count(), 3);
-    Image texture(scene.texture_a.width, scene.texture_a.height, 3);
-    render::RenderOptions shading = options.shading;
-    Camera camera{options.view, 1.0f, Eigen::Vector2f::Zero()};
-    float t = options.t;
-    bool textured = options.textured, wireframe = options.wireframe, landmarks = options.landmarks;
-    float light_azimuth = 0, light_elevation = 0;
-    int easing = int(options.easing);
-
-    // One frame of the face at t, into the window's back buffer; returns the interpolation ms.
-    // While playing, the texture morph runs at playback_texture_size (when smaller): a frame
-    // that passes by in 1/30 s does not need the full texture, and the morph's cost goes with
-    // the texel count.
-    const int full_size = scene.texture_a.width;
-    std::unique_ptr<morph::TextureMorph> playback_morph;
-    Image playback_texture;
-    if (options.playback_texture_size > 0 && options.playback_texture_size < full_size &&
-        scene.texture_a.height == full_size) {
-        const int size = options.playback_texture_size;
-        playback_morph = std::make_unique<morph::TextureMorph>(
-            downscaled(scene.texture_a, size), downscaled(scene.texture_b, size),
-            scene.uv_landmarks_a, scene.uv_landmarks_b);
-        playback_texture = Image(size, size, 3);
+/// The face as the viewer shows it: the engine's frame at t seen through the user's camera,
+/// textured or grey, with or without the landmarks, drawn into the window's back buffer.
+class FaceView {
+public:
+    FaceView(const pipeline::FrameEngine& engine, const ViewerOptions& options)
+        : t(options.t),
+          textured(options.textured),
+          wireframe(options.wireframe),
+          landmarks(options.landmarks),
+          camera{options.view, 1.0f, Eigen::Vector2f::Zero()},
+          shading(options.shading),
+          engine_(engine),
+          // Still frames get the renderer's multisampling, frames while playing
+          // playback_samples (as `morph` renders its animation frames: multisampling costs
+          // several times a frame on llvmpipe).
+          still_target_(options.shading.samples),
+          playback_target_(options.playback_samples) {
+        // The mouth cap closes the slit between the lips, as in `morph`'s frames.
+        drawer_.set_topology(engine.drawn_triangles(), engine.scene().uvs);
     }
-    bool playing = false;
-    float mesh_t = -1, texture_t = -1;
-    bool texture_dirty = true, texture_was_playback = false;
-    // One frame of the face at t, into the window's back buffer; returns the interpolation ms
-    // (0 when nothing had to be interpolated).
-    const auto draw_face = [&](int width, int height) {
+
+    /// One frame at t; returns the interpolation ms (0 when nothing had to be interpolated).
+    /// While playing, the texture morph runs at the engine's playback size: a frame that passes
+    /// by in 1/30 s does not need the full texture, and the morph's cost goes with the texels.
+    double draw(int width, int height) {
         const Clock::time_point start = Clock::now();
-        bool changed = false;
-        if (t != mesh_t) {
-            mesh_morph.evaluate(t, vertices, normals);
-            mesh_t = t;
-            changed = true;
-        }
-        const bool use_playback = playing && playback_morph;
-        if (!textured) {
-            if (texture_dirty)
-                drawer.set_texture(untextured, false);
-            texture_t = -1;
-        } else if (texture_dirty || t != texture_t || use_playback != texture_was_playback) {
-            const morph::TextureMorph& morph = use_playback ? *playback_morph : texture_morph;
-            Image& target_texture = use_playback ? playback_texture : texture;
-            morph.frame(t, target_texture);
-            if (landmarks)
-                paint_landmarks(scene.uv_landmarks_a, scene.uv_landmarks_b, t, target_texture);
-            drawer.set_texture(target_texture, shading.mipmaps);
-            texture_t = t;
-            texture_was_playback = use_playback;
-            changed = true;
-        }
-        texture_dirty = false;
+        const bool changed = update_mesh() | update_texture();
         const double interpolation_ms = changed ? ms_since(start) : 0.0;
 
-        render::Framing framing = scene.framing;
-        const Eigen::Matrix4f depth = render::clip_from_view(framing, width, height);
-        framing.radius /= camera.zoom;
-        Eigen::Matrix4f clip = render::clip_from_view(framing, width, height);
-        clip.row(2) = depth.row(2);  // zoom in x and y only: the depth range stays the face's
-        Eigen::Matrix4f view = render::view_from_model(camera.view, scene.framing);
+        const render::Framing& framing = engine_.framing();
+        render::Framing zoomed = framing;
+        zoomed.radius /= camera.zoom;
+        Eigen::Matrix4f clip = render::clip_from_view(zoomed, width, height);
+        // Zoom in x and y only: the depth range stays the face's.
+        clip.row(2) = render::clip_from_view(framing, width, height).row(2);
         Eigen::Matrix4f pan = Eigen::Matrix4f::Identity();
         pan(0, 3) = camera.pan.x();
         pan(1, 3) = camera.pan.y();
-        view = pan * view;
+        const Eigen::Matrix4f view = pan * render::view_from_model(camera.view, framing);
 
-        SceneTarget& target = playing ? playback_target : still_target;
+        SceneTarget& target = playing ? playback_target_ : still_target_;
         target.bind(width, height);
         const auto& bg = shading.background;
         glClearColor(bg[0], bg[1], bg[2], 1.0f);
         glClearDepth(1.0);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         glPolygonMode(GL_FRONT_AND_BACK, wireframe ? GL_LINE : GL_FILL);
-        drawer.draw(vertices, normals, view, clip, shading, false);
+        drawer_.draw(frame_.vertices, frame_.normals, view, clip, shading, false);
         glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
         target.resolve();
         return interpolation_ms;
-    };
-
-    ViewerStats stats;
-    if (screenshot_mode) {
-        int width = 0, height = 0;
-        glfwGetFramebufferSize(window.handle, &width, &height);
-        stats.interpolation_ms = draw_face(width, height);
-        glFinish();
-        io::save_image(options.screenshot, read_back_buffer(width, height));
-        glfwSwapBuffers(window.handle);
-        stats.frames = 1;
-        return stats;
     }
 
-    IMGUI_CHECKVERSION();
-    ImGui::CreateContext();
-    ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini in the user's folder
-    ImGui::StyleColorsDark();
-    ImGui_ImplGlfw_InitForOpenGL(window.handle, true);
-    ImGui_ImplOpenGL3_Init("#version 330 core");
-    struct ImGuiSession {
-        ~ImGuiSession() {
-            ImGui_ImplOpenGL3_Shutdown();
-            ImGui_ImplGlfw_Shutdown();
-            ImGui::DestroyContext();
-        }
-    } imgui_session;
+    /// The framing's radius (model units), for panning.
+    float radius() const noexcept { return engine_.framing().radius; }
 
+    float t;
+    bool textured, wireframe, landmarks;
+    bool playing = false;
+    bool texture_dirty = true;  ///< redo the texture (a checkbox changed)
+    Camera camera;
+    render::RenderOptions shading;
+
+private:
+    bool update_mesh() {
+        if (t == mesh_t_)
+            return false;
+        engine_.mesh(t, frame_.vertices, frame_.normals);
+        mesh_t_ = t;
+        return true;
+    }
+
+    bool update_texture() {
+        const bool dirty = texture_dirty;
+        texture_dirty = false;
+        const bool use_playback =
+            playing && engine_.texture_size(pipeline::TextureDetail::playback) !=
+                           engine_.texture_size(pipeline::TextureDetail::full);
+        if (!textured) {
+            if (dirty)
+                drawer_.set_texture(untextured_, false);
+            texture_t_ = -1;
+            return false;
+        }
+        if (!dirty && t == texture_t_ && use_playback == texture_was_playback_)
+            return false;
+        Image& texture = use_playback ? playback_texture_ : frame_.texture;
+        engine_.texture(
+            t, texture,
+            use_playback ? pipeline::TextureDetail::playback : pipeline::TextureDetail::full);
+        if (landmarks)
+            paint_landmarks(engine_.scene().uv_landmarks_a, engine_.scene().uv_landmarks_b, t,
+                            texture);
+        drawer_.set_texture(texture, shading.mipmaps);
+        texture_t_ = t;
+        texture_was_playback_ = use_playback;
+        return true;
+    }
+
+    const pipeline::FrameEngine& engine_;
+    render::FaceDrawer drawer_;
+    SceneTarget still_target_, playback_target_;
+    const Image untextured_{1, 1, 3, 200};
+    pipeline::Frame frame_;
+    Image playback_texture_;
+    float mesh_t_ = -1, texture_t_ = -1;
+    bool texture_was_playback_ = false;
+};
+
+/// The keys and mouse of one frame: S (screenshot, returned), space, Esc, orbit, pan, zoom.
+class InputHandler {
+public:
+    bool handle(GLFWwindow* window, FaceView& face, Playback& playback) {
+        const ImGuiIO& io = ImGui::GetIO();
+        const bool s_down = glfwGetKey(window, GLFW_KEY_S) == GLFW_PRESS;
+        const bool space_down = glfwGetKey(window, GLFW_KEY_SPACE) == GLFW_PRESS;
+        bool save_requested = false;
+        if (!io.WantCaptureKeyboard) {
+            save_requested = s_down && !s_was_down_;
+            if (space_down && !space_was_down_)
+                playback.playing = !playback.playing;
+            if (glfwGetKey(window, GLFW_KEY_ESCAPE) == GLFW_PRESS)
+                glfwSetWindowShouldClose(window, GLFW_TRUE);
+        }
+        s_was_down_ = s_down;
+        space_was_down_ = space_down;
+        if (io.WantCaptureMouse)
+            return save_requested;
+        Camera& camera = face.camera;
+        if (io.MouseDown[0]) {  // orbit
+            camera.view.yaw_deg =
+                std::clamp(camera.view.yaw_deg - io.MouseDelta.x * 0.4, -180.0, 180.0);
+            camera.view.pitch_deg =
+                std::clamp(camera.view.pitch_deg + io.MouseDelta.y * 0.4, -89.0, 89.0);
+        }
+        if (io.MouseDown[1] || io.MouseDown[2]) {  // pan, in model units per pixel
+            int w = 0, h = 0;
+            glfwGetFramebufferSize(window, &w, &h);
+            const float per_pixel =
+                2.0f * radius_ / camera.zoom / float(std::max(1, std::min(w, h)));
+            camera.pan += per_pixel * Eigen::Vector2f(io.MouseDelta.x, -io.MouseDelta.y);
+        }
+        if (io.MouseWheel != 0)
+            camera.zoom = std::clamp(camera.zoom * std::pow(1.1f, io.MouseWheel), 0.2f, 20.0f);
+        return save_requested;
+    }
+    explicit InputHandler(float radius) : radius_(radius) {}
+
+private:
+    float radius_;
+    bool s_was_down_ = false, space_was_down_ = false;
+};
+
+/// The controls panel.
+struct Controls {
+    int easing = 0;
+    float light_azimuth = 0, light_elevation = 0;
+
+    void draw(FaceView& face, Playback& playback, double frame_ms, double interpolation_ms,
+              const std::string& status) {
+        ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
+        ImGui::Begin("facetween", nullptr, ImGuiWindowFlags_AlwaysAutoResize);
+        ImGui::Text("%.1f fps (%.1f ms), interpolation %.1f ms", 1000.0 / std::max(frame_ms, 1e-3),
+                    frame_ms, interpolation_ms);
+        if (ImGui::SliderFloat("t", &face.t, 0.0f, 1.0f, "%.3f"))
+            playback.position = face.t;
+        if (ImGui::Button(playback.playing ? "pause" : "play")) {
+            playback.playing = !playback.playing;
+            if (playback.playing && !playback.loop && playback.position >= 1.0)
+                playback.position = 0;
+        }
+        ImGui::SameLine();
+        ImGui::Checkbox("loop", &playback.loop);
+        ImGui::SliderFloat("speed", &playback.speed, 0.1f, 4.0f, "%.2fx");
+        ImGui::Combo("easing", &easing, "linear\0smoothstep\0ease-in-out\0");
+        if (ImGui::Button("front"))
+            face.camera = Camera{render::front_view, 1.0f, Eigen::Vector2f::Zero()};
+        ImGui::SameLine();
+        if (ImGui::Button("side"))
+            face.camera = Camera{render::side_view, 1.0f, Eigen::Vector2f::Zero()};
+        ImGui::SameLine();
+        ImGui::Text("drag: orbit, right drag: pan, wheel: zoom");
+        ImGui::Checkbox("wireframe", &face.wireframe);
+        ImGui::SameLine();
+        face.texture_dirty |= ImGui::Checkbox("landmarks", &face.landmarks);
+        ImGui::SameLine();
+        face.texture_dirty |= ImGui::Checkbox("texture", &face.textured);
+        bool light_changed =
+            ImGui::SliderFloat("light azimuth", &light_azimuth, -90, 90, "%.0f deg");
+        light_changed |=
+            ImGui::SliderFloat("light elevation", &light_elevation, -90, 90, "%.0f deg");
+        if (light_changed) {
+            const float az = light_azimuth * float(std::numbers::pi / 180),
+                        el = light_elevation * float(std::numbers::pi / 180);
+            face.shading.light_direction = {std::sin(az) * std::cos(el), std::sin(el),
+                                            std::cos(az) * std::cos(el)};
+        }
+        ImGui::Text("S: screenshot, space: play / pause, Esc: quit");
+        if (!status.empty())
+            ImGui::TextUnformatted(status.c_str());
+        ImGui::End();
+    }
+};
+
+/// Dear ImGui over the window, for the session's lifetime.
+struct ImGuiSession {
+    explicit ImGuiSession(GLFWwindow* window) {
+        IMGUI_CHECKVERSION();
+        ImGui::CreateContext();
+        ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini in the user's folder
+        ImGui::StyleColorsDark();
+        ImGui_ImplGlfw_InitForOpenGL(window, true);
+        ImGui_ImplOpenGL3_Init("#version 330 core");
+    }
+    ~ImGuiSession() {
+        ImGui_ImplOpenGL3_Shutdown();
+        ImGui_ImplGlfw_Shutdown();
+        ImGui::DestroyContext();
+    }
+    ImGuiSession(const ImGuiSession&) = delete;
+    ImGuiSession& operator=(const ImGuiSession&) = delete;
+};
+
+/// The interactive session: until the window closes or the benchmark time is over.
+ViewerStats run_session(const Window& window, FaceView& face, const ViewerOptions& options) {
+    const ImGuiSession imgui(window.handle);
     Playback playback;
     playback.playing = options.play || options.benchmark_seconds > 0;
     playback.loop = options.loop || options.benchmark_seconds > 0;
-    playback.position = t;
+    playback.position = face.t;
+    InputHandler input(face.radius());
+    Controls controls;
+    controls.easing = int(options.easing);
     const Clock::time_point session_start = Clock::now();
     Clock::time_point last = session_start;
     double interpolation_total = 0, frame_ms = 0, interpolation_ms = 0;
     int interpolated_frames = 0, shots = 0;
-    bool s_was_down = false, space_was_down = false;
     std::string status;
-
+    ViewerStats stats;
     while (!glfwWindowShouldClose(window.handle)) {
         glfwPollEvents();
         const Clock::time_point now = Clock::now();
@@ -385,49 +475,17 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
         if (options.benchmark_seconds > 0 &&
             std::chrono::duration<double>(now - session_start).count() >= options.benchmark_seconds)
             break;
-
-        const ImGuiIO& io = ImGui::GetIO();
-        const bool s_down = glfwGetKey(window.handle, GLFW_KEY_S) == GLFW_PRESS;
-        const bool space_down = glfwGetKey(window.handle, GLFW_KEY_SPACE) == GLFW_PRESS;
-        bool save_requested = false;
-        if (!io.WantCaptureKeyboard) {
-            save_requested = s_down && !s_was_down;
-            if (space_down && !space_was_down)
-                playback.playing = !playback.playing;
-            if (glfwGetKey(window.handle, GLFW_KEY_ESCAPE) == GLFW_PRESS)
-                glfwSetWindowShouldClose(window.handle, GLFW_TRUE);
-        }
-        s_was_down = s_down;
-        space_was_down = space_down;
-        if (!io.WantCaptureMouse) {
-            if (io.MouseDown[0]) {  // orbit
-                camera.view.yaw_deg =
-                    std::clamp(camera.view.yaw_deg - io.MouseDelta.x * 0.4, -180.0, 180.0);
-                camera.view.pitch_deg =
-                    std::clamp(camera.view.pitch_deg + io.MouseDelta.y * 0.4, -89.0, 89.0);
-            }
-            if (io.MouseDown[1] || io.MouseDown[2]) {  // pan, in model units per pixel
-                int w = 0, h = 0;
-                glfwGetFramebufferSize(window.handle, &w, &h);
-                const float per_pixel =
-                    2.0f * scene.framing.radius / camera.zoom / float(std::max(1, std::min(w, h)));
-                camera.pan += per_pixel * Eigen::Vector2f(io.MouseDelta.x, -io.MouseDelta.y);
-            }
-            if (io.MouseWheel != 0)
-                camera.zoom = std::clamp(camera.zoom * std::pow(1.1f, io.MouseWheel), 0.2f, 20.0f);
-        }
-
-        playing = playback.playing;
+        const bool save_requested = input.handle(window.handle, face, playback);
+        face.playing = playback.playing;
         if (playback.playing)
-            t = animate::ease(animate::Easing(easing),
-                              playback.advance(dt, options.seconds_per_way));
+            face.t = animate::ease(animate::Easing(controls.easing),
+                                   playback.advance(dt, options.seconds_per_way));
 
         int width = 0, height = 0;
         glfwGetFramebufferSize(window.handle, &width, &height);
         if (width <= 0 || height <= 0)
             continue;  // minimised
-        const double ms = draw_face(width, height);
-        if (ms > 0) {
+        if (const double ms = face.draw(width, height); ms > 0) {
             interpolation_ms = ms;
             interpolation_total += ms;
             ++interpolated_frames;
@@ -442,53 +500,10 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
                 status = e.what();
             }
         }
-
         ImGui_ImplOpenGL3_NewFrame();
         ImGui_ImplGlfw_NewFrame();
         ImGui::NewFrame();
-        ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
-        ImGui::Begin("facetween", nullptr, ImGuiWindowFlags_AlwaysAutoResize);
-        ImGui::Text("%.1f fps (%.1f ms), interpolation %.1f ms", 1000.0 / std::max(frame_ms, 1e-3),
-                    frame_ms, interpolation_ms);
-        if (ImGui::SliderFloat("t", &t, 0.0f, 1.0f, "%.3f"))
-            playback.position = t;
-        if (ImGui::Button(playback.playing ? "pause" : "play")) {
-            playback.playing = !playback.playing;
-            if (playback.playing && !playback.loop && playback.position >= 1.0)
-                playback.position = 0;
-        }
-        ImGui::SameLine();
-        ImGui::Checkbox("loop", &playback.loop);
-        ImGui::SliderFloat("speed", &playback.speed, 0.1f, 4.0f, "%.2fx");
-        ImGui::Combo("easing", &easing, "linear\0smoothstep\0ease-in-out\0");
-        if (ImGui::Button("front")) {
-            camera = Camera{render::front_view, 1.0f, Eigen::Vector2f::Zero()};
-        }
-        ImGui::SameLine();
-        if (ImGui::Button("side")) {
-            camera = Camera{render::side_view, 1.0f, Eigen::Vector2f::Zero()};
-        }
-        ImGui::SameLine();
-        ImGui::Text("drag: orbit, right drag: pan, wheel: zoom");
-        ImGui::Checkbox("wireframe", &wireframe);
-        ImGui::SameLine();
-        texture_dirty |= ImGui::Checkbox("landmarks", &landmarks);
-        ImGui::SameLine();
-        texture_dirty |= ImGui::Checkbox("texture", &textured);
-        bool light_changed =
-            ImGui::SliderFloat("light azimuth", &light_azimuth, -90, 90, "%.0f deg");
-        light_changed |=
-            ImGui::SliderFloat("light elevation", &light_elevation, -90, 90, "%.0f deg");
-        if (light_changed) {
-            const float az = light_azimuth * float(std::numbers::pi / 180),
-                        el = light_elevation * float(std::numbers::pi / 180);
-            shading.light_direction = {std::sin(az) * std::cos(el), std::sin(el),
-                                       std::cos(az) * std::cos(el)};
-        }
-        ImGui::Text("S: screenshot, space: play / pause, Esc: quit");
-        if (!status.empty())
-            ImGui::TextUnformatted(status.c_str());
-        ImGui::End();
+        controls.draw(face, playback, frame_ms, interpolation_ms, status);
         ImGui::Render();
         ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
         glfwSwapBuffers(window.handle);
@@ -498,6 +513,37 @@ ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& option
     stats.fps = seconds > 0 ? stats.frames / seconds : 0;
     stats.interpolation_ms = interpolated_frames ? interpolation_total / interpolated_frames : 0;
     return stats;
+}
+
+}  // namespace
+
+ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options) {
+    options.validate();
+    const char* display = std::getenv("DISPLAY");
+    if (!display || !*display)
+        fail_no_display("DISPLAY is not set");
+    const bool screenshot_mode = !options.screenshot.empty();
+    GlfwSession glfw;
+    Window window(options.width, options.height, !screenshot_mode);
+    FaceView face(engine, options);
+    if (!screenshot_mode)
+        return run_session(window, face, options);
+    int width = 0, height = 0;
+    glfwGetFramebufferSize(window.handle, &width, &height);
+    ViewerStats stats;
+    stats.interpolation_ms = face.draw(width, height);
+    glFinish();
+    io::save_image(options.screenshot, read_back_buffer(width, height));
+    glfwSwapBuffers(window.handle);
+    stats.frames = 1;
+    return stats;
+}
+
+ViewerStats run_viewer(io::Scene scene, const ViewerOptions& options) {
+    options.validate();
+    // Everything that can refuse the scene comes before the window opens.
+    const pipeline::FrameEngine engine(std::move(scene), options.playback_texture_size);
+    return run_viewer(engine, options);
 }
 
 }  // namespace facetween::viewer

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <functional>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -13,6 +14,7 @@
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
+#include "facetween/core/error.hpp"
 #include "facetween/core/progress.hpp"
 #include "facetween/io/image_io.hpp"
 
@@ -82,6 +84,31 @@ inline void add_identity_prior_option(CLI::App& app, double& weight) {
             },
             ""))
         ->capture_default_str();
+}
+
+/// A library option's field and the flag of this command line that sets it.
+struct FlagName {
+    std::string_view field, flag;
+};
+
+/// Runs `validate` (a library validate(), whose messages name fields: "frames 1: expected
+/// 2..10000"); an Error(usage) whose message starts with one of the fields is rethrown with the
+/// flag in its place ("--frames 1: expected 2..10000"), so the user reads the names they typed.
+template <typename F>
+void validate_as_flags(F&& validate, std::initializer_list<FlagName> flags) {
+    try {
+        validate();
+    } catch (const Error& e) {
+        const std::string_view message = e.what();
+        for (const FlagName& name : flags) {
+            if (e.kind() == ErrorKind::usage && message.starts_with(name.field) &&
+                message.size() > name.field.size() &&
+                (message[name.field.size()] == ' ' || message[name.field.size()] == ':'))
+                throw Error(ErrorKind::usage, std::string(name.flag) +
+                                                  std::string(message.substr(name.field.size())));
+        }
+        throw;
+    }
 }
 
 /// One subcommand: its name, a one-line summary, and a function that adds its options to `app`

@@ -1,28 +1,29 @@
 // facetween bench [--json] [--model DIR] [--photos A B] [--repetitions N]: the paper's Table 1
 // (one interpolated mesh at the Surrey model's 3448, 16759 and 29587 vertices, against the memcpy
 // bound, and the whole frame) and the cost of every stage of the job, as medians with their
-// spread. The shared measuring code is pipeline/bench.hpp (also used by bench/*_bench.cpp).
+// spread. The shared measuring code is bench/harness (also used by bench/*_bench.cpp).
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <thread>
 
 #include <nlohmann/json.hpp>
 
+#include "bench_harness.hpp"
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/core/version.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/model/checksums.hpp"
-#include "facetween/pipeline/bench.hpp"
 #include "facetween/pipeline/morph_job.hpp"
+#include "facetween/pipeline/prepare.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
 
 namespace facetween::cli {
 namespace fs = std::filesystem;
-namespace bench = pipeline::bench;
 
 namespace {
 
@@ -118,75 +119,71 @@ void time_against_memcpy(Work&& work, std::size_t traffic, int repetitions, benc
     ratio = bench::spread_of(r);
 }
 
-int run_bench(const BenchArgs& args, const GlobalOptions& global) {
-    double load_average[3] = {0, 0, 0};
-    if (getloadavg(load_average, 3) < 1)
-        load_average[0] = -1;
-    const std::array<fs::path, 2> photo_paths =
-        args.photos.size() == 2 ? std::array<fs::path, 2>{args.photos[0], args.photos[1]}
-                                : default_photos();
-    std::array<Image, 2> photos{io::load_image(photo_paths[0]), io::load_image(photo_paths[1])};
-    const int reps = args.repetitions;
-    const pipeline::MorphOptions job;  // the job's defaults: textures of 1024, frames of 512
+using Stages = std::vector<std::pair<std::string, bench::Timing>>;
 
-    // Stages, on the photos, as the job runs them (one photo where the job runs two in parallel).
-    detail(global, "loading the detector and the model");
-    std::unique_ptr<pipeline::Resources> resources;
-    // Once: the detector (99 MB), the model files and the fitter's precomputation.
-    const auto load_once = bench::time_batch(
-        [&] { resources = std::make_unique<pipeline::Resources>(args.model, job.fit); }, 0.0);
-    bench::Timing load_timing;
-    load_timing.wall_ms = bench::spread_of({load_once[0]});
-    load_timing.cpu_ms = bench::spread_of({load_once[1]});
-    detail(global, "{}", model::describe(resources->face_model().integrity));
+/// A slow call timed once.
+bench::Timing time_once(const std::function<void()>& fn) {
+    const auto once = bench::time_batch(fn, 0.0);
+    bench::Timing timing;
+    timing.wall_ms = bench::spread_of({once[0]});
+    timing.cpu_ms = bench::spread_of({once[1]});
+    return timing;
+}
 
-    detail(global, "the job's stages on {} and {}", photo_paths[0].string(),
-           photo_paths[1].string());
-    bench::PreparedPair pair = bench::prepare_pair(
-        *resources, photos, {photo_paths[0].string(), photo_paths[1].string()}, job.texture_size);
-    // Each stage again, timed, on the outputs of the one before (photo A where the job runs both
-    // photos in parallel).
-    const bench::Timing detect = bench::time_calls(
-        [&] { resources->detector().detect_largest(photos[0], photo_paths[0].string()); }, reps,
-        batch_seconds);
-    const bench::Timing fit_timing = bench::time_calls(
-        [&] { pair.fit = resources->fitter().fit(pair.inputs); }, reps, batch_seconds);
-    const texture::UvRaster& raster = resources->uv_raster(job.texture_size);
-    texture::ExtractOptions extract_options;
-    extract_options.size = job.texture_size;
-    const bench::Timing extraction = bench::time_calls(
-        [&] {
-            pair.extracted[0] =
-                texture::extract_texture(photos[0], pair.fit.photos[0].mesh,
-                                         pair.fit.photos[0].camera, raster, extract_options);
-        },
-        reps, batch_seconds);
+/// The job's first half, pipeline::prepare() on the photos, as a whole and stage by stage (the
+/// stage functions prepare() is made of), plus the library calls of one photo inside them.
+Stages measure_stages(pipeline::Resources& resources, pipeline::PairResult& pair,
+                      const std::array<fs::path, 2>& paths, const pipeline::MorphOptions& job,
+                      int reps) {
+    Stages stages;
+    const bench::Timing whole = bench::time_calls(
+        [&] { pair = pipeline::prepare(resources, paths, job); }, reps, batch_seconds);
+    stages.emplace_back(
+        "detect_landmarks",
+        bench::time_calls(
+            [&] { resources.detector().detect_largest(pair.photos[0].photo, pair.photos[0].name); },
+            reps, batch_seconds));
+    stages.emplace_back(
+        "landmarks_pair",
+        bench::time_calls([&] { pipeline::find_landmarks(resources, pair); }, reps, batch_seconds));
+    stages.emplace_back("fit", bench::time_calls([&] { pipeline::fit_pair(resources, pair); }, reps,
+                                                 batch_seconds));
+    const texture::UvRaster& raster = resources.uv_raster(job.texture_size);
+    texture::ExtractOptions extract = job.extract;
+    extract.size = job.texture_size;
+    const pipeline::PhotoResult& a = pair.photos[0];
+    stages.emplace_back(
+        "texture_extraction",
+        bench::time_calls(
+            [&] { texture::extract_texture(a.photo, a.fit.mesh, a.fit.camera, raster, extract); },
+            reps, batch_seconds));
     // The fusion (mostly inpainting) is slow and has no per-frame role: timed once.
-    const auto fusion_once = bench::time_batch(
-        [&] {
-            pair.fused = texture::fuse_textures(pair.extracted[0], pair.extracted[1], raster,
-                                                resources->symmetry(), pair.fit.photos[0].mesh);
-        },
-        0.0);
-    bench::Timing fusion;
-    fusion.wall_ms = bench::spread_of({fusion_once[0]});
-    fusion.cpu_ms = bench::spread_of({fusion_once[1]});
+    stages.emplace_back("texture_fusion", time_once([&] {
+                            texture::fuse_textures(pair.photos[0].extracted,
+                                                   pair.photos[1].extracted, raster,
+                                                   resources.symmetry(), a.fit.mesh, job.fuse);
+                        }));
+    stages.emplace_back("textures_pair",
+                        time_once([&] { pipeline::make_textures(resources, pair); }));
+    stages.emplace_back("prepare", whole);
+    return stages;
+}
 
-    render::RenderOptions render_options = job.render;
-    render_options.width = render_options.height = job.size;
-    render_options.samples = job.animation_samples;
-
-    // Table 1: every resolution, the same photos' identity and expressions.
+/// Table 1: every resolution, the same photos' identity and expressions, through the job's
+/// frame engine. The texture morph and the render are timed on the first.
+std::vector<Row> measure_rows(const pipeline::Resources& resources,
+                              const pipeline::PairResult& pair, const pipeline::MorphOptions& job,
+                              int reps, Stages& stages, std::string& gl_renderer,
+                              const GlobalOptions& global) {
     std::vector<Row> rows;
-    bench::Timing texture_morph, render_timing;
-    std::string gl_renderer;
-    const model::FaceModel& base = resources->face_model();
     for (const Eigen::Index n : bench::table1_vertex_counts) {
         detail(global, "{} vertices", n);
         Row row;
-        bench::ModelAtResolution model = bench::model_at_resolution(base, n);
+        const bench::ModelAtResolution model =
+            bench::model_at_resolution(resources.face_model(), n);
         row.source = model.source;
-        bench::FrameWorkload work(bench::frame_inputs(pair, model.model), render_options);
+        bench::FrameWorkload work(bench::scene_at_resolution(pair, model.model),
+                                  bench::frame_render_options(job));
         row.vertices = work.vertex_count();
         row.triangles = work.triangle_count();
         float t = 0;
@@ -202,64 +199,66 @@ int run_bench(const BenchArgs& args, const GlobalOptions& global) {
                             reps, row.normals_ms, row.normals_memcpy_ms, row.normals_ratio);
         row.frame = bench::time_calls([&] { work.frame(next_t()); }, reps, batch_seconds);
         if (rows.empty()) {
-            texture_morph =
-                bench::time_calls([&] { work.morph_texture(next_t()); }, reps, batch_seconds);
-            render_timing = bench::time_calls([&] { work.render(); }, reps, batch_seconds);
+            stages.emplace_back(
+                "texture_morph",
+                bench::time_calls([&] { work.morph_texture(next_t()); }, reps, batch_seconds));
+            stages.emplace_back("render",
+                                bench::time_calls([&] { work.render(); }, reps, batch_seconds));
             gl_renderer = work.gl_renderer();
         }
         rows.push_back(std::move(row));
     }
+    stages.emplace_back("per_frame", rows.front().frame);
+    return rows;
+}
 
-    const std::vector<std::pair<std::string, bench::Timing>> stages{
-        {"load", load_timing},      {"detect_landmarks", detect},
-        {"fit", fit_timing},        {"texture_extraction", extraction},
-        {"texture_fusion", fusion}, {"texture_morph", texture_morph},
-        {"render", render_timing},  {"per_frame", rows.front().frame},
-    };
-
-    if (args.json) {
-        nlohmann::json doc;
-        doc["version"] = fmt::format("{} (git {})", version_string, git_revision);
-        doc["repetitions"] = reps;
-        doc["load_average"] = load_average[0];
-        doc["hardware_threads"] = std::thread::hardware_concurrency();
-        doc["renderer"] = gl_renderer;
-        doc["photos"] = {photo_paths[0].string(), photo_paths[1].string()};
-        doc["texture_size"] = job.texture_size;
-        doc["render_size"] = job.size;
-        doc["interpolation"] = nlohmann::json::array();
-        for (const Row& row : rows) {
-            const double ms = row.interpolation_ms.median;
-            doc["interpolation"].push_back({
-                {"vertices", row.vertices},
-                {"triangles", row.triangles},
-                {"model", row.source},
-                {"ms_per_frame", ms},
-                {"fps", ms > 0 ? 1e3 / ms : 0.0},
-                {"ratio_to_memcpy", row.ratio.median},
-                {"memcpy_ms", row.memcpy_ms.median},
-                {"spread",
-                 {{"ms_per_frame", spread_json(row.interpolation_ms)},
-                  {"memcpy_ms", spread_json(row.memcpy_ms)},
-                  {"ratio_to_memcpy", spread_json(row.ratio)}}},
-                {"with_normals",
-                 {{"ms_per_frame", row.normals_ms.median},
-                  {"ratio_to_memcpy", row.normals_ratio.median},
-                  {"memcpy_ms", row.normals_memcpy_ms.median},
-                  {"spread", spread_json(row.normals_ms)}}},
-                {"frame", timing_json(row.frame)},
-                {"frame_fps", row.frame.wall_ms.median > 0 ? 1e3 / row.frame.wall_ms.median : 0.0},
-            });
-        }
-        doc["stages"] = nlohmann::json::object();
-        for (const auto& [name, timing] : stages)
-            doc["stages"][name] = timing_json(timing);
-        fmt::print("{}\n", doc.dump(2));
-        return 0;
+void print_json(const std::vector<Row>& rows, const Stages& stages, const BenchArgs& args,
+                const std::array<fs::path, 2>& photo_paths, const pipeline::MorphOptions& job,
+                double load_average, const std::string& gl_renderer) {
+    nlohmann::json doc;
+    doc["version"] = fmt::format("{} (git {})", version_string, git_revision);
+    doc["repetitions"] = args.repetitions;
+    doc["load_average"] = load_average;
+    doc["hardware_threads"] = std::thread::hardware_concurrency();
+    doc["renderer"] = gl_renderer;
+    doc["photos"] = {photo_paths[0].string(), photo_paths[1].string()};
+    doc["texture_size"] = job.texture_size;
+    doc["render_size"] = job.size;
+    doc["interpolation"] = nlohmann::json::array();
+    for (const Row& row : rows) {
+        const double ms = row.interpolation_ms.median;
+        doc["interpolation"].push_back({
+            {"vertices", row.vertices},
+            {"triangles", row.triangles},
+            {"model", row.source},
+            {"ms_per_frame", ms},
+            {"fps", ms > 0 ? 1e3 / ms : 0.0},
+            {"ratio_to_memcpy", row.ratio.median},
+            {"memcpy_ms", row.memcpy_ms.median},
+            {"spread",
+             {{"ms_per_frame", spread_json(row.interpolation_ms)},
+              {"memcpy_ms", spread_json(row.memcpy_ms)},
+              {"ratio_to_memcpy", spread_json(row.ratio)}}},
+            {"with_normals",
+             {{"ms_per_frame", row.normals_ms.median},
+              {"ratio_to_memcpy", row.normals_ratio.median},
+              {"memcpy_ms", row.normals_memcpy_ms.median},
+              {"spread", spread_json(row.normals_ms)}}},
+            {"frame", timing_json(row.frame)},
+            {"frame_fps", row.frame.wall_ms.median > 0 ? 1e3 / row.frame.wall_ms.median : 0.0},
+        });
     }
+    doc["stages"] = nlohmann::json::object();
+    for (const auto& [name, timing] : stages)
+        doc["stages"][name] = timing_json(timing);
+    fmt::print("{}\n", doc.dump(2));
+}
 
+void print_text(const std::vector<Row>& rows, const Stages& stages, const BenchArgs& args,
+                const std::array<fs::path, 2>& photo_paths, const pipeline::MorphOptions& job,
+                double load_average, const std::string& gl_renderer) {
     fmt::print("facetween bench: medians (min .. max) of {} repetitions; load average {:.2f}; {}\n",
-               reps, load_average[0], gl_renderer);
+               args.repetitions, load_average, gl_renderer);
     fmt::print("photos: {} and {}\n\n", photo_paths[0].string(), photo_paths[1].string());
     fmt::print(
         "Table 1: one interpolated mesh (CPU ms; memcpy bound: a copy of the same traffic)\n");
@@ -288,6 +287,36 @@ int run_bench(const BenchArgs& args, const GlobalOptions& global) {
         fmt::print("  {:<25} {:<28} {:<28}{}\n", name, format_spread(timing.wall_ms),
                    format_spread(timing.cpu_ms), timing.wall_ms.count <= 1 ? " (once)" : "");
     }
+}
+
+int run_bench(const BenchArgs& args, const GlobalOptions& global) {
+    double load_average[3] = {0, 0, 0};
+    if (getloadavg(load_average, 3) < 1)
+        load_average[0] = -1;
+    const std::array<fs::path, 2> photo_paths =
+        args.photos.size() == 2 ? std::array<fs::path, 2>{args.photos[0], args.photos[1]}
+                                : default_photos();
+    const pipeline::MorphOptions job;  // the job's defaults: textures of 1024, frames of 512
+
+    detail(global, "loading the detector and the model");
+    std::unique_ptr<pipeline::Resources> resources;
+    // Once: the detector (99 MB), the model files and the fitter's precomputation.
+    Stages stages{{"load", time_once([&] {
+                       resources = std::make_unique<pipeline::Resources>(args.model, job.fit);
+                   })}};
+    detail(global, "{}", model::describe(resources->face_model().integrity));
+    detail(global, "the job's stages on {} and {}", photo_paths[0].string(),
+           photo_paths[1].string());
+    pipeline::PairResult pair;
+    for (auto& stage : measure_stages(*resources, pair, photo_paths, job, args.repetitions))
+        stages.push_back(std::move(stage));
+    std::string gl_renderer;
+    const std::vector<Row> rows =
+        measure_rows(*resources, pair, job, args.repetitions, stages, gl_renderer, global);
+    if (args.json)
+        print_json(rows, stages, args, photo_paths, job, load_average[0], gl_renderer);
+    else
+        print_text(rows, stages, args, photo_paths, job, load_average[0], gl_renderer);
     return 0;
 }
 

@@ -5,18 +5,11 @@
 #include <filesystem>
 #include <memory>
 
-#include <nlohmann/json.hpp>
-
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
-#include "facetween/fit/fit.hpp"
-#include "facetween/fit/overlay.hpp"
-#include "facetween/io/files.hpp"
-#include "facetween/io/image_io.hpp"
-#include "facetween/io/obj.hpp"
-#include "facetween/io/pts.hpp"
-#include "facetween/landmarks/detector.hpp"
-#include "facetween/model/face_model.hpp"
+#include "facetween/model/checksums.hpp"
+#include "facetween/pipeline/fit_job.hpp"
+#include "signals.hpp"
 
 namespace facetween::cli {
 namespace fs = std::filesystem;
@@ -34,104 +27,27 @@ struct FitArgs {
 };
 
 int run_fit(const FitArgs& args, const GlobalOptions& global) {
-    if (!args.landmarks.empty() && args.landmarks.size() != args.images.size())
-        fail(ErrorKind::usage,
-             "--landmarks: {} files given for {} photos (one .pts per photo, in order)",
-             args.landmarks.size(), args.images.size());
-    // OUT claimed first (a second run into it fails at once); a failure anywhere after it
-    // leaves nothing behind.
-    const fs::path model_dir = model::find_model_dir(args.model);
-    io::OutputFolderOptions folder;
-    folder.overwrite = args.overwrite;
-    folder.keep = {args.images.begin(), args.images.end()};
-    folder.keep.insert(folder.keep.end(), args.landmarks.begin(), args.landmarks.end());
-    folder.keep.push_back(model_dir);
-    io::StagedDirectory out(args.output, folder);
-    std::vector<Image> photos;
-    for (const std::string& path : args.images)
-        photos.push_back(load_photo(path, global));
-    const model::FaceModel face = model::load_face_model(model_dir);
-    detail(global, "{}", model::describe(face.integrity));
-
-    std::vector<fit::PhotoInput> inputs;
-    std::vector<std::size_t> faces_found;
-    std::unique_ptr<landmarks::LandmarkDetector> detector;
-    for (std::size_t i = 0; i < photos.size(); ++i) {
-        if (!args.landmarks.empty()) {
-            inputs.push_back(fit::make_photo_input(io::read_pts(args.landmarks[i]), photos[i].width,
-                                                   photos[i].height));
-            faces_found.push_back(1);
-            continue;
-        }
-        if (!detector)
-            detector = std::make_unique<landmarks::LandmarkDetector>();
-        const landmarks::LargestFace found = detector->detect_largest(photos[i], args.images[i]);
-        if (found.faces_found > 1)
-            note(global, "found {} faces in {}; using the largest", found.faces_found,
-                 args.images[i]);
-        fit::PhotoInput input;
-        input.landmarks = found.landmarks;
-        input.image_width = photos[i].width;
-        input.image_height = photos[i].height;
-        inputs.push_back(input);
-        faces_found.push_back(found.faces_found);
-    }
-
-    fit::FitOptions options;
-    options.refine = !args.no_refine;
-    options.identity_prior_weight = args.identity_prior;
-    const fit::JointFit result = fit::Fitter(face, options).fit(inputs);
-
-    nlohmann::json doc;
-    doc["model"] = {{"dir", face.dir.string()}, {"vertices", face.model.vertex_count()}};
-    doc["identity"] =
-        std::vector<float>(result.identity.data(), result.identity.data() + result.identity.size());
-    doc["iterations"] = result.iterations;
-    doc["refined"] = options.refine;
-    doc["identity_prior_weight"] = options.identity_prior_weight;
-    doc["inputs"] = nlohmann::json::array();
-    for (std::size_t i = 0; i < result.photos.size(); ++i) {
-        const fit::PhotoFit& photo = result.photos[i];
-        const std::string stem = fmt::format("photo_{}", i + 1);
-        io::write_obj(out.path() / (stem + ".obj"), photo.mesh);
-        io::save_image(out.path() / (stem + "_fit.png"),
-                       fit::draw_fit_overlay(photos[i], photo, inputs[i].landmarks));
-        nlohmann::json entry;
-        entry["path"] = args.images[i];
-        entry["faces_found"] = faces_found[i];
-        entry["mesh"] = stem + ".obj";
-        entry["overlay"] = stem + "_fit.png";
-        entry["landmarks"] = nlohmann::json::array();
-        for (const auto& p : inputs[i].landmarks.points)
-            entry["landmarks"].push_back({p.x(), p.y()});
-        entry["pose"] = {{"yaw", photo.pose.yaw_deg},
-                         {"pitch", photo.pose.pitch_deg},
-                         {"roll", photo.pose.roll_deg}};
-        entry["camera"] = {
-            {"scale", photo.camera.scale},
-            {"translation", {photo.camera.translation.x(), photo.camera.translation.y()}}};
-        nlohmann::json expression = nlohmann::json::object();
-        entry["expression"] = std::vector<float>(photo.expression.data(),
-                                                 photo.expression.data() + photo.expression.size());
-        for (Eigen::Index j = 0; j < photo.expression.size(); ++j)
-            if (std::size_t(j) < face.model.blendshape_names.size())
-                expression[face.model.blendshape_names[std::size_t(j)]] = photo.expression(j);
-        entry["expression_names"] = expression;
-        entry["fit"] = {{"landmark_error_px", photo.landmark_error_px},
-                        {"nme", photo.nme},
-                        {"nme_model", photo.nme_model},
-                        {"correspondences", photo.correspondences.landmark.size()},
-                        {"projected_landmarks", nlohmann::json::array()}};
-        for (const auto& p : fit::projected_landmarks(photo))
-            entry["fit"]["projected_landmarks"].push_back(p ? nlohmann::json{p->x(), p->y()}
-                                                            : nlohmann::json(nullptr));
-        doc["inputs"].push_back(entry);
+    pipeline::FitJobOptions options;
+    options.fit.refine = !args.no_refine;
+    options.fit.identity_prior_weight = args.identity_prior;
+    options.landmarks = {args.landmarks.begin(), args.landmarks.end()};
+    options.model_dir = args.model;
+    options.force = args.overwrite;
+    const std::vector<fs::path> photos(args.images.begin(), args.images.end());
+    validate_as_flags(
+        [&] { options.validate(photos.size()); },
+        {{"landmarks", "--landmarks"}, {"fit: identity_prior_weight", "--identity-prior"}});
+    const pipeline::FitJobResult result =
+        pipeline::run_fit(photos, args.output, options, interruption_token());
+    detail(global, "{}", model::describe(result.integrity));
+    for (const std::string& warning : result.warnings)
+        note(global, "warning: {}", warning);
+    for (std::size_t i = 0; i < result.fit.photos.size(); ++i) {
+        const fit::PhotoFit& photo = result.fit.photos[i];
         detail(global, "{}: nme {:.4f} (model only {:.4f}), yaw {:.1f} pitch {:.1f} roll {:.1f}",
                args.images[i], photo.nme, photo.nme_model, photo.pose.yaw_deg, photo.pose.pitch_deg,
                photo.pose.roll_deg);
     }
-    io::write_text_atomic(out.path() / "fit.json", doc.dump(2) + "\n");
-    out.commit();
     return 0;
 }
 

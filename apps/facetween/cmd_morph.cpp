@@ -11,6 +11,7 @@
 #include "facetween/model/checksums.hpp"
 #include "facetween/model/face_model.hpp"
 #include "facetween/pipeline/morph_job.hpp"
+#include "signals.hpp"
 
 namespace facetween::cli {
 namespace {
@@ -55,7 +56,8 @@ std::vector<render::View> parse_views(const std::string& text) {
 
 int run_morph(MorphArgs& args, const GlobalOptions& global) {
     pipeline::MorphOptions& options = args.options;
-    options.identity = pipeline::parse_identity_mode(args.identity);
+    validate_as_flags([&] { options.identity = pipeline::parse_identity_mode(args.identity); },
+                      {{"identity", "--identity"}});
     options.easing = animate::parse_easing(args.easing);
     options.views = parse_views(args.views);
     options.video = !args.no_video;
@@ -63,7 +65,14 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.glb = !args.no_glb;
     options.meshes = !args.no_meshes;
     options.fit.refine = !args.no_refine;
-    options.validate();
+    validate_as_flags([&] { options.validate(); },
+                      {{"frames", "--frames"},
+                       {"fps", "--fps"},
+                       {"size", "--size"},
+                       {"texture_size", "--texture-size"},
+                       {"texture size", "--texture-size"},
+                       {"views", "--views"},
+                       {"fit: identity_prior_weight", "--identity-prior"}});
 
     // A bad OUT is refused before the models load (run_morph checks it again, and claims it).
     io::OutputFolderOptions folder;
@@ -74,8 +83,8 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     TerminalProgress progress(global);
     pipeline::Resources resources(args.model_dir, options.fit);
     detail(global, "{}", model::describe(resources.face_model().integrity));
-    const pipeline::MorphResult result =
-        pipeline::run_morph(resources, args.a, args.b, args.out, options, progress);
+    const pipeline::MorphResult result = pipeline::run_morph(
+        resources, args.a, args.b, args.out, options, progress, interruption_token());
     for (const std::string& warning : result.warnings)
         note(global, "warning: {}", warning);
     note(global,

@@ -2,17 +2,18 @@
 
 #ifdef FACETWEEN_HAS_VIEWER
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
-#include <system_error>
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/io/scene.hpp"
 #include "facetween/model/checksums.hpp"
-#include "facetween/pipeline/morph_job.hpp"
-#include "facetween/pipeline/scene.hpp"
+#include "facetween/pipeline/prepare.hpp"
 #include "facetween/viewer/viewer.hpp"
+#include "signals.hpp"
 
 namespace facetween::cli {
 namespace {
@@ -25,28 +26,6 @@ struct ViewArgs {
     int samples = 4;
     std::string view = "front";
     bool no_texture = false;
-};
-
-/// A fresh folder under the temporary directory, removed with its contents at the end.
-class TemporaryFolder {
-public:
-    TemporaryFolder() {
-        std::string pattern = (fs::temp_directory_path() / "facetween-view-XXXXXX").string();
-        if (!mkdtemp(pattern.data()))
-            fail(ErrorKind::output, "cannot create a temporary folder in {}",
-                 fs::temp_directory_path().string());
-        path_ = pattern;
-    }
-    ~TemporaryFolder() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    TemporaryFolder(const TemporaryFolder&) = delete;
-    TemporaryFolder& operator=(const TemporaryFolder&) = delete;
-    const fs::path& path() const { return path_; }
-
-private:
-    fs::path path_;
 };
 
 /// "WxH" or "N" (square).
@@ -93,26 +72,23 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
              "no display for the viewer (DISPLAY is not set); use 'facetween morph' for "
              "offscreen output");
 
-    std::unique_ptr<TemporaryFolder> temporary;
-    fs::path out = args.inputs[0];
+    // The scene: read from OUT, or made in memory from photos A and B (nothing is written).
+    io::Scene scene;
     if (args.inputs.size() == 2) {
-        temporary = std::make_unique<TemporaryFolder>();
-        out = temporary->path() / "out";
-        pipeline::MorphOptions morph;
-        morph.frames = 2;
-        morph.sheet_frames = 2;
-        morph.size = 128;
-        morph.video = morph.gif = morph.glb = morph.meshes = false;
+        pipeline::PrepareOptions prepare;
         TerminalProgress progress(global);
-        pipeline::Resources resources(args.model_dir, morph.fit);
+        pipeline::Resources resources(args.model_dir, prepare.fit);
         detail(global, "{}", model::describe(resources.face_model().integrity));
-        const pipeline::MorphResult result =
-            pipeline::run_morph(resources, args.inputs[0], args.inputs[1], out, morph, progress);
-        for (const std::string& warning : result.warnings)
+        pipeline::PairResult pair =
+            pipeline::prepare(resources, {fs::path(args.inputs[0]), fs::path(args.inputs[1])},
+                              prepare, interruption_token(), progress);
+        for (const std::string& warning : pair.warnings)
             note(global, "warning: {}", warning);
+        scene = std::move(pair.scene);
+    } else {
+        scene = io::read_scene(fs::path(args.inputs[0]) / "viewer");
     }
-    const pipeline::Scene scene = pipeline::read_scene(out / "viewer");
-    const viewer::ViewerStats stats = viewer::run_viewer(scene, options);
+    const viewer::ViewerStats stats = viewer::run_viewer(std::move(scene), options);
     if (options.benchmark_seconds > 0) {
         fmt::print(
             "{} frames in {:.1f} s at {} x {}: {:.1f} frames per second, interpolation "
@@ -131,7 +107,7 @@ std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global) {
     auto args = std::make_shared<ViewArgs>();
     app.add_option("INPUT", args->inputs,
                    "OUT (a folder written by 'facetween morph') or two photos A B (the pipeline "
-                   "runs first, into a temporary folder)")
+                   "runs first, in memory: nothing is written)")
         ->required()
         ->expected(1, 2);
     app.add_option("--t", args->options.t, "start at this t in [0, 1] (default 0)");

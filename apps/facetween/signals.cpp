@@ -37,6 +37,11 @@ void write_stderr(const char* text) {
 
 }  // namespace
 
+const CancelToken& interruption_token() {
+    static const CancelToken token;
+    return token;
+}
+
 void install_signal_watcher() {
     sigset_t handled;
     ::sigemptyset(&handled);
@@ -47,7 +52,8 @@ void install_signal_watcher() {
     }
     if (::pthread_sigmask(SIG_BLOCK, &handled, nullptr) != 0)
         return;  // the default actions stay: the process ends without cleaning up
-    std::thread([handled] {
+    const CancelToken token = interruption_token();
+    std::thread([handled, token] {
         int first = 0;
         for (;;) {
             int signal = 0;
@@ -55,6 +61,7 @@ void install_signal_watcher() {
                 continue;
             if (first == 0) {
                 first = signal;
+                token.cancel(signal);
                 if (io::interrupt_output(signal))
                     continue;  // the job stops at its next check point and cleans up
             }

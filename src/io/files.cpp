@@ -159,12 +159,6 @@ fs::path hidden_sibling(const fs::path& path, const char* tag) {
 
 }  // namespace
 
-Interrupted::Interrupted(int signal)
-    : Error(ErrorKind::internal,
-            fmt::format("interrupted by SIG{}",
-                        ::sigabbrev_np(signal) ? ::sigabbrev_np(signal) : std::to_string(signal))),
-      signal_(signal) {}
-
 bool interrupt_output(int signal) {
     OutputRegistry& r = registry();
     std::lock_guard lock(r.mutex);

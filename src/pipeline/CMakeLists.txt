@@ -1,6 +1,7 @@
 facetween_add_module(pipeline
-  SOURCES morph_job.cpp scene.cpp bench.cpp
-  PUBLIC facetween::landmarks facetween::model facetween::fit facetween::texture facetween::animate
-         facetween::render facetween::morph
-  PRIVATE facetween::io facetween::export nlohmann_json::nlohmann_json Threads::Threads
+  SOURCES resources.cpp prepare.cpp frame_engine.cpp outputs.cpp report.cpp morph_job.cpp
+          fit_job.cpp
+  PUBLIC facetween::io facetween::landmarks facetween::model facetween::fit facetween::texture
+         facetween::animate facetween::render facetween::morph facetween::export
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads
           opencv_imgproc)

@@ -108,6 +108,9 @@ TEST(MorphCli, BadOptionValuesAreExit2) {
         const auto r = run_cli(args);
         EXPECT_EQ(r.exit_code, 2) << extra[0] << " " << extra[1] << ": " << r.err;
         EXPECT_FALSE(fs::exists("/tmp/never-written"));
+        // The library names its fields ("frames 1: ..."); the command line its flags.
+        test::expect_one_error_line(
+            r, extra[0] == "--easing" ? "'" + extra[1] + "'" : extra[0] + " " + extra[1]);
     }
 }
 

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "facetween/core/error.hpp"
-#include "facetween/pipeline/scene.hpp"
+#include "facetween/io/scene.hpp"
 #include "test_support.hpp"
 
 namespace facetween {
@@ -14,8 +14,8 @@ namespace {
 namespace fs = std::filesystem;
 
 /// A tetrahedron with a 16 x 16 texture pair and 3 landmarks.
-pipeline::Scene small_scene() {
-    pipeline::Scene s;
+io::Scene small_scene() {
+    io::Scene s;
     s.a.resize(4, 3);
     s.a << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1;
     s.b = s.a * 1.5f;
@@ -36,7 +36,7 @@ pipeline::Scene small_scene() {
 
 ErrorKind kind_of_read(const fs::path& dir) {
     try {
-        pipeline::read_scene(dir);
+        io::read_scene(dir);
     } catch (const Error& e) {
         return e.kind();
     }
@@ -45,9 +45,9 @@ ErrorKind kind_of_read(const fs::path& dir) {
 
 TEST(Scene, RoundTrip) {
     test::TempDir dir;
-    const pipeline::Scene in = small_scene();
-    pipeline::write_scene(dir / "viewer", in);
-    const pipeline::Scene out = pipeline::read_scene(dir / "viewer");
+    const io::Scene in = small_scene();
+    io::write_scene(dir / "viewer", in);
+    const io::Scene out = io::read_scene(dir / "viewer");
     EXPECT_EQ(out.a, in.a);
     EXPECT_EQ(out.b, in.b);
     EXPECT_EQ(out.triangles, in.triangles);
@@ -62,17 +62,17 @@ TEST(Scene, RoundTrip) {
     EXPECT_EQ(out.framing.radius, in.framing.radius);
 
     // Without a cap there is no mouth_cap.bin, and the scene reads back with an empty one.
-    pipeline::Scene uncapped = small_scene();
+    io::Scene uncapped = small_scene();
     uncapped.mouth_cap.resize(0, 3);
-    pipeline::write_scene(dir / "uncapped", uncapped);
+    io::write_scene(dir / "uncapped", uncapped);
     EXPECT_FALSE(fs::exists(dir / "uncapped" / "mouth_cap.bin"));
-    EXPECT_EQ(pipeline::read_scene(dir / "uncapped").mouth_cap.rows(), 0);
+    EXPECT_EQ(io::read_scene(dir / "uncapped").mouth_cap.rows(), 0);
 }
 
 TEST(Scene, RefusesDamagedFolders) {
     test::TempDir dir;
     const fs::path v = dir / "viewer";
-    pipeline::write_scene(v, small_scene());
+    io::write_scene(v, small_scene());
     const std::string a = test::read_bytes(v / "a.bin");
     const std::string triangles = test::read_bytes(v / "triangles.bin");
     const std::string cap = test::read_bytes(v / "mouth_cap.bin");
@@ -106,9 +106,9 @@ TEST(Scene, RefusesDamagedFolders) {
 
 TEST(Scene, WriteRefusesInconsistentShapes) {
     test::TempDir dir;
-    pipeline::Scene s = small_scene();
+    io::Scene s = small_scene();
     s.b.conservativeResize(3, 3);
-    EXPECT_THROW(pipeline::write_scene(dir / "viewer", s), Error);
+    EXPECT_THROW(io::write_scene(dir / "viewer", s), Error);
 }
 
 }  // namespace

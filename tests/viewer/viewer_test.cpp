@@ -1,19 +1,21 @@
 // `facetween view` under a virtual X server: the screenshot matches the offscreen renderer's
 // frame at the same t, and without a display the viewer exits 1 with one clear line.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "facetween/animate/mesh_morph.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/io/image_io.hpp"
+#include "facetween/io/scene.hpp"
 #include "facetween/morph/texture_morph.hpp"
-#include "facetween/pipeline/scene.hpp"
 #include "facetween/render/renderer.hpp"
 #include "test_support.hpp"
 
@@ -65,7 +67,7 @@ bool have_xvfb_run() {
 }
 
 /// The offscreen renderer's front view of the scene at t, as `morph` renders it.
-Image offscreen_frame(const pipeline::Scene& scene, float t, int size) {
+Image offscreen_frame(const io::Scene& scene, float t, int size) {
     const morph::TextureMorph texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
                                             scene.uv_landmarks_b);
     const animate::MeshMorph mesh_morph(scene.a, scene.b, scene.triangles);
@@ -87,7 +89,7 @@ Image offscreen_frame(const pipeline::Scene& scene, float t, int size) {
 }
 
 TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
-    const pipeline::Scene scene = pipeline::read_scene(out() / "viewer");
+    const io::Scene scene = io::read_scene(out() / "viewer");
     EXPECT_EQ(scene.a.rows(), 3448);
     EXPECT_EQ(scene.b.rows(), scene.a.rows());
     EXPECT_EQ(scene.uvs.rows(), scene.a.rows());
@@ -120,7 +122,7 @@ TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
     ASSERT_EQ(window.width, 256);
     ASSERT_EQ(window.height, 256);
 
-    const Image offscreen = offscreen_frame(pipeline::read_scene(out() / "viewer"), 0.5f, 256);
+    const Image offscreen = offscreen_frame(io::read_scene(out() / "viewer"), 0.5f, 256);
     ASSERT_EQ(offscreen.pixels.size(), window.pixels.size());
     double difference = 0;
     std::size_t face = 0;
@@ -140,6 +142,39 @@ TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
     EXPECT_GT(face_fraction, 0.2) << "the face should fill a good part of the picture";
 }
 
+TEST_F(ViewerTest, ViewOfTwoPhotosRunsInMemoryAndWritesNothing) {
+    if (!have_xvfb_run()) {
+        if (test::in_ci())
+            FAIL() << "xvfb-run is missing under CI=true";
+        GTEST_SKIP() << "xvfb-run is not installed";
+    }
+    const char* cli = std::getenv("FACETWEEN_CLI");
+    ASSERT_NE(cli, nullptr);
+    test::TempDir shots, temporary;
+    const fs::path shot = shots / "shot.png";
+    const fs::path a = test::faces_dir() / "pairs/webcam_C_neutral.jpg";
+    const fs::path b = test::faces_dir() / "pairs/webcam_C_smile.jpg";
+    // The temporary folder of facetween alone (xvfb-run keeps its own files in TMPDIR).
+    const std::string command =
+        "xvfb-run -a -s '-screen 0 640x480x24' env TMPDIR=" + quoted(temporary.path()) + " " +
+        quoted(cli) + " view " + quoted(a) + " " + quoted(b) +
+        " --t 1 --size 128x128 --screenshot " + quoted(shot) + " > " + quoted(shots / "log.txt") +
+        " 2>&1";
+    ASSERT_EQ(std::system(command.c_str()), 0) << test::read_bytes(shots / "log.txt");
+    const Image window = io::load_image(shot);
+    EXPECT_EQ(window.width, 128);
+    std::size_t face = 0;
+    for (std::size_t i = 0; i < window.pixels.size(); i += 3)
+        face += window.pixels[i] + window.pixels[i + 1] + window.pixels[i + 2] < 3 * 225;
+    EXPECT_GT(double(face) / double(128 * 128), 0.2) << "the face is drawn";
+    EXPECT_TRUE(fs::is_empty(temporary.path())) << "nothing was written to the temporary folder";
+    std::vector<std::string> left;
+    for (const auto& entry : fs::directory_iterator(shots.path()))
+        left.push_back(entry.path().filename().string());
+    std::sort(left.begin(), left.end());
+    EXPECT_EQ(left, (std::vector<std::string>{"log.txt", "shot.png"}));
+}
+
 TEST_F(ViewerTest, NoDisplayExitsOneWithOneLine) {
     const char* display = std::getenv("DISPLAY");
     const std::string saved = display ? display : "";
@@ -155,9 +190,9 @@ TEST_F(ViewerTest, NoDisplayExitsOneWithOneLine) {
 
 TEST_F(ViewerTest, MissingSceneIsAnInputError) {
     test::TempDir empty;
-    EXPECT_THROW(pipeline::read_scene(empty.path()), Error);
+    EXPECT_THROW(io::read_scene(empty.path()), Error);
     try {
-        pipeline::read_scene(empty.path());
+        io::read_scene(empty.path());
     } catch (const Error& e) {
         EXPECT_EQ(e.kind(), ErrorKind::input);
     }

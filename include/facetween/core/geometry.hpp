@@ -25,4 +25,13 @@ struct Rect {
     float bottom() const noexcept { return top + height; }
 };
 
+/// One camera framing for all frames of an animation, so the face does not jump between frames.
+/// center: model units, the point the camera looks at. radius: model units, half the extent of
+/// the shorter side of the picture (so a sphere of this radius around center just fits, in any
+/// view); also bounds the depth range. render::frame_meshes() computes it.
+struct Framing {
+    Eigen::Vector3f center = Eigen::Vector3f::Zero();
+    float radius = 1.0f;
+};
+
 }  // namespace facetween

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "facetween/core/cancel.hpp"
 #include "facetween/core/error.hpp"
 
 namespace facetween::io {
@@ -19,16 +20,9 @@ namespace facetween::io {
 
 /// Thrown by the functions of this header once interrupt_output() was called: the job stops
 /// where it stands, and its staged folders and temporary files are removed as the exception
-/// unwinds. Kind ErrorKind::internal; the command line exits with 128 + signal().
-class Interrupted : public Error {
-public:
-    explicit Interrupted(int signal);
-    /// The signal number given to interrupt_output() (SIGINT, SIGTERM, ...).
-    int signal() const noexcept { return signal_; }
-
-private:
-    int signal_;
-};
+/// unwinds. The same exception as a cancelled job's (core/cancel.hpp), with the signal; the
+/// command line exits with 128 + signal().
+using Interrupted = Cancelled;
 
 /// Asks every job of the process that writes through this header to stop: from now on each of
 /// its output steps (StagedDirectory creation and commit(), write_file_atomic(), and

@@ -1,36 +1,35 @@
 #pragma once
 // The whole job of `facetween morph`: two photos of one person -> landmarks, a joint fit,
 // textures, the texture and mesh morph, rendered frames and every export, in one output folder.
-// [paper: all sections; the joint fit and the texture fusion go beyond it.]
+// It is a composition of the staged API: prepare() (pipeline/prepare.hpp) makes the PairResult
+// in memory, write_outputs() renders it through the FrameEngine into OUT, make_report() is
+// OUT/report.json. [paper: all sections; the joint fit and the texture fusion go beyond it.]
 
+#include <array>
 #include <filesystem>
-#include <memory>
 #include <string>
 #include <vector>
 
 #include "facetween/animate/easing.hpp"
+#include "facetween/core/cancel.hpp"
 #include "facetween/core/progress.hpp"
-#include "facetween/fit/fit.hpp"
-#include "facetween/landmarks/detector.hpp"
-#include "facetween/model/face_model.hpp"
+#include "facetween/export/gif.hpp"
+#include "facetween/export/mp4.hpp"
+#include "facetween/io/files.hpp"
+#include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/prepare.hpp"
+#include "facetween/pipeline/resources.hpp"
 #include "facetween/render/framing.hpp"
 #include "facetween/render/options.hpp"
-#include "facetween/texture/uv_raster.hpp"
 
 namespace facetween::pipeline {
 
-/// How the identity is fitted: one shared by both photos (one person, two expressions: only the
-/// expression changes), or one per photo as in the paper (also morphs one person into another).
-enum class IdentityMode { shared, separate };
-
-/// "shared" | "separate", else Error(usage).
-IdentityMode parse_identity_mode(const std::string& name);
-
-struct MorphOptions {
-    int frames = 60;          ///< frames of the MP4 / GIF animation, 2..10000
-    int fps = 30;             ///< 1..120
-    int size = 512;           ///< rendered view width and height in pixels, 64..4096
-    int texture_size = 1024;  ///< texture width and height in texels, 256..4096
+/// The job's options: those of prepare() (identity, fit, texture size, extraction, fusion) and
+/// those of the frames and the files.
+struct MorphOptions : PrepareOptions {
+    int frames = 60;  ///< frames of the MP4 / GIF animation, 2..10000
+    int fps = 30;     ///< 1..120
+    int size = 512;   ///< rendered view width and height in pixels, 64..4096
     animate::Easing easing = animate::Easing::linear;
     bool ping_pong = false;  ///< animation goes A -> B -> A
     /// The views of the sheet rows and of the animation (side by side), at least one.
@@ -41,50 +40,25 @@ struct MorphOptions {
     bool glb = true;        ///< write morph.glb
     bool meshes = true;     ///< write meshes/t*.obj with .mtl and textures
     bool force = false;     ///< replace an existing OUT (only one facetween wrote: io/files.hpp)
-    IdentityMode identity = IdentityMode::shared;
-    /// The fit's settings for this job (Fitter::fit(photos, options): the prior weights,
-    /// iterations and refine may differ from the Resources'; the options its precomputation
-    /// depends on must match them, else Error(usage) naming the field).
-    fit::FitOptions fit;
-    /// How the sheet and the still views are rendered; width and height are taken from `size`.
+    morph::TextureMorphOptions texture_morph;
+    /// How the sheet and the still views are rendered; width and height come from `size`.
     render::RenderOptions render;
     /// Multisampling of the animation frames (MP4, GIF), 1..16; the sheet uses render.samples.
     int animation_samples = 1;
-    /// Throws Error(usage) naming the option that is out of range.
+    exporter::Mp4Options mp4;
+    exporter::GifOptions gif_encoder;
+
+    /// Throws Error(usage) whose message names the field out of range ("frames 1: expected
+    /// 2..10000"); the command line names its flags instead.
     void validate() const;
-};
-
-/// Everything loaded once per process and reused by every job: the landmark detector (99 MB),
-/// the face model, the fitter's precomputation, the UV rasters and the symmetry map.
-class Resources {
-public:
-    /// Loads the detector and the model from `model_dir` or the lookup of ARCHITECTURE.md when
-    /// empty. Error(model) when either is missing or corrupt.
-    explicit Resources(const std::filesystem::path& model_dir = {},
-                       const fit::FitOptions& fit_options = {});
-    ~Resources();
-    const landmarks::LandmarkDetector& detector() const;
-    const model::FaceModel& face_model() const;
-    const fit::Fitter& fitter() const;
-    /// The UV raster of the model at `size` (built on first use, then cached).
-    const texture::UvRaster& uv_raster(int size);
-    /// Vertex -> mirrored vertex of the model (built on first use).
-    const std::vector<int>& symmetry();
-    /// The model's triangles plus a cap over the mouth slit (model::hole_cap), for drawing only:
-    /// without it the background shows between the lips.
-    const MatrixX3i& render_triangles() const;
-    /// The cap alone (the last rows of render_triangles()).
-    const MatrixX3i& mouth_cap() const;
-
-private:
-    struct Impl;
-    std::unique_ptr<Impl> impl_;
-};
-
-/// Milliseconds spent in each stage (wall clock).
-struct Timings {
-    double load = 0, detect = 0, landmarks = 0, fit = 0, texture = 0, morph = 0, render = 0,
-           encode = 0, total = 0;
+    /// `render` at size x size: the sheet's stills.
+    render::RenderOptions still_render_options() const;
+    /// The animation's frames: animation_samples, and no mipmaps when their texture is no larger
+    /// than a view.
+    render::RenderOptions animation_render_options() const;
+    /// The texture size of the animation's frames: the smallest power of two at least as large
+    /// as a view (about a texel per pixel), never more than texture_size.
+    int animation_texture_size() const;
 };
 
 /// What one job did, also written as OUT/report.json.
@@ -98,13 +72,43 @@ struct MorphResult {
     Timings timings;
 };
 
-/// Runs the job on photos `a` and `b` and writes everything into `out` (written into a
-/// temporary sibling folder first and renamed into place at the end, so a failed run leaves no
-/// OUT behind; an existing OUT is refused unless options.force). Throws Error with the
-/// documented kinds: input (a photo unreadable), no_face (a photo without a face), usage,
-/// output (OUT not writable), internal (no EGL / OpenGL for rendering).
+/// Where a job may write `out`: options.force as overwrite; the photos and the model folder
+/// kept (never replaced, never inside OUT).
+io::OutputFolderOptions output_folder_options(const Resources& resources,
+                                              const std::array<std::filesystem::path, 2>& photos,
+                                              const MorphOptions& options);
+
+/// Renders `pair` (the sheet's key frames, then the animation) and writes every output file
+/// into `folder` (its temporary path; the caller commits): sheet.png, the overlays, morph.mp4,
+/// morph.gif, morph.glb, meshes/, viewer/, report.json. `timings` are pair's plus the job's
+/// stages so far; the render and encode times are added. Throws Error(output), Error(internal)
+/// (no OpenGL), Cancelled.
+MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
+                          io::StagedDirectory& folder, const model::FaceModel& model,
+                          const CancelToken& cancel = {}, Progress& progress = null_progress());
+
+/// The same into folder `out`, staged and committed here (see io::StagedDirectory; `keep`: the
+/// paths OUT must not be or hold, e.g. the photos).
+MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
+                          const std::filesystem::path& out, const model::FaceModel& model,
+                          const std::vector<std::filesystem::path>& keep = {},
+                          const CancelToken& cancel = {}, Progress& progress = null_progress());
+
+/// OUT/report.json of `pair` made with `options` (format: README, "report.json"), as text.
+/// `gl_renderer`: the renderer's GL_RENDERER; `timings`: the whole job's.
+std::string make_report(const PairResult& pair, const MorphOptions& options,
+                        const model::FaceModel& model, const Timings& timings,
+                        const std::string& gl_renderer);
+
+/// Runs the job on photos `a` and `b` and writes everything into `out` (claimed first, written
+/// into a temporary sibling folder and renamed into place at the end, so a failed or cancelled
+/// run leaves no OUT behind; an existing OUT is refused unless options.force). Throws Error with
+/// the documented kinds: input (a photo unreadable), no_face (a photo without a face), usage,
+/// output (OUT not writable), internal (no EGL / OpenGL for rendering), and Cancelled once
+/// `cancel` was cancelled.
 MorphResult run_morph(Resources& resources, const std::filesystem::path& a,
                       const std::filesystem::path& b, const std::filesystem::path& out,
-                      const MorphOptions& options = {}, Progress& progress = null_progress());
+                      const MorphOptions& options = {}, Progress& progress = null_progress(),
+                      const CancelToken& cancel = {});
 
 }  // namespace facetween::pipeline

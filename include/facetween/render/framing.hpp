@@ -25,14 +25,8 @@ struct View {
 inline constexpr View front_view{0, 0};
 inline constexpr View side_view{60, 0};
 
-/// One camera framing for all frames of an animation, so the face does not jump between frames.
-/// center: model units, the point the camera looks at. radius: model units, half the extent of
-/// the shorter side of the picture (so a sphere of this radius around center just fits, in any
-/// view); also bounds the depth range.
-struct Framing {
-    Eigen::Vector3f center = Eigen::Vector3f::Zero();
-    float radius = 1.0f;
-};
+/// The framing of the views (core/geometry.hpp).
+using Framing = facetween::Framing;
 
 /// The framing of every vertex of every set: center = the middle of their common bounding box,
 /// radius = 1.05 times the largest distance of a vertex from it (a 5% margin). Each set is #V x 3

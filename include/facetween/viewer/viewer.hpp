@@ -1,12 +1,14 @@
 #pragma once
 // The interactive viewer of `facetween view` (like the paper's visualizer, Results): a GLFW
 // window with Dear ImGui controls over the renderer's FaceDrawer, morphing mesh and texture
-// live from a scene saved by `facetween morph` (pipeline/scene.hpp).
+// live through the pipeline's FrameEngine, from a scene saved by `facetween morph` (io/scene.hpp)
+// or one made in memory (pipeline::prepare).
 
 #include <filesystem>
 
 #include "facetween/animate/easing.hpp"
-#include "facetween/pipeline/scene.hpp"
+#include "facetween/io/scene.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/render/framing.hpp"
 #include "facetween/render/options.hpp"
 
@@ -54,6 +56,10 @@ struct ViewerStats {
 /// "no display for the viewer (...); use 'facetween morph' for offscreen output" when $DISPLAY
 /// is not set or GLFW cannot open a window with an OpenGL 3.3 core context, Error(output) when
 /// the screenshot cannot be written, Error(usage) for bad options.
-ViewerStats run_viewer(const pipeline::Scene& scene, const ViewerOptions& options);
+ViewerStats run_viewer(io::Scene scene, const ViewerOptions& options);
+
+/// The same over an engine already made (its playback texture size is the engine's; options'
+/// playback_texture_size is not used).
+ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options);
 
 }  // namespace facetween::viewer

@@ -1,14 +1,14 @@
-#include "facetween/pipeline/bench.hpp"
+#include "bench_harness.hpp"
 
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
 
-#include "facetween/animate/interpolate.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/model/subdivide.hpp"
+#include "facetween/render/framing.hpp"
 
-namespace facetween::pipeline::bench {
+namespace facetween::bench {
 namespace fs = std::filesystem;
 
 double process_cpu_seconds() {
@@ -87,92 +87,62 @@ ModelAtResolution model_at_resolution(const model::FaceModel& base, Eigen::Index
     return out;
 }
 
-PreparedPair prepare_pair(Resources& resources, const std::array<Image, 2>& photos,
-                          const std::array<std::string, 2>& names, int texture_size) {
-    PreparedPair pair;
-    for (int i = 0; i < 2; ++i) {
-        pair.landmarks[i] = resources.detector().detect_largest(photos[i], names[i]).landmarks;
-        pair.inputs.push_back({pair.landmarks[i], photos[i].width, photos[i].height});
-    }
-    pair.fit = resources.fitter().fit(pair.inputs);
-    const texture::UvRaster& raster = resources.uv_raster(texture_size);
-    texture::ExtractOptions options;
-    options.size = texture_size;
-    for (int i = 0; i < 2; ++i) {
-        const fit::PhotoFit& f = pair.fit.photos[std::size_t(i)];
-        pair.extracted[i] = texture::extract_texture(photos[i], f.mesh, f.camera, raster, options);
-        pair.uv_landmarks[i] = texture::landmarks_in_uv(pair.landmarks[i], f.mesh, f.camera);
-    }
-    pair.fused = texture::fuse_textures(pair.extracted[0], pair.extracted[1], raster,
-                                        resources.symmetry(), pair.fit.photos[0].mesh);
-    return pair;
-}
-
-FrameInputs frame_inputs(const PreparedPair& pair, const model::MorphableModel& model) {
+io::Scene scene_at_resolution(const pipeline::PairResult& pair,
+                              const model::MorphableModel& model) {
     const auto head = [&](const Eigen::VectorXf& v, int n) -> Eigen::VectorXf {
         return v.head(std::min<Eigen::Index>(v.size(), n));
     };
-    FrameInputs inputs;
-    const Eigen::VectorXf alpha = head(pair.fit.identity, model.identity_count());
+    io::Scene scene = pair.scene;
+    const Eigen::VectorXf alpha = head(pair.photos[0].identity, model.identity_count());
     for (int i = 0; i < 2; ++i) {
         const Eigen::VectorXf psi =
-            head(pair.fit.photos[std::size_t(i)].expression, model.expression_count());
-        (i == 0 ? inputs.a : inputs.b) = model.instance(alpha, psi).vertices;
+            head(pair.photos[std::size_t(i)].fit.expression, model.expression_count());
+        (i == 0 ? scene.a : scene.b) = model.instance(alpha, psi).vertices;
     }
-    inputs.triangles = model.triangles;
-    inputs.uvs = model.uvs;
-    inputs.texture_a = pair.fused.a;
-    inputs.texture_b = pair.fused.b;
-    inputs.uv_landmarks_a = pair.uv_landmarks[0];
-    inputs.uv_landmarks_b = pair.uv_landmarks[1];
-    return inputs;
+    if (model.vertex_count() != pair.scene.a.rows())
+        scene.mouth_cap.resize(0, 3);
+    scene.triangles = model.triangles;
+    scene.uvs = model.uvs;
+    scene.framing = render::frame_meshes({&scene.a, &scene.b});
+    return scene;
 }
 
-FrameWorkload::FrameWorkload(FrameInputs inputs, const render::RenderOptions& render_options)
-    : morph_(std::move(inputs.a), std::move(inputs.b), inputs.triangles),
-      triangles_(std::move(inputs.triangles)),
-      uvs_(std::move(inputs.uvs)),
-      texture_morph_(inputs.texture_a, inputs.texture_b, inputs.uv_landmarks_a,
-                     inputs.uv_landmarks_b),
-      render_options_(render_options),
-      framing_(render::frame_meshes({&morph_.a(), &morph_.b()})),
-      vertices_(morph_.vertex_count(), 3),
-      normals_(morph_.vertex_count(), 3),
-      texture_(inputs.texture_a.width, inputs.texture_a.height, 3) {
-    if (uvs_.rows() != morph_.vertex_count())
-        fail(ErrorKind::internal, "FrameWorkload: {} uvs for {} vertices", uvs_.rows(),
-             morph_.vertex_count());
+render::RenderOptions frame_render_options(const pipeline::MorphOptions& job) {
+    render::RenderOptions options = job.still_render_options();
+    options.samples = job.animation_samples;
+    return options;
+}
+
+FrameWorkload::FrameWorkload(io::Scene scene, const render::RenderOptions& render_options)
+    : engine_(std::move(scene)), render_options_(render_options) {
     render_options_.validate();
-    morph_.evaluate(0.5f, vertices_, normals_);
-    texture_morph_.frame(0.5f, texture_);
+    engine_.frame(0.5f, frame_);
 }
 
 FrameWorkload::~FrameWorkload() = default;
 
 void FrameWorkload::interpolate(float t) {
-    animate::interpolate_vertices(morph_.a(), morph_.b(), t, vertices_);
+    engine_.vertices(t, frame_.vertices);
 }
 
 void FrameWorkload::interpolate_with_normals(float t) {
-    morph_.evaluate(t, vertices_, normals_);
+    engine_.mesh(t, frame_.vertices, frame_.normals);
 }
 
 void FrameWorkload::morph_texture(float t) {
-    texture_morph_.frame(t, texture_);
+    engine_.texture(t, frame_.texture);
 }
 
 render::Renderer& FrameWorkload::renderer() {
     if (!renderer_) {
         renderer_ = std::make_unique<render::Renderer>(render_options_);
-        renderer_->set_topology(triangles_, uvs_);
+        engine_.set_topology(*renderer_);
     }
     return *renderer_;
 }
 
 void FrameWorkload::render() {
-    render::Renderer& r = renderer();
-    r.set_texture(texture_);
-    r.render(vertices_, normals_, render::front_view, framing_, rendered_);
+    engine_.render(renderer(), frame_, render::front_view, rendered_);
 }
 
 void FrameWorkload::frame(float t) {
@@ -185,4 +155,4 @@ std::string FrameWorkload::gl_renderer() {
     return renderer().gl_renderer();
 }
 
-}  // namespace facetween::pipeline::bench
+}  // namespace facetween::bench

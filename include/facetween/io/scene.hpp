@@ -10,9 +10,8 @@
 
 #include "facetween/core/geometry.hpp"
 #include "facetween/core/image.hpp"
-#include "facetween/render/framing.hpp"
 
-namespace facetween::pipeline {
+namespace facetween::io {
 
 /// Both ends of one morph. a and b: #V x 3 vertices (model units) of the meshes of photo A and
 /// B on one topology: triangles #F x 3 (0-based, CCW), uvs #V x 2 (image convention, v = 0 at
@@ -28,7 +27,7 @@ struct Scene {
     MatrixX2f uvs;
     Image texture_a, texture_b;
     std::vector<Eigen::Vector2f> uv_landmarks_a, uv_landmarks_b;
-    render::Framing framing;
+    Framing framing;
 };
 
 /// Writes `scene` into folder `dir` (created if missing): scene.json, a.bin, b.bin,
@@ -42,4 +41,4 @@ void write_scene(const std::filesystem::path& dir, const Scene& scene);
 /// an index out of range or a non-finite value.
 Scene read_scene(const std::filesystem::path& dir);
 
-}  // namespace facetween::pipeline
+}  // namespace facetween::io

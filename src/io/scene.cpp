@@ -1,4 +1,4 @@
-#include "facetween/pipeline/scene.hpp"
+#include "facetween/io/scene.hpp"
 
 #include <cmath>
 #include <cstring>
@@ -9,7 +9,7 @@
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 
-namespace facetween::pipeline {
+namespace facetween::io {
 namespace fs = std::filesystem;
 namespace {
 
@@ -171,4 +171,4 @@ Scene read_scene(const fs::path& dir) {
     return scene;
 }
 
-}  // namespace facetween::pipeline
+}  // namespace facetween::io

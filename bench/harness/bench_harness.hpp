@@ -1,7 +1,8 @@
 #pragma once
 // Measuring what a frame and each stage of the job cost, shared by `facetween bench` and the
-// Google Benchmark programs in bench/ [paper: Table 1, milliseconds per interpolated mesh at the
-// Surrey model's resolutions; here also against the memcpy bound, and the whole frame].
+// Google Benchmark programs in bench/ (not installed: a tool of this tree, not library API) [paper:
+// Table 1, milliseconds per interpolated mesh at the Surrey model's resolutions; here also against
+// the memcpy bound, and the whole frame].
 
 #include <array>
 #include <chrono>
@@ -13,18 +14,16 @@
 
 #include <Eigen/Core>
 
-#include "facetween/animate/mesh_morph.hpp"
 #include "facetween/core/geometry.hpp"
 #include "facetween/core/image.hpp"
+#include "facetween/io/scene.hpp"
 #include "facetween/model/face_model.hpp"
-#include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/pipeline/morph_job.hpp"
-#include "facetween/render/framing.hpp"
+#include "facetween/pipeline/prepare.hpp"
 #include "facetween/render/renderer.hpp"
-#include "facetween/texture/extract.hpp"
-#include "facetween/texture/fuse.hpp"
 
-namespace facetween::pipeline::bench {
+namespace facetween::bench {
 
 /// The Surrey Face Model's resolutions, the rows of the paper's Table 1.
 inline constexpr std::array<Eigen::Index, 3> table1_vertex_counts{3448, 16759, 29587};
@@ -111,52 +110,30 @@ struct ModelAtResolution {
 /// another vertex count; Error(usage) when vertex_count is below base's.
 ModelAtResolution model_at_resolution(const model::FaceModel& base, Eigen::Index vertex_count);
 
-/// Everything one animation frame is made from: the two end meshes on one topology, the two
-/// fused textures and their uv landmarks (as `facetween morph` has them after its texture stage).
-struct FrameInputs {
-    MatrixX3f a, b;       ///< #V x 3, model units
-    MatrixX3i triangles;  ///< #F x 3
-    MatrixX2f uvs;        ///< #V x 2
-    Image texture_a, texture_b;
-    std::vector<Eigen::Vector2f> uv_landmarks_a, uv_landmarks_b;
-};
+/// The scene of `pair` on `model` (any resolution of the fitted model): the end meshes are
+/// model instances of the fitted identity with the expressions of photo A and B (entries past
+/// the model's components are dropped), the textures and uv landmarks are the pair's; the mouth
+/// cap is the pair's when `model` has its vertex count, else none.
+io::Scene scene_at_resolution(const pipeline::PairResult& pair, const model::MorphableModel& model);
 
-/// What the job has made of two photos by the time it starts the frames: landmarks, the joint
-/// fit, the extracted and fused textures, the landmarks in uv.
-struct PreparedPair {
-    std::array<FaceLandmarks, 2> landmarks;
-    std::vector<fit::PhotoInput> inputs;  ///< the fit's inputs (landmarks and photo sizes)
-    fit::JointFit fit;
-    std::array<texture::ExtractedTexture, 2> extracted;
-    texture::FusedTextures fused;
-    std::array<std::vector<Eigen::Vector2f>, 2> uv_landmarks;
-};
+/// How the Table 1 frame is rendered: the job's view size and animation samples, with mipmaps as
+/// for its full-size texture (the frame's texture morph runs at texture_size).
+render::RenderOptions frame_render_options(const pipeline::MorphOptions& job);
 
-/// Runs the job's stages on photos a and b (named `names` in messages) as run_morph does, with
-/// `resources`' detector, fitter and rasters, textures of texture_size. Error(no_face) when a
-/// photo has no face.
-PreparedPair prepare_pair(Resources& resources, const std::array<Image, 2>& photos,
-                          const std::array<std::string, 2>& names, int texture_size);
-
-/// The frame inputs of `pair` on `model` (any resolution of the fitted model): the end meshes
-/// are model instances of the fitted identity with the expressions of photo A and B (entries
-/// past the model's components are dropped), the textures and uv landmarks are the pair's.
-FrameInputs frame_inputs(const PreparedPair& pair, const model::MorphableModel& model);
-
-/// One frame of the animation, split into its parts so each can be timed: the mesh
-/// interpolation (vertices, then normals), the texture morph and the render of one view.
-/// Preallocates every buffer; the renderer (EGL, llvmpipe on a CPU-only machine) is made on
-/// first use, so the mesh parts run without one.
+/// One frame of the animation through the job's pipeline::FrameEngine, split into its parts so
+/// each can be timed: the mesh interpolation (vertices, then normals), the texture morph and the
+/// render of one view. Preallocates every buffer; the renderer (EGL, llvmpipe on a CPU-only
+/// machine) is made on first use, so the mesh parts run without one.
 class FrameWorkload {
 public:
-    /// `render_options` as for the job's animation frames (the size and samples set there).
-    /// Error(usage) for bad textures or landmarks (see morph::TextureMorph).
-    FrameWorkload(FrameInputs inputs, const render::RenderOptions& render_options);
+    /// `render_options`: frame_render_options() of the job. Error(usage) for a bad scene (see
+    /// pipeline::FrameEngine).
+    FrameWorkload(io::Scene scene, const render::RenderOptions& render_options);
     ~FrameWorkload();
 
     /// vertices = (1 - t) a + t b.
     void interpolate(float t);
-    /// Vertices and their normals (animate::MeshMorph::evaluate).
+    /// Vertices and their normals.
     void interpolate_with_normals(float t);
     /// The texture morph's frame at t.
     void morph_texture(float t);
@@ -165,25 +142,21 @@ public:
     /// All of the above at t: one whole frame.
     void frame(float t);
 
-    Eigen::Index vertex_count() const noexcept { return morph_.vertex_count(); }
-    Eigen::Index triangle_count() const noexcept { return triangles_.rows(); }
+    Eigen::Index vertex_count() const noexcept { return engine_.vertex_count(); }
+    Eigen::Index triangle_count() const noexcept { return engine_.scene().triangles.rows(); }
     const Image& rendered() const noexcept { return rendered_; }
-    const Image& morphed_texture() const noexcept { return texture_; }
+    const Image& morphed_texture() const noexcept { return frame_.texture; }
     /// GL_RENDERER of the renderer (made if needed).
     std::string gl_renderer();
 
 private:
     render::Renderer& renderer();
 
-    animate::MeshMorph morph_;
-    MatrixX3i triangles_;
-    MatrixX2f uvs_;
-    morph::TextureMorph texture_morph_;
+    pipeline::FrameEngine engine_;
     render::RenderOptions render_options_;
-    render::Framing framing_;
-    MatrixX3f vertices_, normals_;
-    Image texture_, rendered_;
+    pipeline::Frame frame_;
+    Image rendered_;
     std::unique_ptr<render::Renderer> renderer_;
 };
 
-}  // namespace facetween::pipeline::bench
+}  // namespace facetween::bench

@@ -1,0 +1,75 @@
+#pragma once
+// The face at t, made in one place for the job's frames, the benchmarks and the viewer: the
+// mesh morph with its normals, the texture morph (optionally also a smaller one for frames that
+// pass by), and the topology that is drawn (the model's triangles and the mouth cap).
+// [paper: Interpolation of Mesh Coordinates, Morphed Texture Images.]
+
+#include <memory>
+
+#include "facetween/animate/mesh_morph.hpp"
+#include "facetween/core/geometry.hpp"
+#include "facetween/core/image.hpp"
+#include "facetween/io/scene.hpp"
+#include "facetween/morph/texture_morph.hpp"
+#include "facetween/render/framing.hpp"
+#include "facetween/render/renderer.hpp"
+
+namespace facetween::pipeline {
+
+/// The buffers of one frame: filled by FrameEngine, reused from frame to frame.
+struct Frame {
+    MatrixX3f vertices, normals;  ///< #V x 3
+    Image texture;                ///< the morphed texture (full or playback size)
+};
+
+/// Which texture morph a frame gets.
+enum class TextureDetail {
+    full,      ///< the scene's texture size
+    playback,  ///< the playback size given to the engine (the full one when there is none)
+};
+
+class FrameEngine {
+public:
+    /// `playback_texture_size`: also a texture morph at this size (texels, square), made from the
+    /// textures area-averaged down, for frames that pass by; 0, or not smaller than the scene's
+    /// textures, for none. Error(usage) for a scene whose textures, landmarks or topology
+    /// disagree (see morph::TextureMorph, animate::MeshMorph).
+    explicit FrameEngine(io::Scene scene, int playback_texture_size = 0,
+                         const morph::TextureMorphOptions& texture_morph = {});
+    ~FrameEngine();
+    FrameEngine(FrameEngine&&) noexcept;
+    FrameEngine& operator=(FrameEngine&&) noexcept;
+
+    /// The mesh at t: vertices (1 - t) a + t b and their normals. Resizes the buffers if needed.
+    void mesh(float t, MatrixX3f& vertices, MatrixX3f& normals) const;
+    /// The vertices at t alone (no normals).
+    void vertices(float t, MatrixX3f& vertices) const;
+    /// The texture at t, of the size `detail` asks for. Resizes `texture` if needed.
+    void texture(float t, Image& texture, TextureDetail detail = TextureDetail::full) const;
+    /// mesh() and texture() together.
+    void frame(float t, Frame& frame, TextureDetail detail = TextureDetail::full) const;
+
+    /// Sets `renderer`'s topology to drawn_triangles() and the scene's uvs.
+    void set_topology(render::Renderer& renderer) const;
+    /// Uploads frame.texture and renders frame's mesh in `view` into `out`.
+    void render(render::Renderer& renderer, const Frame& frame, const render::View& view,
+                Image& out) const;
+
+    const io::Scene& scene() const noexcept;
+    /// The scene's triangles followed by its mouth cap (normals come from the triangles alone).
+    const MatrixX3i& drawn_triangles() const noexcept;
+    /// The framing of both end meshes, for every frame.
+    const render::Framing& framing() const noexcept;
+    Eigen::Index vertex_count() const noexcept;
+    /// The texture size `detail` gives.
+    int texture_size(TextureDetail detail) const noexcept;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+/// `image` resampled to size x size (area averaging).
+Image downscaled(const Image& image, int size);
+
+}  // namespace facetween::pipeline

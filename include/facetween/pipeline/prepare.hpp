@@ -1,0 +1,112 @@
+#pragma once
+// The first half of the job, in memory: two photos of one person -> their landmarks, the joint
+// fit, the fused textures and everything a frame of the morph needs (a PairResult). The second
+// half (frames and files) is pipeline/frame_engine.hpp and pipeline/morph_job.hpp.
+// [paper: Facial Landmark Detection, 3D Morphable Model Fitting, Texture Extraction.]
+
+#include <array>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "facetween/core/cancel.hpp"
+#include "facetween/core/image.hpp"
+#include "facetween/core/progress.hpp"
+#include "facetween/fit/fit.hpp"
+#include "facetween/io/scene.hpp"
+#include "facetween/pipeline/resources.hpp"
+#include "facetween/texture/extract.hpp"
+#include "facetween/texture/fuse.hpp"
+
+namespace facetween::pipeline {
+
+/// How the identity is fitted: one shared by both photos (one person, two expressions: only the
+/// expression changes), or one per photo as in the paper (also morphs one person into another).
+enum class IdentityMode { shared, separate };
+
+/// "shared" | "separate", else Error(usage) naming the value.
+IdentityMode parse_identity_mode(const std::string& name);
+/// The name parse_identity_mode() reads.
+const char* identity_mode_name(IdentityMode mode) noexcept;
+
+/// The options of prepare(): every stage's own options, reachable from here.
+struct PrepareOptions {
+    IdentityMode identity = IdentityMode::shared;
+    /// The fit's settings for this job (Fitter::fit(photos, options)): the prior weights,
+    /// iterations and refine may differ from those the Resources were built with; the options the
+    /// Fitter's precomputation depends on must match them (Error(usage) naming the field).
+    fit::FitOptions fit;
+    /// Texture width and height in texels, 256..4096 (extract.size is taken from here).
+    int texture_size = 1024;
+    texture::ExtractOptions extract;
+    texture::FuseOptions fuse;
+    /// Throws Error(usage) whose message names the field ("texture_size 100: expected ...").
+    void validate() const;
+};
+
+/// Milliseconds spent in each stage (wall clock).
+struct Timings {
+    double load = 0, detect = 0, landmarks = 0, fit = 0, texture = 0, morph = 0, render = 0,
+           encode = 0, total = 0;
+};
+
+/// One photo of the pair, through every stage of prepare().
+struct PhotoResult {
+    std::string name;  ///< the photo's path as given, for messages and the report
+    Image photo;       ///< RGB, as decoded (EXIF orientation applied)
+    std::size_t faces_found = 0;
+    Rect face_box;  ///< the face used (the largest)
+    FaceLandmarks landmarks;
+    fit::PhotoFit fit;
+    Eigen::VectorXf identity;  ///< the fitted identity (the same for both in shared mode)
+    texture::ExtractedTexture extracted;
+    std::vector<Eigen::Vector2f> uv_landmarks;  ///< the landmarks in uv (the texture morph's)
+};
+
+/// The texture figures of the fusion.
+struct TextureFigures {
+    double coverage_a = 0, coverage_b = 0, inpainted_a = 0, inpainted_b = 0;
+    double coverage() const noexcept { return 0.5 * (coverage_a + coverage_b); }
+};
+
+/// What prepare() made of two photos: everything the frames, the files and the report need.
+struct PairResult {
+    std::array<PhotoResult, 2> photos;
+    PrepareOptions options;  ///< what it was made with
+    /// Both end meshes, their topology with the mouth cap, the fused textures and the uv
+    /// landmarks: the frame engine's input, and the viewer's.
+    io::Scene scene;
+    TextureFigures texture;
+    std::vector<std::string> warnings;  ///< things the user should know (also in report.json)
+    Timings timings;                    ///< load .. texture
+};
+
+/// The stages of prepare(), each public so that a benchmark times the very code the job runs.
+/// Both photos go through a stage in parallel. Each starts with cancel.check().
+
+/// Decodes both photos (io::load_image_with_warnings). Error(input) naming the file.
+void load_photos(PairResult& pair, const std::array<std::filesystem::path, 2>& paths,
+                 const CancelToken& cancel = {});
+/// The faces and landmarks of both photos (the largest face of each). Error(no_face).
+void find_landmarks(const Resources& resources, PairResult& pair, const CancelToken& cancel = {});
+/// The fit of both photos (one identity, or one each with IdentityMode::separate), with a
+/// warning when a shared identity fits badly (two different people?).
+void fit_pair(const Resources& resources, PairResult& pair, const CancelToken& cancel = {});
+/// Extraction, fusion and the uv landmarks; fills pair.scene.
+void make_textures(Resources& resources, PairResult& pair, const CancelToken& cancel = {});
+
+/// All of the stages above on photos `paths`, with timings and progress ("load", "detect",
+/// "fit", "texture"). Throws Error: input (a photo unreadable), no_face, usage (bad options),
+/// Cancelled once `cancel` was cancelled.
+PairResult prepare(Resources& resources, const std::array<std::filesystem::path, 2>& paths,
+                   const PrepareOptions& options = {}, const CancelToken& cancel = {},
+                   Progress& progress = null_progress());
+
+/// The same on photos already in memory (RGB), named `names` in messages.
+PairResult prepare(Resources& resources, std::array<Image, 2> photos,
+                   const std::array<std::string, 2>& names, const PrepareOptions& options = {},
+                   const CancelToken& cancel = {}, Progress& progress = null_progress());
+
+}  // namespace facetween::pipeline

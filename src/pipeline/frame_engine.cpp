@@ -1,0 +1,114 @@
+#include "facetween/pipeline/frame_engine.hpp"
+
+#include <optional>
+
+#include <opencv2/imgproc.hpp>
+
+#include "facetween/animate/interpolate.hpp"
+#include "facetween/core/error.hpp"
+#include "facetween/io/cv_image.hpp"
+
+namespace facetween::pipeline {
+
+Image downscaled(const Image& image, int size) {
+    Image out(size, size, image.channels);
+    cv::Mat target = io::mat_view(out);
+    cv::resize(io::mat_view(image), target, target.size(), 0, 0, cv::INTER_AREA);
+    return out;
+}
+
+struct FrameEngine::Impl {
+    io::Scene scene;
+    MatrixX3i drawn;
+    animate::MeshMorph mesh_morph;
+    morph::TextureMorph texture_morph;
+    std::optional<morph::TextureMorph> playback_morph;
+
+    Impl(io::Scene s, int playback_size, const morph::TextureMorphOptions& options)
+        : scene(std::move(s)),
+          mesh_morph(scene.a, scene.b, scene.triangles),
+          texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
+                        scene.uv_landmarks_b, options) {
+        if (scene.uvs.rows() != scene.a.rows())
+            fail(ErrorKind::usage, "scene: {} uvs for {} vertices", scene.uvs.rows(),
+                 scene.a.rows());
+        drawn.resize(scene.triangles.rows() + scene.mouth_cap.rows(), 3);
+        drawn << scene.triangles, scene.mouth_cap;
+        const int full = scene.texture_a.width;
+        if (playback_size > 0 && playback_size < full && scene.texture_a.height == full) {
+            playback_morph.emplace(downscaled(scene.texture_a, playback_size),
+                                   downscaled(scene.texture_b, playback_size), scene.uv_landmarks_a,
+                                   scene.uv_landmarks_b, options);
+        }
+    }
+
+    const morph::TextureMorph& morph_for(TextureDetail detail) const {
+        return detail == TextureDetail::playback && playback_morph ? *playback_morph
+                                                                   : texture_morph;
+    }
+};
+
+FrameEngine::FrameEngine(io::Scene scene, int playback_texture_size,
+                         const morph::TextureMorphOptions& texture_morph)
+    : impl_(std::make_unique<Impl>(std::move(scene), playback_texture_size, texture_morph)) {}
+
+FrameEngine::~FrameEngine() = default;
+FrameEngine::FrameEngine(FrameEngine&&) noexcept = default;
+FrameEngine& FrameEngine::operator=(FrameEngine&&) noexcept = default;
+
+void FrameEngine::mesh(float t, MatrixX3f& vertices, MatrixX3f& normals) const {
+    const Eigen::Index n = vertex_count();
+    if (vertices.rows() != n)
+        vertices.resize(n, 3);
+    if (normals.rows() != n)
+        normals.resize(n, 3);
+    impl_->mesh_morph.evaluate(t, vertices, normals);
+}
+
+void FrameEngine::vertices(float t, MatrixX3f& vertices) const {
+    if (vertices.rows() != vertex_count())
+        vertices.resize(vertex_count(), 3);
+    animate::interpolate_vertices(impl_->mesh_morph.a(), impl_->mesh_morph.b(), t, vertices);
+}
+
+void FrameEngine::texture(float t, Image& texture, TextureDetail detail) const {
+    const int size = texture_size(detail);
+    if (texture.width != size || texture.height != size || texture.channels != 3)
+        texture = Image(size, size, 3);
+    impl_->morph_for(detail).frame(t, texture);
+}
+
+void FrameEngine::frame(float t, Frame& frame, TextureDetail detail) const {
+    texture(t, frame.texture, detail);
+    mesh(t, frame.vertices, frame.normals);
+}
+
+void FrameEngine::set_topology(render::Renderer& renderer) const {
+    renderer.set_topology(impl_->drawn, impl_->scene.uvs);
+}
+
+void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const render::View& view,
+                         Image& out) const {
+    renderer.set_texture(frame.texture);
+    renderer.render(frame.vertices, frame.normals, view, impl_->scene.framing, out);
+}
+
+const io::Scene& FrameEngine::scene() const noexcept {
+    return impl_->scene;
+}
+const MatrixX3i& FrameEngine::drawn_triangles() const noexcept {
+    return impl_->drawn;
+}
+const render::Framing& FrameEngine::framing() const noexcept {
+    return impl_->scene.framing;
+}
+Eigen::Index FrameEngine::vertex_count() const noexcept {
+    return impl_->mesh_morph.vertex_count();
+}
+int FrameEngine::texture_size(TextureDetail detail) const noexcept {
+    return detail == TextureDetail::playback && impl_->playback_morph
+               ? impl_->playback_morph->warp().width()
+               : impl_->scene.texture_a.width;
+}
+
+}  // namespace facetween::pipeline

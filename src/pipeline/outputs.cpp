@@ -1,0 +1,260 @@
+// write_outputs: the frames of a PairResult rendered through the FrameEngine, and every file of
+// OUT.
+
+#include <algorithm>
+#include <future>
+
+#include "facetween/core/error.hpp"
+#include "facetween/export/gif.hpp"
+#include "facetween/export/gltf.hpp"
+#include "facetween/export/mesh_sequence.hpp"
+#include "facetween/export/mp4.hpp"
+#include "facetween/export/png.hpp"
+#include "facetween/export/sheet.hpp"
+#include "facetween/fit/overlay.hpp"
+#include "facetween/io/files.hpp"
+#include "facetween/landmarks/overlay.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
+#include "facetween/pipeline/morph_job.hpp"
+#include "frame_encoder.hpp"
+#include "stage_timer.hpp"
+
+namespace facetween::pipeline {
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Frames of all views next to each other.
+void place_side_by_side(const std::vector<Image>& views, Image& out) {
+    const int w = views[0].width, h = views[0].height, c = views[0].channels;
+    if (out.width != w * int(views.size()) || out.height != h || out.channels != c) {
+        out = Image(w * int(views.size()), h, c);
+    }
+    for (std::size_t v = 0; v < views.size(); ++v) {
+        for (int y = 0; y < h; ++y) {
+            std::copy_n(views[v].at(0, y), views[v].row_stride(), out.at(int(v) * w, y));
+        }
+    }
+}
+
+/// The job's frames: the engine, the renderers and the buffers of one frame, with the morph and
+/// render times and the progress over every frame.
+class FrameDrawer {
+public:
+    FrameDrawer(const PairResult& pair, const MorphOptions& options, Timings& timings,
+                const CancelToken& cancel, Progress& progress)
+        : options_(options),
+          timings_(timings),
+          cancel_(cancel),
+          progress_(progress),
+          animated_(options.video || options.gif),
+          // The animation's frames pass by at `size` pixels: a texture much larger than the
+          // rendered face only costs morph and upload time, so they get one of about that size.
+          engine_(pair.scene, animated_ ? options.animation_texture_size() : 0,
+                  options.texture_morph),
+          // The sheet's stills get the multisampled renderer; the animation frames, which pass
+          // by and are encoded lossily anyway, a single-sample one without mipmaps when their
+          // texture is small (see docs/BENCHMARKS.md).
+          still_(options.still_render_options()),
+          views_(options.views.size()),
+          total_frames_(options.sheet_frames + (animated_ ? options.frames : 0)) {
+        engine_.set_topology(still_);
+        const render::RenderOptions still = options.still_render_options(),
+                                    animation = options.animation_render_options();
+        if (animated_ &&
+            (animation.samples != still.samples || animation.mipmaps != still.mipmaps)) {
+            animation_ = std::make_unique<render::Renderer>(animation);
+            engine_.set_topology(*animation_);
+        }
+    }
+
+    /// Every view of the frame at t into views(); `animation`: the animation's texture and
+    /// renderer, else the stills'.
+    void draw(float t, bool animation) {
+        cancel_.check();
+        Frame& frame = animation ? animation_frame_ : still_frame_;
+        {
+            StageTimer timer(timings_.morph);
+            engine_.texture(t, frame.texture,
+                            animation ? TextureDetail::playback : TextureDetail::full);
+        }
+        StageTimer timer(timings_.render);
+        engine_.mesh(t, frame.vertices, frame.normals);
+        render::Renderer& renderer = animation && animation_ ? *animation_ : still_;
+        for (std::size_t v = 0; v < options_.views.size(); ++v)
+            engine_.render(renderer, frame, options_.views[v], views_[v]);
+    }
+    void frame_done() { progress_.update(double(++done_) / total_frames_); }
+
+    const std::vector<Image>& views() const noexcept { return views_; }
+    const Image& still_texture() const noexcept { return still_frame_.texture; }
+    const FrameEngine& engine() const noexcept { return engine_; }
+    std::string gl_renderer() const { return still_.gl_renderer(); }
+
+private:
+    const MorphOptions& options_;
+    Timings& timings_;
+    const CancelToken& cancel_;
+    Progress& progress_;
+    const bool animated_;
+    FrameEngine engine_;
+    render::Renderer still_;
+    std::unique_ptr<render::Renderer> animation_;
+    Frame still_frame_, animation_frame_;
+    std::vector<Image> views_;
+    const int total_frames_;
+    int done_ = 0;
+};
+
+/// The sheet's key frames: t, the morphed texture and the first two views of each.
+struct KeyFrames {
+    std::vector<float> t;
+    std::vector<Image> textures, rows[2];
+};
+
+KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
+    KeyFrames keys;
+    for (int k = 0; k < count; ++k) {
+        const float t = float(k) / float(count - 1);
+        drawer.draw(t, false);
+        keys.t.push_back(t);
+        keys.textures.push_back(drawer.still_texture());
+        keys.rows[0].push_back(drawer.views()[0]);
+        if (drawer.views().size() > 1)
+            keys.rows[1].push_back(drawer.views()[1]);
+        drawer.frame_done();
+    }
+    return keys;
+}
+
+/// The stills: the sheet, the overlays, the GLB, the meshes and the viewer's scene.
+void write_stills(const fs::path& dir, const PairResult& pair, const MorphOptions& options,
+                  const KeyFrames& keys) {
+    exporter::write_png(dir / "sheet.png",
+                        exporter::make_sheet(keys.rows[0], keys.rows[1], keys.t));
+    for (int i = 0; i < 2; ++i) {
+        const char* suffix = i == 0 ? "a" : "b";
+        const PhotoResult& p = pair.photos[i];
+        exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
+                            landmarks::draw_landmarks(p.photo, {p.landmarks}));
+        exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
+                            fit::draw_fit_overlay(p.photo, p.fit, p.landmarks));
+    }
+    const Mesh& mesh_a = pair.photos[0].fit.mesh;
+    const Mesh& mesh_b = pair.photos[1].fit.mesh;
+    if (options.glb) {
+        exporter::GlbInput glb;
+        glb.a = mesh_a;
+        glb.b_vertices = mesh_b.vertices;
+        glb.b_normals = mesh_b.normals;
+        // One texture serves the whole glTF animation: the texture morph half way.
+        glb.texture = keys.textures[keys.textures.size() / 2];
+        glb.duration_s = 2.0 * options.frames / options.fps;
+        exporter::write_glb(dir / "morph.glb", glb);
+    }
+    if (options.meshes)
+        exporter::write_mesh_sequence(dir, mesh_a, mesh_b.vertices, keys.t, keys.textures);
+    // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
+    io::write_scene(dir / "viewer", pair.scene);
+}
+
+/// The animation into morph.mp4 / morph.gif, encoded on a thread of its own as the frames come.
+void write_animation(const fs::path& dir, const MorphOptions& options, FrameDrawer& drawer,
+                     Timings& timings) {
+    const int width = options.size * int(options.views.size());
+    std::vector<std::unique_ptr<exporter::FrameWriter>> writers;
+    if (options.video)
+        writers.push_back(std::make_unique<exporter::Mp4Writer>(
+            dir / "morph.mp4", width, options.size, options.fps, options.mp4));
+    if (options.gif)
+        writers.push_back(std::make_unique<exporter::GifWriter>(
+            dir / "morph.gif", width, options.size, options.fps, true, options.gif_encoder));
+    FrameEncoder encoder(std::move(writers));
+    for (const float t : animate::frame_times(options.frames, options.easing, options.ping_pong)) {
+        drawer.draw(t, true);
+        Image frame = encoder.recycled_frame();
+        place_side_by_side(drawer.views(), frame);
+        encoder.push(std::move(frame));
+        drawer.frame_done();
+    }
+    timings.encode += encoder.finish();
+}
+
+}  // namespace
+
+io::OutputFolderOptions output_folder_options(const Resources& resources,
+                                              const std::array<fs::path, 2>& photos,
+                                              const MorphOptions& options) {
+    io::OutputFolderOptions folder;
+    folder.overwrite = options.force;
+    folder.keep = {photos[0], photos[1], resources.face_model().dir};
+    return folder;
+}
+
+MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
+                          io::StagedDirectory& folder, const model::FaceModel& model,
+                          const CancelToken& cancel, Progress& progress) {
+    options.validate();
+    const auto start = Clock::now();
+    MorphResult result;
+    result.timings = pair.timings;
+    Timings& timings = result.timings;
+    const fs::path dir = folder.path();
+
+    progress.begin_stage("render");
+    FrameDrawer drawer(pair, options, timings, cancel, progress);
+    const KeyFrames keys = draw_key_frames(drawer, options.sheet_frames);
+
+    // The stills need nothing more than the key frames: they are written on a thread of their
+    // own while the animation renders.
+    double stills_ms = 0;
+    auto stills = std::async(std::launch::async, [&] {
+        StageTimer timer(stills_ms);
+        write_stills(dir, pair, options, keys);
+    });
+    // Whatever happens below, the stills' thread is done with the locals before they go.
+    struct JoinStills {
+        std::future<void>& future;
+        ~JoinStills() {
+            if (future.valid())
+                future.wait();
+        }
+    } join_stills{stills};
+    if (options.video || options.gif)
+        write_animation(dir, options, drawer, timings);
+    progress.end_stage();
+    progress.begin_stage("encode");
+    stills.get();
+    timings.encode += stills_ms;
+    progress.end_stage();
+    cancel.check();
+
+    timings.total += ms_since(start);
+    io::write_text_atomic(dir / "report.json",
+                          make_report(pair, options, model, timings, drawer.gl_renderer()));
+    for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+        if (entry.is_regular_file())
+            result.files.push_back(fs::relative(entry.path(), dir).string());
+    }
+    std::sort(result.files.begin(), result.files.end());
+    result.warnings = pair.warnings;
+    for (int i = 0; i < 2; ++i) {
+        result.nme[i] = pair.photos[i].fit.nme;
+        result.nme_model[i] = pair.photos[i].fit.nme_model;
+    }
+    result.coverage = pair.texture.coverage();
+    return result;
+}
+
+MorphResult write_outputs(const PairResult& pair, const MorphOptions& options, const fs::path& out,
+                          const model::FaceModel& model, const std::vector<fs::path>& keep,
+                          const CancelToken& cancel, Progress& progress) {
+    io::StagedDirectory staged(out, {options.force, keep});
+    MorphResult result = write_outputs(pair, options, staged, model, cancel, progress);
+    cancel.check();
+    staged.commit();
+    result.out = staged.target();
+    return result;
+}
+
+}  // namespace facetween::pipeline

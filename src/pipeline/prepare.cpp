@@ -1,0 +1,212 @@
+#include "facetween/pipeline/prepare.hpp"
+
+#include <algorithm>
+#include <future>
+
+#include "facetween/core/error.hpp"
+#include "facetween/io/image_io.hpp"
+#include "facetween/render/framing.hpp"
+#include "stage_timer.hpp"
+
+namespace facetween::pipeline {
+namespace fs = std::filesystem;
+
+namespace {
+
+/// NME above which a shared-identity fit suggests two different people.
+constexpr double different_people_nme = 0.045;
+
+/// Both photos through one stage, the second on another thread (the stages are independent per
+/// photo). Exceptions come out of the call as they would sequentially, A's first.
+template <typename F>
+auto for_both(F&& f) {
+    auto second = std::async(std::launch::async, [&] { return f(1); });
+    auto first = f(0);
+    auto b = second.get();
+    return std::array{std::move(first), std::move(b)};
+}
+
+}  // namespace
+
+IdentityMode parse_identity_mode(const std::string& name) {
+    if (name == "shared")
+        return IdentityMode::shared;
+    if (name == "separate")
+        return IdentityMode::separate;
+    fail(ErrorKind::usage, "identity {}: expected 'shared' or 'separate'", name);
+}
+
+const char* identity_mode_name(IdentityMode mode) noexcept {
+    return mode == IdentityMode::shared ? "shared" : "separate";
+}
+
+void PrepareOptions::validate() const {
+    if (texture_size < 256 || texture_size > 4096)
+        fail(ErrorKind::usage, "texture_size {}: expected 256..4096", texture_size);
+    fit.validate();
+    texture::ExtractOptions e = extract;
+    e.size = texture_size;
+    e.validate();
+    fuse.validate();
+}
+
+void load_photos(PairResult& pair, const std::array<fs::path, 2>& paths,
+                 const CancelToken& cancel) {
+    cancel.check();
+    auto loaded = for_both([&](int i) { return io::load_image_with_warnings(paths[i]); });
+    for (int i = 0; i < 2; ++i) {
+        pair.photos[i].name = paths[i].string();
+        pair.photos[i].photo = std::move(loaded[i].image);
+        for (std::string& warning : loaded[i].warnings)
+            pair.warnings.push_back(std::move(warning));
+    }
+}
+
+void find_landmarks(const Resources& resources, PairResult& pair, const CancelToken& cancel) {
+    cancel.check();
+    std::array<std::vector<std::pair<Rect, double>>, 2> boxes;
+    {
+        StageTimer timer(pair.timings.detect);
+        boxes = for_both(
+            [&](int i) { return resources.detector().detect_boxes(pair.photos[i].photo); });
+    }
+    for (int i = 0; i < 2; ++i) {
+        PhotoResult& photo = pair.photos[i];
+        landmarks::require_face(boxes[i].size(), photo.name);
+        photo.faces_found = boxes[i].size();
+        photo.face_box = boxes[i][0].first;
+        if (boxes[i].size() > 1)
+            pair.warnings.push_back(fmt::format("{} faces found in {}; the largest is used",
+                                                boxes[i].size(), photo.name));
+    }
+    cancel.check();
+    StageTimer timer(pair.timings.landmarks);
+    auto marks = for_both([&](int i) {
+        return resources.detector().place_landmarks(pair.photos[i].photo, pair.photos[i].face_box);
+    });
+    for (int i = 0; i < 2; ++i)
+        pair.photos[i].landmarks = std::move(marks[i]);
+}
+
+void fit_pair(const Resources& resources, PairResult& pair, const CancelToken& cancel) {
+    cancel.check();
+    StageTimer timer(pair.timings.fit);
+    const PrepareOptions& options = pair.options;
+    std::array<fit::PhotoInput, 2> inputs;
+    for (int i = 0; i < 2; ++i) {
+        const PhotoResult& p = pair.photos[i];
+        inputs[i] = {p.landmarks, p.photo.width, p.photo.height};
+    }
+    if (options.identity == IdentityMode::shared) {
+        fit::JointFit joint = resources.fitter().fit({inputs[0], inputs[1]}, options.fit);
+        for (int i = 0; i < 2; ++i) {
+            pair.photos[i].identity = joint.identity;
+            pair.photos[i].fit = std::move(joint.photos[std::size_t(i)]);
+        }
+        const double worst = std::max(pair.photos[0].fit.nme_model, pair.photos[1].fit.nme_model);
+        if (worst > different_people_nme) {
+            pair.warnings.push_back(
+                fmt::format("the shared-identity fit is poor (NME {:.3f} before refinement): the "
+                            "photos may show two "
+                            "different people; --identity separate fits each on its own",
+                            worst));
+        }
+    } else {
+        auto single =
+            for_both([&](int i) { return resources.fitter().fit({inputs[i]}, options.fit); });
+        for (int i = 0; i < 2; ++i) {
+            pair.photos[i].identity = std::move(single[i].identity);
+            pair.photos[i].fit = std::move(single[i].photos[0]);
+        }
+    }
+}
+
+void make_textures(Resources& resources, PairResult& pair, const CancelToken& cancel) {
+    cancel.check();
+    StageTimer timer(pair.timings.texture);
+    const PrepareOptions& options = pair.options;
+    const texture::UvRaster& raster = resources.uv_raster(options.texture_size);
+    const std::vector<int>& symmetry = resources.symmetry();
+    texture::ExtractOptions extract = options.extract;
+    extract.size = options.texture_size;
+    auto extracted = for_both([&](int i) {
+        const PhotoResult& p = pair.photos[i];
+        return texture::extract_texture(p.photo, p.fit.mesh, p.fit.camera, raster, extract);
+    });
+    cancel.check();
+    for (int i = 0; i < 2; ++i)
+        pair.photos[i].extracted = std::move(extracted[i]);
+    const Mesh& mesh_a = pair.photos[0].fit.mesh;
+    texture::FusedTextures fused = texture::fuse_textures(
+        pair.photos[0].extracted, pair.photos[1].extracted, raster, symmetry, mesh_a, options.fuse);
+    pair.texture = {fused.coverage_a, fused.coverage_b, fused.inpainted_a, fused.inpainted_b};
+    for (int i = 0; i < 2; ++i) {
+        PhotoResult& p = pair.photos[i];
+        p.uv_landmarks = texture::landmarks_in_uv(p.landmarks, p.fit.mesh, p.fit.camera);
+    }
+
+    io::Scene& scene = pair.scene;
+    scene.a = mesh_a.vertices;
+    scene.b = pair.photos[1].fit.mesh.vertices;
+    scene.triangles = mesh_a.triangles;
+    scene.mouth_cap = resources.mouth_cap();
+    scene.uvs = mesh_a.uvs;
+    scene.texture_a = std::move(fused.a);
+    scene.texture_b = std::move(fused.b);
+    scene.uv_landmarks_a = pair.photos[0].uv_landmarks;
+    scene.uv_landmarks_b = pair.photos[1].uv_landmarks;
+    scene.framing = render::frame_meshes({&scene.a, &scene.b});
+}
+
+namespace {
+
+/// The stages after loading, with progress.
+void run_stages(Resources& resources, PairResult& pair, const CancelToken& cancel,
+                Progress& progress) {
+    progress.begin_stage("detect");
+    find_landmarks(resources, pair, cancel);
+    progress.end_stage();
+    progress.begin_stage("fit");
+    fit_pair(resources, pair, cancel);
+    progress.end_stage();
+    progress.begin_stage("texture");
+    make_textures(resources, pair, cancel);
+    progress.end_stage();
+}
+
+}  // namespace
+
+PairResult prepare(Resources& resources, const std::array<fs::path, 2>& paths,
+                   const PrepareOptions& options, const CancelToken& cancel, Progress& progress) {
+    options.validate();
+    const auto start = Clock::now();
+    PairResult pair;
+    pair.options = options;
+    progress.begin_stage("load");
+    {
+        StageTimer timer(pair.timings.load);
+        load_photos(pair, paths, cancel);
+    }
+    progress.end_stage();
+    run_stages(resources, pair, cancel, progress);
+    pair.timings.total = ms_since(start);
+    return pair;
+}
+
+PairResult prepare(Resources& resources, std::array<Image, 2> photos,
+                   const std::array<std::string, 2>& names, const PrepareOptions& options,
+                   const CancelToken& cancel, Progress& progress) {
+    options.validate();
+    const auto start = Clock::now();
+    PairResult pair;
+    pair.options = options;
+    for (int i = 0; i < 2; ++i) {
+        pair.photos[i].name = names[i];
+        pair.photos[i].photo = std::move(photos[i]);
+    }
+    run_stages(resources, pair, cancel, progress);
+    pair.timings.total = ms_since(start);
+    return pair;
+}
+
+}  // namespace facetween::pipeline

@@ -1,0 +1,87 @@
+// make_report: OUT/report.json (format: README, "report.json").
+
+#include <nlohmann/json.hpp>
+
+#include "facetween/core/version.hpp"
+#include "facetween/pipeline/morph_job.hpp"
+
+namespace facetween::pipeline {
+namespace {
+
+nlohmann::json pose_json(const fit::Pose& pose) {
+    return {{"yaw", pose.yaw_deg}, {"pitch", pose.pitch_deg}, {"roll", pose.roll_deg}};
+}
+
+/// fit::projected_landmarks as JSON: [x, y] or null per landmark.
+nlohmann::json projected_landmarks_json(const fit::PhotoFit& fit) {
+    nlohmann::json points = nlohmann::json::array();
+    for (const auto& p : fit::projected_landmarks(fit))
+        points.push_back(p ? nlohmann::json{p->x(), p->y()} : nlohmann::json(nullptr));
+    return points;
+}
+
+std::vector<float> to_vector(const Eigen::VectorXf& v) {
+    return {v.data(), v.data() + v.size()};
+}
+
+nlohmann::json input_json(const PhotoResult& p, IdentityMode identity) {
+    nlohmann::json in;
+    in["path"] = p.name;
+    in["width"] = p.photo.width;
+    in["height"] = p.photo.height;
+    in["faces_found"] = p.faces_found;
+    in["face_box"] = {p.face_box.left, p.face_box.top, p.face_box.width, p.face_box.height};
+    in["landmarks"] = nlohmann::json::array();
+    for (const auto& q : p.landmarks.points)
+        in["landmarks"].push_back({q.x(), q.y()});
+    in["pose"] = pose_json(p.fit.pose);
+    in["scale_px_per_unit"] = p.fit.camera.scale;
+    in["expression"] = to_vector(p.fit.expression);
+    in["fit"] = {{"landmark_error_px", p.fit.landmark_error_px},
+                 {"nme", p.fit.nme},
+                 {"nme_model", p.fit.nme_model},
+                 {"points", p.fit.correspondences.vertex.size()},
+                 {"projected_landmarks", projected_landmarks_json(p.fit)}};
+    if (identity == IdentityMode::separate)
+        in["identity"] = to_vector(p.identity);
+    return in;
+}
+
+}  // namespace
+
+std::string make_report(const PairResult& pair, const MorphOptions& options,
+                        const model::FaceModel& model, const Timings& timings,
+                        const std::string& gl_renderer) {
+    nlohmann::json report;
+    report["version"] = fmt::format("{} (git {})", version_string, git_revision);
+    report["identity_mode"] = identity_mode_name(pair.options.identity);
+    for (const PhotoResult& p : pair.photos)
+        report["inputs"].push_back(input_json(p, pair.options.identity));
+    report["identity"] = to_vector(pair.photos[0].identity);
+    const model::MorphableModel& m = model.model;
+    report["model"] = {{"vertices", m.vertex_count()},
+                       {"triangles", m.triangles.rows()},
+                       {"identity_components", m.identity_count()},
+                       {"expressions", m.blendshape_names},
+                       {"dir", model.dir.string()}};
+    const fit::FitOptions& fit_options = pair.options.fit;  // what the pair was fitted with
+    report["fit"] = {{"identity_prior_weight", fit_options.identity_prior_weight},
+                     {"refine", fit_options.refine}};
+    const TextureFigures& t = pair.texture;
+    report["texture"] = {{"size", pair.options.texture_size}, {"coverage", t.coverage()},
+                         {"coverage_a", t.coverage_a},        {"coverage_b", t.coverage_b},
+                         {"inpainted_a", t.inpainted_a},      {"inpainted_b", t.inpainted_b}};
+    report["animation"] = {
+        {"frames", options.frames},       {"fps", options.fps},
+        {"size", options.size},           {"easing", animate::easing_name(options.easing)},
+        {"ping_pong", options.ping_pong}, {"views", options.views.size()},
+        {"renderer", gl_renderer}};
+    report["warnings"] = pair.warnings;
+    report["timings_ms"] = {
+        {"load", timings.load},     {"detect", timings.detect},   {"landmarks", timings.landmarks},
+        {"fit", timings.fit},       {"texture", timings.texture}, {"morph", timings.morph},
+        {"render", timings.render}, {"encode", timings.encode},   {"total", timings.total}};
+    return report.dump(2) + "\n";
+}
+
+}  // namespace facetween::pipeline
