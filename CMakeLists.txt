@@ -56,11 +56,32 @@ pkg_check_modules(GIFLIB IMPORTED_TARGET QUIET libgif)
 find_package(GIF REQUIRED)
 find_package(Threads REQUIRED)
 
+# The Python package (python/): on by default where Python 3 with its headers, numpy and
+# pybind11 are found (Debian: python3-dev python3-numpy pybind11-dev), off in sanitizer builds
+# (an instrumented extension needs the sanitizer runtime preloaded into python3).
+# -DPython3_EXECUTABLE picks the interpreter (scripts/setup.sh: Debian's /usr/bin/python3).
+find_package(Python3 3.9 QUIET COMPONENTS Interpreter Development.Module)
+find_package(pybind11 2.6 CONFIG QUIET)
+set(_facetween_python_default OFF)
+if(Python3_FOUND AND pybind11_FOUND AND NOT FACETWEEN_SANITIZE)
+  execute_process(COMMAND "${Python3_EXECUTABLE}" -c "import numpy"
+                  RESULT_VARIABLE _numpy_rc OUTPUT_QUIET ERROR_QUIET)
+  if(_numpy_rc EQUAL 0)
+    set(_facetween_python_default ON)
+  endif()
+endif()
+option(FACETWEEN_BUILD_PYTHON "Build the Python module facetween (python/)"
+       ${_facetween_python_default})
+
 add_subdirectory(src)
 add_subdirectory(bench/harness)
 add_subdirectory(apps/facetween)
 if(FACETWEEN_BUILD_VIEWER AND EXISTS "${PROJECT_SOURCE_DIR}/viewer/CMakeLists.txt")
   add_subdirectory(viewer)
+endif()
+
+if(FACETWEEN_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 if(FACETWEEN_BUILD_TESTS)
