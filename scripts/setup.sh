@@ -5,6 +5,10 @@
 #   bash scripts/setup.sh --demo     the same, then run the main job on the sample pair
 #   bash scripts/setup.sh --no-build only packages and data
 #
+# The build also installs the Python package (python/, pyproject.toml) into the virtual
+# environment .venv (python3 -m venv --system-site-packages, so Debian's numpy is seen), so that
+# `.venv/bin/python -c "import facetween"` works.
+#
 # Idempotent: packages already installed, data already cached (and checksummed) and an
 # up-to-date build are left as they are. Environment:
 #   FACETWEEN_DATA     a folder holding the Surrey Face Model files (else ../shared/models/sfm
@@ -12,11 +16,14 @@
 #   XDG_CACHE_HOME     cache root (default ~/.cache); data goes to $XDG_CACHE_HOME/facetween
 #   FACETWEEN_BUILD_DIR  build folder (default build/)
 #   CMAKE_ARGS         extra arguments for the CMake configure step
+#   FACETWEEN_PYTHON   the Python the package is built for and .venv made from (default
+#                      Debian's /usr/bin/python3, where the python3-* packages are)
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cache="${XDG_CACHE_HOME:-$HOME/.cache}/facetween"
 build_dir="${FACETWEEN_BUILD_DIR:-$root/build}"
+python="${FACETWEEN_PYTHON:-/usr/bin/python3}"
 demo=0
 build=1
 for arg in "$@"; do
@@ -41,6 +48,9 @@ packages=(
   libcereal-dev libtoml11-dev nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev libssl-dev
   libtinygltf-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
   libegl-dev libopengl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libglfw3-dev libimgui-dev
+  # the Python package, its tests and examples
+  python3-dev python3-venv python3-numpy pybind11-dev python3-setuptools python3-wheel
+  python3-pytest python3-matplotlib
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev ffmpeg xvfb xauth
   # fuzzers and sanitizer builds (.ci/run, scripts/fuzz.sh, scripts/sanitize.sh): clang with
@@ -136,9 +146,19 @@ say "sample pair in $cache/samples (London Face Research Lab, CC BY 4.0)"
 # --- 3. Build. -------------------------------------------------------------------------------
 if ((build)); then
   # shellcheck disable=SC2086
-  cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release ${CMAKE_ARGS:-} >/dev/null
+  cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+    -DPython3_EXECUTABLE="$python" ${CMAKE_ARGS:-} >/dev/null
   cmake --build "$build_dir"
   say "built $build_dir/bin/facetween"
+
+  # The Python package into .venv: pip builds it through setup.py, which reuses $build_dir (the
+  # module is built already); offline, from Debian's setuptools.
+  venv="$root/.venv"
+  [ -x "$venv/bin/python" ] || "$python" -m venv --system-site-packages "$venv" ||
+    die "cannot create $venv (Debian: python3-venv)"
+  FACETWEEN_BUILD_DIR="$build_dir" "$venv/bin/python" -m pip install -q --no-build-isolation \
+    --no-index "$root" || die "pip install of the Python package into $venv failed"
+  say "Python package facetween $("$venv/bin/python" -c 'import facetween; print(facetween.__version__)') in $venv"
 fi
 
 # --- 4. Demo: the main job on the sample pair. -----------------------------------------------
