@@ -29,14 +29,19 @@ def default_sigint():
 
 
 def test_interrupt_during_prepare(pipe, london):
-    finished = False
-    sent = interrupt_after(0.3)
-    with pytest.raises(KeyboardInterrupt):
-        pipe.prepare(*london, texture_size=4096)
-        finished = True
-        time.sleep(10)  # if prepare finished first, the interrupt lands here
-    raised = time.perf_counter()
-    assert not finished, "prepare finished before the signal: make the job longer"
+    # prepare() takes about 0.5 s here (texture 1024) and checks its token before each stage;
+    # the signal goes early, and earlier again on a machine fast enough to finish first.
+    for delay in (0.15, 0.08, 0.04):
+        finished = False
+        sent = interrupt_after(delay)
+        with pytest.raises(KeyboardInterrupt):
+            pipe.prepare(*london)
+            finished = True
+            time.sleep(10)  # if prepare finished first, the interrupt lands here
+        raised = time.perf_counter()
+        if not finished:
+            break
+    assert not finished, "prepare finished before the signal every time"
     assert raised - sent[0] < 1.0, f"KeyboardInterrupt {raised - sent[0]:.2f} s after SIGINT"
     # The pipeline is usable after it.
     pair = pipe.prepare(*london, texture_size=256)
