@@ -31,9 +31,9 @@ import facetween as ft
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def median_range(values, scale=1.0):
+def median_range(values, scale=1.0, digits=3):
     v = [x * scale for x in values]
-    return f"{statistics.median(v):.1f} ({min(v):.1f}-{max(v):.1f})"
+    return f"{statistics.median(v):.{digits}f} ({min(v):.{digits}f}-{max(v):.{digits}f})"
 
 
 def bench_job(pipe, a, b, repetitions, cli, work):
@@ -115,20 +115,23 @@ def main():
             pipe.morph(args.a, args.b, Path(work) / "warm-up")  # first-use costs (rasters, EGL)
             job = bench_job(pipe, args.a, args.b, args.repetitions,
                             str(args.cli) if Path(args.cli).is_file() else None, Path(work))
-            base = statistics.median(job["run_morph"])
-            print("job, seconds, median (range) of", args.repetitions)
+            base = job["run_morph"]
+            print("job, seconds, median (range) of", args.repetitions, "; ratio to run_morph: "
+                  "median of the runs' ratios to the run_morph run beside them")
             for name, values in job.items():
-                print(f"  {name:14s} {median_range(values)}  "
-                      f"ratio to run_morph {statistics.median(values) / base:.3f}")
+                ratios = [x / y for x, y in zip(values, base)]
+                print(f"  {name:14s} {median_range(values, digits=2)}  ratio "
+                      f"{median_range(ratios)}")
     pair = pipe.prepare(args.a, args.b)
     pair.frame(0.0)
     print(f"frame at {pair.vertex_count} vertices, ms per frame, median (range) of "
           f"{args.repetitions}")
     for name, (cpp, reuse, new) in bench_frames(pair, args.frames, args.repetitions).items():
-        c = statistics.median(cpp)
-        print(f"  {name}: C++ {median_range(cpp, 1e3)}; pair.frame(t, out=f) "
-              f"{median_range(reuse, 1e3)} = {statistics.median(reuse) / c:.3f} x; "
-              f"pair.frame(t) {median_range(new, 1e3)} = {statistics.median(new) / c:.3f} x")
+        r_reuse = [x / y for x, y in zip(reuse, cpp)]
+        r_new = [x / y for x, y in zip(new, cpp)]
+        print(f"  {name}: C++ {median_range(cpp, 1e3, 4)}\n"
+              f"    pair.frame(t, out=f) {median_range(reuse, 1e3, 4)}, ratio {median_range(r_reuse)}\n"
+              f"    pair.frame(t)        {median_range(new, 1e3, 4)}, ratio {median_range(r_new)}")
     same, grown, peak, nbytes = allocation_check(pair, args.frames)
     print(f"allocation: data pointers unchanged over {args.frames} frames: {same}; tracemalloc "
           f"growth {grown} B, peak {peak} B (one vertex array is {nbytes} B)")

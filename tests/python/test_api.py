@@ -184,3 +184,25 @@ def test_repr_and_help(pair, pipe):
     for word in ("Pipeline", "prepare", "KeyboardInterrupt", "NoFaceError", "frame"):
         assert word in text
     assert ft.Pair.write.__doc__ and "force" in ft.Pair.write.__doc__
+
+
+def test_stub_matches_the_module():
+    """Every class, function and member the .pyi stub declares exists (the stub does not
+    drift), and every public class of the module is in the stub."""
+    import ast
+    from pathlib import Path
+
+    stub = ast.parse((Path(ft.__file__).parent / "__init__.pyi").read_text())
+    declared = set()
+    for node in stub.body:
+        if isinstance(node, ast.ClassDef):
+            declared.add(node.name)
+            cls = getattr(ft, node.name)
+            for member in node.body:
+                if isinstance(member, ast.FunctionDef) and member.name != "__init__":
+                    assert hasattr(cls, member.name), f"{node.name}.{member.name}"
+        elif isinstance(node, ast.FunctionDef):
+            declared.add(node.name)
+            assert callable(getattr(ft, node.name)), node.name
+    public = {name for name in ft.__all__ if isinstance(getattr(ft, name), type)}
+    assert public <= declared, public - declared
