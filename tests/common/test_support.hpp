@@ -69,6 +69,9 @@ private:
 void write_bytes(const std::filesystem::path& path, const std::string& bytes);
 std::string read_bytes(const std::filesystem::path& path);
 
+/// The names of the entries of folder `dir`, sorted (what a job left there).
+std::vector<std::string> listing(const std::filesystem::path& dir);
+
 }  // namespace facetween::test
 
 /// Skips the test (or fails it under CI=true) when `path` does not exist.

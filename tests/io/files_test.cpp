@@ -20,13 +20,7 @@ namespace facetween::io {
 namespace {
 namespace fs = std::filesystem;
 
-std::vector<std::string> listing(const fs::path& dir) {
-    std::vector<std::string> names;
-    for (const auto& entry : fs::directory_iterator(dir))
-        names.push_back(entry.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
-}
+using test::listing;
 
 OutputFolderOptions overwrite() {
     OutputFolderOptions options;

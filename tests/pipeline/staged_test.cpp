@@ -49,15 +49,6 @@ pipeline::MorphOptions short_job() {
     return options;
 }
 
-/// Every entry of `dir` (names), to see that nothing was left behind.
-std::vector<std::string> entries(const fs::path& dir) {
-    std::vector<std::string> names;
-    for (const auto& entry : fs::directory_iterator(dir))
-        names.push_back(entry.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
-}
-
 /// Cancels `token` when stage `stage` begins, or at the `after`-th update of any stage.
 class CancelAt : public Progress {
 public:
@@ -179,7 +170,7 @@ TEST(Cancel, AJobCancelledThroughItsTokenLeavesNothingAndTheNextOneRuns) {
             EXPECT_STREQ(e.what(), "cancelled");
         }
         EXPECT_FALSE(fs::exists(out));
-        EXPECT_EQ(entries(dir.path()), std::vector<std::string>{})
+        EXPECT_EQ(test::listing(dir.path()), std::vector<std::string>{})
             << "the parents it created and its lock are gone too";
     }
     // A fresh token: the next job in this process runs normally.

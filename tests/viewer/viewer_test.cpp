@@ -66,6 +66,16 @@ bool have_xvfb_run() {
     return std::system("command -v xvfb-run > /dev/null 2>&1") == 0;
 }
 
+/// Skips the test without xvfb-run (fails it under CI=true).
+#define REQUIRE_XVFB_RUN()                                     \
+    do {                                                       \
+        if (!have_xvfb_run()) {                                \
+            if (test::in_ci())                                 \
+                FAIL() << "xvfb-run is missing under CI=true"; \
+            GTEST_SKIP() << "xvfb-run is not installed";       \
+        }                                                      \
+    } while (0)
+
 /// The offscreen renderer's front view of the scene at t, as `morph` renders it.
 Image offscreen_frame(const io::Scene& scene, float t, int size) {
     const morph::TextureMorph texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
@@ -105,11 +115,7 @@ TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
 }
 
 TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
-    if (!have_xvfb_run()) {
-        if (test::in_ci())
-            FAIL() << "xvfb-run is missing under CI=true";
-        GTEST_SKIP() << "xvfb-run is not installed";
-    }
+    REQUIRE_XVFB_RUN();
     const char* cli = std::getenv("FACETWEEN_CLI");
     ASSERT_NE(cli, nullptr);
     test::TempDir shots;
@@ -143,11 +149,7 @@ TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
 }
 
 TEST_F(ViewerTest, ViewOfTwoPhotosRunsInMemoryAndWritesNothing) {
-    if (!have_xvfb_run()) {
-        if (test::in_ci())
-            FAIL() << "xvfb-run is missing under CI=true";
-        GTEST_SKIP() << "xvfb-run is not installed";
-    }
+    REQUIRE_XVFB_RUN();
     const char* cli = std::getenv("FACETWEEN_CLI");
     ASSERT_NE(cli, nullptr);
     test::TempDir shots, temporary;
@@ -168,11 +170,7 @@ TEST_F(ViewerTest, ViewOfTwoPhotosRunsInMemoryAndWritesNothing) {
         face += window.pixels[i] + window.pixels[i + 1] + window.pixels[i + 2] < 3 * 225;
     EXPECT_GT(double(face) / double(128 * 128), 0.2) << "the face is drawn";
     EXPECT_TRUE(fs::is_empty(temporary.path())) << "nothing was written to the temporary folder";
-    std::vector<std::string> left;
-    for (const auto& entry : fs::directory_iterator(shots.path()))
-        left.push_back(entry.path().filename().string());
-    std::sort(left.begin(), left.end());
-    EXPECT_EQ(left, (std::vector<std::string>{"log.txt", "shot.png"}));
+    EXPECT_EQ(test::listing(shots.path()), (std::vector<std::string>{"log.txt", "shot.png"}));
 }
 
 TEST_F(ViewerTest, NoDisplayExitsOneWithOneLine) {
