@@ -8,10 +8,13 @@ foreach(name image pts model model_text)
 endforeach()
 target_link_libraries(fuzz_model PRIVATE facetween::model)
 target_link_libraries(fuzz_model_text PRIVATE facetween::model)
+add_executable(fuzz_scene scene_fuzzer.cpp)
+target_link_libraries(fuzz_scene PRIVATE facetween::io facetween::morph facetween::animate)
+target_link_options(fuzz_scene PRIVATE -fsanitize=fuzzer)
 
 # Seed corpora, generated (never copied): make_seeds OUT_DIR.
 find_package(JPEG REQUIRED)
 add_executable(fuzz_make_seeds make_seeds.cpp ${PROJECT_SOURCE_DIR}/tests/io/image_fixtures.cpp)
 target_include_directories(fuzz_make_seeds PRIVATE ${PROJECT_SOURCE_DIR}/tests/io)
-target_link_libraries(fuzz_make_seeds PRIVATE opencv_core opencv_imgproc opencv_imgcodecs
+target_link_libraries(fuzz_make_seeds PRIVATE facetween::io opencv_core opencv_imgproc opencv_imgcodecs
                       JPEG::JPEG GIF::GIF)

@@ -11,7 +11,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "facetween/io/files.hpp"
 #include "image_fixtures.hpp"
+#include "tiny_scene.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -99,9 +101,17 @@ int main(int argc, char** argv) {
     }
     const fs::path out = argv[1];
     const fs::path images = out / "image", pts = out / "pts", model = out / "model",
-                   model_text = out / "model_text";
-    for (const fs::path& dir : {images, pts, model, model_text})
+                   model_text = out / "model_text", scene = out / "scene";
+    for (const fs::path& dir : {images, pts, model, model_text, scene})
         fs::create_directories(dir);
+    // The scene fuzzer's first byte picks the file it replaces: each file of a valid scene.
+    facetween::io::write_scene(out / "scene-folder", facetween::fuzz::tiny_scene());
+    for (std::size_t i = 0; i < facetween::fuzz::scene_files.size(); ++i) {
+        const fs::path file = out / "scene-folder" / facetween::fuzz::scene_files[i];
+        put(scene / file.filename(),
+            with_selector(std::uint8_t(i), facetween::io::read_file(file)));
+    }
+    fs::remove_all(out / "scene-folder");
     // The model fuzzer's first byte picks the parser: even = model, odd = blendshapes.
     put(model / "model.bin", with_selector(0, tiny_model()));
     put(model / "blendshapes.bin", with_selector(1, tiny_blendshapes()));

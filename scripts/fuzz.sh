@@ -11,7 +11,7 @@ set -euo pipefail
 seconds="${1:-30}"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${FUZZ_BUILD:-$root/build-fuzz}"
-fuzzers="${FUZZERS:-image pts model model_text}"
+fuzzers="${FUZZERS:-image pts model model_text scene}"
 jobs="${JOBS:-2}"
 
 if ! command -v clang++ >/dev/null; then
