@@ -12,7 +12,7 @@
 
 #include "facetween/animate/interpolate.hpp"
 #include "facetween/animate/mesh_morph.hpp"
-#include "facetween/animate/normals.hpp"
+#include "facetween/core/normals.hpp"
 
 namespace {
 using namespace facetween;
@@ -74,7 +74,7 @@ void BM_ComputeNormals(benchmark::State& state) {
     const Eigen::Index n = state.range(0);
     const MatrixX3f a = random_vertices(n, 1);
     const MatrixX3i triangles = grid_triangles(n);
-    const animate::NormalComputer computer(triangles, n);
+    const NormalComputer computer(triangles, n);
     MatrixX3f normals(n, 3);
     for (auto _ : state) {
         computer.compute(a, normals);

@@ -13,7 +13,7 @@
 #include <filesystem>
 #include <random>
 
-#include "facetween/animate/normals.hpp"
+#include "facetween/core/normals.hpp"
 #include "facetween/model/morphable_model.hpp"
 #include "facetween/render/renderer.hpp"
 
@@ -66,7 +66,7 @@ const Scene& scene() {
             scene.mesh = sphere_mesh(40, 83);  // 3444 vertices
         }
         scene.normals.resize(scene.mesh.vertex_count(), 3);
-        animate::NormalComputer(scene.mesh.triangles, scene.mesh.vertex_count())
+        NormalComputer(scene.mesh.triangles, scene.mesh.vertex_count())
             .compute(scene.mesh.vertices, scene.normals);
         scene.framing = render::frame_meshes({&scene.mesh.vertices});
         return scene;

@@ -1,3 +1,3 @@
 facetween_add_module(animate
-  SOURCES easing.cpp interpolate.cpp normals.cpp
+  SOURCES easing.cpp interpolate.cpp
   PUBLIC facetween::core)

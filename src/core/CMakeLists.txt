@@ -1,1 +1,3 @@
-facetween_add_module(core PUBLIC Eigen3::Eigen fmt::fmt)
+facetween_add_module(core
+  SOURCES normals.cpp
+  PUBLIC Eigen3::Eigen fmt::fmt)

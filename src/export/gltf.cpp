@@ -10,10 +10,10 @@
 #include <vector>
 
 #include "facetween/core/error.hpp"
+#include "facetween/core/normals.hpp"
 #include "facetween/core/version.hpp"
 #include "facetween/export/png.hpp"
 #include "facetween/io/files.hpp"
-#include "facetween/model/morphable_model.hpp"
 #include "mesh_checks.hpp"
 
 namespace facetween::exporter {
@@ -124,7 +124,7 @@ void write_glb(const fs::path& path, const GlbInput& input) {
     const auto unit = [](const MatrixX3f& given, const MatrixX3f& vertices,
                          const MatrixX3i& triangles, MatrixX3f& out) {
         if (given.rows() == 0) {
-            model::compute_vertex_normals(vertices, triangles, out);
+            compute_vertex_normals(vertices, triangles, out);
             return;
         }
         out = given;

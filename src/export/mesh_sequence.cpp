@@ -9,9 +9,9 @@
 #include <fmt/format.h>
 
 #include "facetween/core/error.hpp"
+#include "facetween/core/normals.hpp"
 #include "facetween/export/png.hpp"
 #include "facetween/io/obj.hpp"
-#include "facetween/model/morphable_model.hpp"
 #include "mesh_checks.hpp"
 
 namespace facetween::exporter {
@@ -80,7 +80,7 @@ void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f&
         frame.uvs = a.uvs;
         for (std::size_t i = 0; i < t.size(); ++i) {
             frame.vertices = (1.0f - t[i]) * a.vertices + t[i] * b_vertices;
-            model::compute_vertex_normals(frame.vertices, frame.triangles, frame.normals);
+            compute_vertex_normals(frame.vertices, frame.triangles, frame.normals);
             io::write_obj(
                 meshes / (stems[i] + ".obj"), frame,
                 textures.empty() ? std::string() : "textures/" + texture_name(i) + ".png");

@@ -5,6 +5,7 @@
 
 #include <Eigen/Cholesky>
 
+#include "facetween/core/normals.hpp"
 #include "fit_state.hpp"
 
 namespace facetween::fit::detail {
@@ -58,7 +59,7 @@ void refine(const FitState& f, const Projection& camera, const FaceLandmarks& ma
         d.col(1) += float(a(j, 1)) * column;
     }
     out.mesh.vertices.noalias() += d * camera.camera_plane_axes();
-    model::compute_vertex_normals(out.mesh.vertices, out.mesh.triangles, out.mesh.normals);
+    compute_vertex_normals(out.mesh.vertices, out.mesh.triangles, out.mesh.normals);
 }
 
 /// The result of photo `s`: its model mesh on `neutral_shape` (the shared identity), then the
@@ -78,8 +79,8 @@ PhotoFit photo_result(const FitState& f, const PhotoState& s, const Eigen::Vecto
     shape = neutral_shape;
     if (f.k_ex > 0)
         shape.noalias() += m.blendshapes * out.expression;
-    model::compute_vertex_normals(out.model_mesh.vertices, out.model_mesh.triangles,
-                                  out.model_mesh.normals);
+    compute_vertex_normals(out.model_mesh.vertices, out.model_mesh.triangles,
+                           out.model_mesh.normals);
     for (std::size_t i = 0; i < s.corr_row.size(); ++i) {
         out.correspondences.landmark.push_back(s.corr_landmark[i]);
         out.correspondences.vertex.push_back(f.im.region_vertex[std::size_t(s.corr_row[i])]);

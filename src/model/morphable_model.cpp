@@ -4,9 +4,8 @@
 #include <cstring>
 #include <limits>
 
-#include <Eigen/Geometry>
-
 #include "facetween/core/error.hpp"
+#include "facetween/core/normals.hpp"
 #include "facetween/model/checksums.hpp"
 
 namespace facetween::model {
@@ -322,26 +321,6 @@ Mesh MorphableModel::instance(const Eigen::VectorXf& alpha, const Eigen::VectorX
     mesh.uvs = uvs;
     compute_vertex_normals(mesh.vertices, mesh.triangles, mesh.normals);
     return mesh;
-}
-
-void compute_vertex_normals(const MatrixX3f& vertices, const MatrixX3i& triangles,
-                            MatrixX3f& normals) {
-    normals.setZero(vertices.rows(), 3);
-    for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
-        const int a = triangles(f, 0), b = triangles(f, 1), c = triangles(f, 2);
-        const Eigen::Vector3f pa = vertices.row(a), pb = vertices.row(b), pc = vertices.row(c);
-        const Eigen::Vector3f n = (pb - pa).cross(pc - pa);  // length = 2 x area: area weighting
-        normals.row(a) += n;
-        normals.row(b) += n;
-        normals.row(c) += n;
-    }
-    for (Eigen::Index v = 0; v < normals.rows(); ++v) {
-        const float length = normals.row(v).norm();
-        if (length > 0 && std::isfinite(length))
-            normals.row(v) /= length;
-        else
-            normals.row(v) = Eigen::RowVector3f(0, 0, 1);
-    }
 }
 
 }  // namespace facetween::model

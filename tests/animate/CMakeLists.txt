@@ -1,3 +1,3 @@
 facetween_add_test(animate_test
-  SOURCES easing_test.cpp interpolate_test.cpp normals_test.cpp
+  SOURCES easing_test.cpp interpolate_test.cpp
   LIBS facetween::animate)

@@ -6,7 +6,7 @@
 
 #include <gtest/gtest.h>
 
-#include "facetween/animate/normals.hpp"
+#include "facetween/core/normals.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/model/face_model.hpp"
 #include "facetween/render/renderer.hpp"
@@ -65,8 +65,8 @@ TEST(MeanFace, RendersFrontAndSideWithTheTextureOnTheFace) {
     const model::FaceModel face = model::load_face_model(dir);
     const model::MorphableModel& m = face.model;
     const MatrixX3f vertices = Eigen::Map<const MatrixX3f>(m.mean.data(), m.vertex_count(), 3);
-    MatrixX3f normals(vertices.rows(), 3);
-    animate::NormalComputer(m.triangles, vertices.rows()).compute(vertices, normals);
+    MatrixX3f normals;
+    compute_vertex_normals(vertices, m.triangles, normals);
 
     RenderOptions o;
     o.width = 256;

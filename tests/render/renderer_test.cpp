@@ -9,16 +9,16 @@
 
 #include <gtest/gtest.h>
 
-#include "facetween/animate/normals.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/core/normals.hpp"
 #include "test_meshes.hpp"
 
 namespace facetween::render {
 namespace {
 
 MatrixX3f normals_of(const Mesh& mesh) {
-    MatrixX3f normals(mesh.vertex_count(), 3);
-    animate::NormalComputer(mesh.triangles, mesh.vertex_count()).compute(mesh.vertices, normals);
+    MatrixX3f normals;
+    compute_vertex_normals(mesh.vertices, mesh.triangles, normals);
     return normals;
 }
 

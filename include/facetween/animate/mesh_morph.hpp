@@ -2,8 +2,8 @@
 // One in-between mesh per frame: interpolated vertices plus recomputed normals (paper:
 // Interpolation of Mesh Coordinates).
 
-#include "facetween/animate/normals.hpp"
 #include "facetween/core/geometry.hpp"
+#include "facetween/core/normals.hpp"
 
 namespace facetween::animate {
 

@@ -64,10 +64,4 @@ Blendshapes parse_blendshapes(std::span<const std::uint8_t> bytes, const std::st
 MorphableModel load_morphable_model(const std::filesystem::path& path);
 Blendshapes load_blendshapes(const std::filesystem::path& path);
 
-/// Area-weighted unit vertex normals of `vertices` (#V x 3) over `triangles` (#F x 3, CCW seen
-/// from outside), written into `normals` (resized to #V x 3; a vertex in no triangle gets (0,0,1)).
-/// Indices are not checked: pass triangles whose indices are below #V.
-void compute_vertex_normals(const MatrixX3f& vertices, const MatrixX3i& triangles,
-                            MatrixX3f& normals);
-
 }  // namespace facetween::model

@@ -1,10 +1,10 @@
-#include "facetween/animate/normals.hpp"
+#include "facetween/core/normals.hpp"
 
 #include <cmath>
 
 #include "facetween/core/error.hpp"
 
-namespace facetween::animate {
+namespace facetween {
 
 NormalComputer::NormalComputer(const MatrixX3i& triangles, Eigen::Index vertex_count)
     : triangles_(triangles), vertex_count_(vertex_count) {
@@ -52,14 +52,15 @@ void NormalComputer::compute(const MatrixX3f& vertices, MatrixX3f& normals) cons
         }
     }
 
+    // The length as x^2 + (y^2 + z^2) and a division by it (not a multiplication by its
+    // inverse): the written meshes (OBJ, glTF) depend on these bits, so keep this arithmetic.
     for (Eigen::Index v = 0; v < vertex_count_; ++v) {
         float* nv = n + 3 * v;
-        const float length2 = nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2];
-        if (length2 > 0.0f && std::isfinite(length2)) {
-            const float inverse = 1.0f / std::sqrt(length2);
-            nv[0] *= inverse;
-            nv[1] *= inverse;
-            nv[2] *= inverse;
+        const float length = std::sqrt(nv[0] * nv[0] + (nv[1] * nv[1] + nv[2] * nv[2]));
+        if (length > 0.0f && std::isfinite(length)) {
+            nv[0] /= length;
+            nv[1] /= length;
+            nv[2] /= length;
         } else {
             nv[0] = 0.0f;
             nv[1] = 0.0f;
@@ -68,4 +69,11 @@ void NormalComputer::compute(const MatrixX3f& vertices, MatrixX3f& normals) cons
     }
 }
 
-}  // namespace facetween::animate
+void compute_vertex_normals(const MatrixX3f& vertices, const MatrixX3i& triangles,
+                            MatrixX3f& normals) {
+    const NormalComputer computer(triangles, vertices.rows());
+    normals.resize(vertices.rows(), 3);
+    computer.compute(vertices, normals);
+}
+
+}  // namespace facetween

@@ -1,12 +1,13 @@
 #pragma once
-// Vertex normals, recomputed for every in-between mesh (paper: Interpolation of Mesh Coordinates,
-// "normals recomputed"; the renderer's Phong shading needs them).
+// Area-weighted vertex normals: of the fitted meshes, of every in-between mesh of the morph
+// (paper: Interpolation of Mesh Coordinates, "normals recomputed"; the renderer's Phong shading
+// needs them) and of the meshes written to OBJ and glTF.
 
 #include <Eigen/Core>
 
 #include "facetween/core/geometry.hpp"
 
-namespace facetween::animate {
+namespace facetween {
 
 /// Area-weighted vertex normals for one fixed topology. The triangles are checked once, in the
 /// constructor, so compute() is a flat loop with no checks and no allocation per call.
@@ -31,4 +32,10 @@ private:
     Eigen::Index vertex_count_ = 0;
 };
 
-}  // namespace facetween::animate
+/// The normals of one mesh, once: NormalComputer(triangles, #V).compute(vertices, normals) with
+/// `normals` resized to #V x 3 first. For a topology used for many meshes, keep a
+/// NormalComputer instead. Throws Error(internal) when a triangle index is outside [0, #V).
+void compute_vertex_normals(const MatrixX3f& vertices, const MatrixX3i& triangles,
+                            MatrixX3f& normals);
+
+}  // namespace facetween

@@ -1,4 +1,4 @@
-#include "facetween/animate/normals.hpp"
+#include "facetween/core/normals.hpp"
 
 #include <vector>
 
@@ -8,7 +8,7 @@
 #include "facetween/core/error.hpp"
 #include "test_meshes.hpp"
 
-namespace facetween::animate {
+namespace facetween {
 namespace {
 
 MatrixX3f normals_of(const Mesh& mesh) {
@@ -117,6 +117,35 @@ TEST(NormalComputer, IsolatedAndDegenerateVerticesGetAFiniteDefault) {
     EXPECT_TRUE(normals.row(3).isApprox(Eigen::RowVector3f(0, 0, 1)));
 }
 
+TEST(ComputeVertexNormals, EqualsTheStraightforwardSumBitForBit) {
+    // The written meshes (OBJ, glTF) depend on the bits: a sum in triangle order and a division
+    // by the Eigen norm, as the reference does.
+    for (const unsigned seed : {31u, 32u}) {
+        const Mesh mesh = test::random_mesh(300, 900, seed);
+        const MatrixX3f expected = reference_normals(mesh);
+        MatrixX3f normals;
+        compute_vertex_normals(mesh.vertices, mesh.triangles, normals);
+        ASSERT_EQ(normals.rows(), mesh.vertex_count());
+        for (Eigen::Index v = 0; v < mesh.vertex_count(); ++v) {
+            if (expected.row(v).isZero(0.0f))
+                continue;  // in no triangle: the reference leaves it zero
+            for (int k = 0; k < 3; ++k)
+                EXPECT_EQ(normals(v, k), expected(v, k)) << "vertex " << v;
+        }
+    }
+}
+
+TEST(ComputeVertexNormals, IsNormalComputerForOneMeshAndChecksTheTriangles) {
+    const Mesh sphere = test::uv_sphere(10.0f, 12, 24);
+    MatrixX3f normals(1, 3);  // resized
+    compute_vertex_normals(sphere.vertices, sphere.triangles, normals);
+    EXPECT_EQ(normals, normals_of(sphere));
+    MatrixX3i triangles(1, 3);
+    triangles << 0, 1, 3;
+    MatrixX3f out;
+    EXPECT_THROW(compute_vertex_normals(MatrixX3f::Zero(3, 3), triangles, out), Error);
+}
+
 TEST(NormalComputer, RefusesBadTopologyAndBuffers) {
     MatrixX3i triangles(1, 3);
     triangles << 0, 1, 3;
@@ -132,4 +161,4 @@ TEST(NormalComputer, RefusesBadTopologyAndBuffers) {
 }
 
 }  // namespace
-}  // namespace facetween::animate
+}  // namespace facetween

@@ -1,0 +1,1 @@
+facetween_add_test(core_test SOURCES normals_test.cpp LIBS facetween::core)
