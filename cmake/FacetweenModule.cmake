@@ -1,19 +1,25 @@
-# facetween_add_module(NAME SOURCES ... [PUBLIC ...] [PRIVATE ...])
+# facetween_add_module(NAME SOURCES ... [PUBLIC ...] [PRIVATE ...] [INTERNAL ...])
 # One static library per pipeline module: target facetween_<NAME>, alias facetween::<NAME>,
 # exported. PUBLIC / PRIVATE list link dependencies (other modules as facetween::<name>).
+# INTERNAL lists targets of the build tree only, used privately (facetween::cv_private): they are
+# linked as $<BUILD_INTERFACE:...>, so the exported package does not name them; the libraries
+# they bring (OpenCV) must be in PRIVATE too, for the installed static libraries.
 
 function(facetween_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
 endfunction()
 
 function(facetween_add_module name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC;PRIVATE;INTERNAL" ${ARGN})
   set(target facetween_${name})
   if(ARG_SOURCES)
     add_library(${target} STATIC ${ARG_SOURCES})
     set(scope PUBLIC)
     set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
     target_link_libraries(${target} PUBLIC ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE})
+    foreach(internal IN LISTS ARG_INTERNAL)
+      target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:${internal}>)
+    endforeach()
     facetween_warnings(${target})
   else()
     add_library(${target} INTERFACE)  # header-only module

@@ -11,7 +11,8 @@ target_include_directories(facetween_viewer PUBLIC
 target_include_directories(facetween_viewer PRIVATE /usr/include/imgui/backends)
 target_link_libraries(facetween_viewer
     PUBLIC facetween::pipeline facetween::animate facetween::render
-    PRIVATE facetween::morph facetween::io glfw OpenGL::OpenGL PkgConfig::IMGUI ${CMAKE_DL_LIBS})
+    PRIVATE facetween::morph facetween::io facetween::cv_private glfw OpenGL::OpenGL PkgConfig::IMGUI
+            ${CMAKE_DL_LIBS})
 facetween_warnings(facetween_viewer)
 
 # The CLI (defined before this folder) gets the `view` subcommand.

@@ -2,4 +2,5 @@ facetween_add_module(fit
   SOURCES fit.cpp prepare.cpp fit_state.cpp contour.cpp solve.cpp refine.cpp projection.cpp
           landmark_projection.cpp overlay.cpp
   PUBLIC facetween::model facetween::core
-  PRIVATE facetween::io opencv_imgproc)
+  PRIVATE facetween::io opencv_imgproc
+  INTERNAL facetween::cv_private)

@@ -1,4 +1,5 @@
 facetween_add_module(landmarks
   SOURCES detector.cpp overlay.cpp
   PUBLIC facetween::core
-  PRIVATE facetween::io dlib::dlib opencv_imgproc Threads::Threads)
+  PRIVATE facetween::io dlib::dlib opencv_imgproc Threads::Threads
+  INTERNAL facetween::cv_private)

@@ -4,4 +4,4 @@ facetween_add_test(facetween_texture_test
 facetween_add_test(facetween_texture_photo_test
   SOURCES texture_photo_test.cpp
   LIBS facetween::texture facetween::morph facetween::fit facetween::model facetween::landmarks facetween::io
-       opencv_imgproc)
+       facetween::cv_private opencv_imgproc)

@@ -2,6 +2,10 @@
 // Conversions between facetween::Image and OpenCV's cv::Mat, for modules that use OpenCV inside.
 // The channel order is kept as it is (RGB stays RGB): OpenCV functions that assume BGR
 // (imwrite, cvtColor with BGR codes) must be told.
+//
+// Private to the build: the installed headers name no OpenCV type. Sources reach this header
+// through the CMake target facetween::cv_private (src/io/CMakeLists.txt), which is neither
+// installed nor exported.
 
 #include <opencv2/core.hpp>
 
