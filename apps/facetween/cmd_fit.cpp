@@ -9,8 +9,8 @@
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/fit/fit.hpp"
-#include "facetween/fit/overlay.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/obj.hpp"
@@ -95,7 +95,7 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
         const std::string stem = fmt::format("photo_{}", i + 1);
         io::write_obj(out.path() / (stem + ".obj"), photo.mesh);
         io::save_image(out.path() / (stem + "_fit.png"),
-                       fit::draw_fit_overlay(photos[i], photo, inputs[i].landmarks));
+                       exporter::draw_fit_overlay(photos[i], photo, inputs[i].landmarks));
         nlohmann::json entry;
         entry["path"] = args.images[i];
         entry["faces_found"] = faces_found[i];

@@ -7,11 +7,11 @@
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/pts.hpp"
 #include "facetween/landmarks/detector.hpp"
-#include "facetween/landmarks/overlay.hpp"
 
 namespace facetween::cli {
 namespace fs = std::filesystem;
@@ -96,7 +96,7 @@ int run_landmarks(const LandmarksArgs& args, const GlobalOptions& global) {
     }
     if (!args.overlay.empty())
         io::write_file_atomic(
-            args.overlay, io::encode_image(landmarks::draw_landmarks(photo, faces), "png"), write);
+            args.overlay, io::encode_image(exporter::draw_landmarks(photo, faces), "png"), write);
     for (std::size_t k = 0; k < pts_files.size(); ++k)
         io::write_text_atomic(pts_files[k], io::format_pts(as_vector(faces[k])), write);
     if (args.json) {

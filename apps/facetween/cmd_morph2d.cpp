@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
+#include "facetween/export/sheet.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/detector.hpp"
@@ -62,7 +63,7 @@ int run_morph2d(const Morph2dArgs& args, const GlobalOptions& global) {
         progress.update(static_cast<double>(i + 1) / args.frames);
     }
     io::save_image(out.path() / "sheet.png",
-                   morph::contact_sheet(frames, args.frames, args.sheet_height));
+                   exporter::contact_sheet(frames, args.frames, args.sheet_height));
     progress.end_stage();
     out.commit();
     detail(global, "{}: {} frames of {} x {}, {} triangles", args.output, args.frames, a.width,

@@ -147,4 +147,34 @@ Image make_sheet(const std::vector<Image>& front_frames, const std::vector<Image
     return sheet;
 }
 
+Image contact_sheet(const std::vector<Image>& frames, int columns, int cell_height) {
+    if (frames.empty())
+        fail(ErrorKind::usage, "contact sheet: no frames");
+    if (columns < 1 || cell_height < 1)
+        fail(ErrorKind::usage, "contact sheet: columns {} and cell height {} must be positive",
+             columns, cell_height);
+    for (const Image& f : frames)
+        if (f.width != frames[0].width || f.height != frames[0].height || f.channels != 3 ||
+            f.empty())
+            fail(ErrorKind::usage,
+                 "contact sheet: frames must be non-empty RGB images of one size");
+    constexpr int gap = 4;
+    const int cell_width =
+        std::max(1, static_cast<int>(std::lround(static_cast<double>(cell_height) *
+                                                 frames[0].width / frames[0].height)));
+    const int count = static_cast<int>(frames.size());
+    const int cols = std::min(columns, count);
+    const int rows = (count + cols - 1) / cols;
+    Image sheet(gap + cols * (cell_width + gap), gap + rows * (cell_height + gap), 3, 255);
+    cv::Mat sheet_mat = io::mat_view(sheet);
+    for (int i = 0; i < count; ++i) {
+        const int x = gap + (i % cols) * (cell_width + gap),
+                  y = gap + (i / cols) * (cell_height + gap);
+        cv::Mat cell = sheet_mat(cv::Rect(x, y, cell_width, cell_height));
+        cv::resize(io::mat_view(frames[static_cast<std::size_t>(i)]), cell, cell.size(), 0, 0,
+                   cv::INTER_AREA);
+    }
+    return sheet;
+}
+
 }  // namespace facetween::exporter

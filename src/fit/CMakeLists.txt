@@ -1,6 +1,5 @@
 facetween_add_module(fit
   SOURCES fit.cpp prepare.cpp fit_state.cpp contour.cpp solve.cpp refine.cpp projection.cpp
-          landmark_projection.cpp overlay.cpp
+          landmark_projection.cpp
   PUBLIC facetween::model facetween::core
-  PRIVATE facetween::io opencv_imgproc
-  INTERNAL facetween::cv_private)
+  PRIVATE opencv_core)

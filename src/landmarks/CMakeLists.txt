@@ -1,5 +1,5 @@
 facetween_add_module(landmarks
-  SOURCES detector.cpp overlay.cpp
+  SOURCES detector.cpp
   PUBLIC facetween::core
   PRIVATE facetween::io dlib::dlib opencv_imgproc Threads::Threads
   INTERNAL facetween::cv_private)

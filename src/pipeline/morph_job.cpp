@@ -22,13 +22,12 @@
 #include "facetween/export/gltf.hpp"
 #include "facetween/export/mesh_sequence.hpp"
 #include "facetween/export/mp4.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
-#include "facetween/fit/overlay.hpp"
 #include "facetween/io/cv_image.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
-#include "facetween/landmarks/overlay.hpp"
 #include "facetween/model/mouth.hpp"
 #include "facetween/morph/texture_morph.hpp"
 #include "facetween/pipeline/scene.hpp"
@@ -523,9 +522,9 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
         for (int i = 0; i < 2; ++i) {
             const char* suffix = i == 0 ? "a" : "b";
             exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
-                                landmarks::draw_landmarks(photos[i], {marks[i]}));
+                                exporter::draw_landmarks(photos[i], {marks[i]}));
             exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
-                                fit::draw_fit_overlay(photos[i], fits[i], marks[i]));
+                                exporter::draw_fit_overlay(photos[i], fits[i], marks[i]));
         }
         if (options.glb) {
             exporter::GlbInput glb;

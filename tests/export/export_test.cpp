@@ -174,6 +174,34 @@ TEST(Sheet, FrontRowOnlyAndBadInput) {
     EXPECT_THROW(make_sheet(bad, {}, t), Error);
 }
 
+TEST(ContactSheet, FramesInRowsOfColumnsWithGapsAndBadInput) {
+    std::vector<Image> frames;
+    for (int i = 0; i < 5; ++i)
+        frames.push_back(Image(40, 30, 3, static_cast<std::uint8_t>(40 * i)));
+    const Image sheet = contact_sheet(frames, 3, 15);  // cells of 20 x 15, two rows
+    ASSERT_EQ(sheet.channels, 3);
+    EXPECT_EQ(sheet.width, 4 + 3 * (20 + 4));
+    EXPECT_EQ(sheet.height, 4 + 2 * (15 + 4));
+    for (int i = 0; i < 6; ++i) {
+        const int left = 4 + (i % 3) * 24, top = 4 + (i / 3) * 19;
+        const int inside = i < 5 ? 40 * i : 255;  // the sixth cell is background
+        EXPECT_EQ(sheet.at(left, top)[1], inside) << "cell " << i;
+        EXPECT_EQ(sheet.at(left + 19, top + 14)[1], inside) << "cell " << i;
+        EXPECT_EQ(sheet.at(left - 1, top + 7)[1], 255) << "the gap left of cell " << i;
+        EXPECT_EQ(sheet.at(left + 10, top + 15)[1], 255) << "the gap below cell " << i;
+    }
+    // Fewer frames than columns: one row, as wide as the frames need.
+    EXPECT_EQ(contact_sheet({frames[0], frames[1]}, 5, 15).width, 4 + 2 * 24);
+    EXPECT_THROW(contact_sheet({}, 3, 15), Error);
+    EXPECT_THROW(contact_sheet(frames, 0, 15), Error);
+    EXPECT_THROW(contact_sheet(frames, 3, 0), Error);
+    std::vector<Image> mixed = frames;
+    mixed[2] = Image(20, 30, 3);
+    EXPECT_THROW(contact_sheet(mixed, 3, 15), Error);
+    mixed[2] = Image(40, 30, 4);
+    EXPECT_THROW(contact_sheet(mixed, 3, 15), Error);
+}
+
 // ---- PNG ----------------------------------------------------------------------------------
 
 TEST(Png, FastPngDecodesToTheSamePixels) {

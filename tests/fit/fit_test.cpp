@@ -9,8 +9,8 @@
 #include <Eigen/Geometry>
 
 #include "facetween/core/error.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/fit/fit.hpp"
-#include "facetween/fit/overlay.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/detector.hpp"
 #include "facetween/model/face_model.hpp"
@@ -570,7 +570,7 @@ TEST(RealPhotos, RefinementClosesTheEyelidsOfTheEyesClosedPair) {
     EXPECT_LT(closed_l, 0.5 * open_r);
     EXPECT_GT(model_r, closed_r + 0.05) << "the blendshapes alone cannot close the eye";
     EXPECT_LE(c.nme, 0.012);
-    const Image overlay = draw_fit_overlay(closed_photo, c, closed.landmarks);
+    const Image overlay = exporter::draw_fit_overlay(closed_photo, c, closed.landmarks);
     EXPECT_EQ(overlay.width, closed_photo.width);
     EXPECT_NE(overlay.pixels, closed_photo.pixels);
     if (const char* out = std::getenv("FACETWEEN_FIT_OVERLAY"); out && *out)

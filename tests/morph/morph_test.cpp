@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "facetween/core/error.hpp"
+#include "facetween/export/sheet.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/detector.hpp"
 #include "facetween/morph/delaunay.hpp"
@@ -222,7 +223,7 @@ TEST(PhotoMorph, LondonPairAlignsFeaturesMidway) {
         error += (faces_mid[0].landmarks.points[i] - 0.5f * (lm_a[i] + lm_b[i])).norm();
     error /= landmark_count;
     EXPECT_LT(error / eye_distance, 0.05) << "mean landmark error " << error << " px";
-    const Image sheet = contact_sheet({a, mid, b}, 3, 200);
+    const Image sheet = exporter::contact_sheet({a, mid, b}, 3, 200);
     EXPECT_EQ(sheet.height, 208);
 }
 

@@ -4,4 +4,4 @@ facetween_add_test(facetween_texture_test
 facetween_add_test(facetween_texture_photo_test
   SOURCES texture_photo_test.cpp
   LIBS facetween::texture facetween::morph facetween::fit facetween::model facetween::landmarks facetween::io
-       facetween::cv_private opencv_imgproc)
+       facetween::export facetween::cv_private opencv_imgproc)

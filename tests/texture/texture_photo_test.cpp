@@ -10,12 +10,12 @@
 #include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
+#include "facetween/export/sheet.hpp"
 #include "facetween/fit/fit.hpp"
 #include "facetween/io/cv_image.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/detector.hpp"
 #include "facetween/model/face_model.hpp"
-#include "facetween/morph/photo_morph.hpp"
 #include "facetween/morph/texture_morph.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
@@ -222,7 +222,7 @@ void run_pair(const std::string& name_a, const std::string& name_b, bool assert_
     }
     if (const char* out = std::getenv("FACETWEEN_TEXTURE_MONTAGE_DIR"); out && *out) {
         morph.frame(0.5f, frame);
-        const Image sheet = morph::contact_sheet({fused.a, frame, fused.b}, 3, 320);
+        const Image sheet = exporter::contact_sheet({fused.a, frame, fused.b}, 3, 320);
         fs::create_directories(out);
         io::save_image(fs::path(out) / (fs::path(name_a).stem().string() + ".png"), sheet);
         std::printf("%s: coverage %.3f / %.3f, inpainted %.3f / %.3f\n", name_a.c_str(),

@@ -1,6 +1,7 @@
 #pragma once
-// The contact sheet of a morph: the in-between faces side by side, as in the paper's result
-// figures (Results: 11 models, t = 0 to 1 by 0.1, a front row and a side row).
+// The contact sheets: of a morph, the in-between faces side by side, as in the paper's result
+// figures (Results: 11 models, t = 0 to 1 by 0.1, a front row and a side row); of any frames, a
+// plain grid (the 2D photo morph's sheet).
 
 #include <array>
 #include <cstdint>
@@ -35,5 +36,11 @@ struct SheetOptions {
 /// t.size() long, or a frame is empty or has 2 or more than 4 channels.
 Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side,
                  const std::vector<float>& t, const SheetOptions& options = {});
+
+/// A plain contact sheet: `frames` (all the same size, RGB) scaled to `cell_height` pixels high
+/// (aspect kept, area averaging), laid out left to right in rows of `columns`, on a white
+/// background with a 4-pixel gap; no labels. Throws Error(usage) when frames is empty, sizes
+/// differ, or columns / cell_height < 1.
+Image contact_sheet(const std::vector<Image>& frames, int columns, int cell_height);
 
 }  // namespace facetween::exporter

@@ -2,8 +2,6 @@
 // The 2D photo morph of the paper's Fig. 7: two photos, their 68 landmarks plus the image corners
 // and edge midpoints, Delaunay-triangulated, warped piecewise-affinely and blended.
 
-#include <vector>
-
 #include "facetween/core/image.hpp"
 #include "facetween/core/landmarks.hpp"
 #include "facetween/morph/warp.hpp"
@@ -17,10 +15,5 @@ namespace facetween::morph {
 /// Throws Error(usage) for an empty or non-RGB photo or non-finite landmarks.
 PiecewiseAffineMorph make_photo_morph(const Image& a, const FaceLandmarks& landmarks_a,
                                       const Image& b, const FaceLandmarks& landmarks_b);
-
-/// A contact sheet: `frames` (all the same size, RGB) scaled to `cell_height` pixels high (aspect
-/// kept), laid out left to right in rows of `columns`, on a white background with a 4-pixel gap.
-/// Throws Error(usage) when frames is empty, sizes differ, or columns / cell_height < 1.
-Image contact_sheet(const std::vector<Image>& frames, int columns, int cell_height);
 
 }  // namespace facetween::morph
