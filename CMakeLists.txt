@@ -57,10 +57,11 @@ find_package(GIF REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(src)
-add_subdirectory(apps/facetween)
+# The viewer before the CLI, which gets the `view` subcommand when the viewer target exists.
 if(FACETWEEN_BUILD_VIEWER AND EXISTS "${PROJECT_SOURCE_DIR}/viewer/CMakeLists.txt")
   add_subdirectory(viewer)
 endif()
+add_subdirectory(apps/facetween)
 
 if(FACETWEEN_BUILD_TESTS)
   enable_testing()

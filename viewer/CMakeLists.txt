@@ -14,7 +14,3 @@ target_link_libraries(facetween_viewer
     PRIVATE facetween::morph facetween::io facetween::cv_private glfw OpenGL::OpenGL PkgConfig::IMGUI
             ${CMAKE_DL_LIBS})
 facetween_warnings(facetween_viewer)
-
-# The CLI (defined before this folder) gets the `view` subcommand.
-target_link_libraries(facetween_cli PRIVATE facetween_viewer)
-target_compile_definitions(facetween_cli PRIVATE FACETWEEN_HAS_VIEWER=1)

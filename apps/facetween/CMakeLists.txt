@@ -7,6 +7,11 @@ set_target_properties(facetween_cli PROPERTIES OUTPUT_NAME facetween
 target_link_libraries(facetween_cli PRIVATE facetween::facetween CLI11::CLI11
                       nlohmann_json::nlohmann_json opencv_core)
 facetween_warnings(facetween_cli)
+# The `view` subcommand, when the viewer is built (FACETWEEN_BUILD_VIEWER; viewer/ is added first).
+if(TARGET facetween_viewer)
+  target_link_libraries(facetween_cli PRIVATE facetween_viewer)
+  target_compile_definitions(facetween_cli PRIVATE FACETWEEN_HAS_VIEWER=1)
+endif()
 install(TARGETS facetween_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # `facetween bench` measures on the London pair 001 of the shared data folder by default.
 target_compile_definitions(facetween_cli PRIVATE FACETWEEN_SHARED_DIR="${FACETWEEN_SHARED_DIR}")
