@@ -308,20 +308,9 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
     }
 }
 
-}  // namespace
-
-void ExtractOptions::validate() const {
-    if (size < 256 || size > 4096)
-        fail(ErrorKind::usage, "texture size {} is outside 256..4096 (try 1024)", size);
-    if (!(depth_tolerance >= 0 && depth_tolerance <= 0.5f))
-        fail(ErrorKind::usage, "texture depth tolerance {} is outside 0..0.5", depth_tolerance);
-    if (!(silhouette_fade >= 0 && silhouette_fade <= 0.5f))
-        fail(ErrorKind::usage, "texture silhouette fade {} is outside 0..0.5", silhouette_fade);
-}
-
-ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
-                                 const ScaledOrthoCamera& camera, const UvRaster& raster,
-                                 const ExtractOptions& options) {
+/// The checks of extract_texture's arguments that come before the projection.
+void check_inputs(const Image& photo, const Mesh& fitted, const UvRaster& raster,
+                  const ExtractOptions& options) {
     options.validate();
     if (raster.size != options.size)
         fail(ErrorKind::usage,
@@ -338,8 +327,17 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
     if (photo.empty() || photo.channels != 3 ||
         photo.pixels.size() != photo.row_stride() * photo.height)
         fail(ErrorKind::input, "texture extraction: the photo is empty or not RGB");
+}
 
-    const Projected p = project(fitted, camera);
+/// The bounding box of the projected mesh, in photo pixels.
+struct FaceBox {
+    float x_min = 0, y_min = 0, x_max = 0, y_max = 0;
+    float width = 0, height = 0;
+};
+
+/// The bounding box of the projected vertices `p`. Throws Error(input) when a projection is not
+/// finite, the box is smaller than 8 pixels, or less than half of it lies inside `photo`.
+FaceBox face_box(const Projected& p, const Image& photo) {
     float x_min = std::numeric_limits<float>::infinity(), y_min = x_min, x_max = -x_min,
           y_max = -x_min;
     for (std::size_t i = 0; i < p.x.size(); ++i) {
@@ -371,20 +369,38 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
              "mostly outside the {} x {} photo (a fit of another photo?)",
              x_min, y_min, x_max, y_max, photo.width, photo.height);
     }
+    return {x_min, y_min, x_max, y_max, box_w, box_h};
+}
 
-    // Depth buffer over the face box (inside the photo), with a 1-pixel empty frame so the
-    // distance to the silhouette is measured to the photo border too.
-    const int bx0 = std::max(0, static_cast<int>(std::floor(x_min))) - 1;
-    const int by0 = std::max(0, static_cast<int>(std::floor(y_min))) - 1;
-    const int bx1 = std::min(photo.width - 1, static_cast<int>(std::ceil(x_max))) + 1;
-    const int by1 = std::min(photo.height - 1, static_cast<int>(std::ceil(y_max))) + 1;
+/// The face box inside the photo, with a 1-pixel empty frame so that the distance to the
+/// silhouette is measured to the photo border too: the mesh's depth buffer over it and the photo
+/// over it as RGBX.
+struct DepthBox {
+    int x0 = 0, y0 = 0;               // its top-left pixel in the photo (may be -1)
+    int width = 0, height = 0;        // in pixels
+    cv::Mat depth;                    // height x width CV_32F, continuous; -inf where no surface
+    std::vector<std::uint32_t> rgbx;  // height x width, edge pixels repeated outside the photo
+};
+
+/// Rasterises the projected mesh `p` (triangles of `fitted`) over the face box: the front-most
+/// depth per pixel; and copies the photo over the box as RGBX (texels sample it bilinearly with
+/// aligned 32-bit loads and no clamping). In bands of rows in parallel: each band scans every
+/// triangle clipped to its rows.
+DepthBox rasterise_depth(const Image& photo, const Mesh& fitted, const Projected& p,
+                         const FaceBox& face) {
+    DepthBox box;
+    box.x0 = std::max(0, static_cast<int>(std::floor(face.x_min))) - 1;
+    box.y0 = std::max(0, static_cast<int>(std::floor(face.y_min))) - 1;
+    const int bx1 = std::min(photo.width - 1, static_cast<int>(std::ceil(face.x_max))) + 1;
+    const int by1 = std::min(photo.height - 1, static_cast<int>(std::ceil(face.y_max))) + 1;
+    const int bx0 = box.x0, by0 = box.y0;
     const int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
-    // The depth buffer and the photo over the box as RGBX (edge pixels repeated outside the
-    // photo; texels sample it bilinearly with aligned 32-bit loads and no clamping), in bands of
-    // rows in parallel: each band scans every triangle clipped to its rows.
-    cv::Mat depth(bh, bw, CV_32F, cv::Scalar(-std::numeric_limits<float>::infinity()));
-    float* const depth_rows = depth.ptr<float>();  // continuous, bw floats per row
-    std::vector<std::uint32_t> box_rgbx(static_cast<std::size_t>(bw) * bh);
+    box.width = bw;
+    box.height = bh;
+    box.depth = cv::Mat(bh, bw, CV_32F, cv::Scalar(-std::numeric_limits<float>::infinity()));
+    float* const depth_rows = box.depth.ptr<float>();  // continuous, bw floats per row
+    box.rgbx.resize(static_cast<std::size_t>(bw) * bh);
+    std::uint32_t* const box_rgbx = box.rgbx.data();
     const int bands = std::clamp(bh / 64, 1, 4 * std::max(1, cv::getNumThreads()));
     cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
         const int row_begin = range.start * bh / bands, row_end = range.end * bh / bands;
@@ -403,7 +419,7 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
         }
         for (int y = row_begin; y < row_end; ++y) {
             const std::uint8_t* src = photo.at(0, std::clamp(by0 + y, 0, photo.height - 1));
-            std::uint32_t* dst = box_rgbx.data() + static_cast<std::size_t>(y) * bw;
+            std::uint32_t* dst = box_rgbx + static_cast<std::size_t>(y) * bw;
             for (int x = 0; x < bw; ++x) {
                 const std::uint8_t* q = src + 3 * std::clamp(bx0 + x, 0, photo.width - 1);
                 dst[x] =
@@ -411,22 +427,36 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
             }
         }
     });
-    // Distance to the silhouette: of every covered cell, to the nearest cell outside the face
-    // (or the photo's border, through the empty frame). Cells are pixels for a small face, 2 x 2
-    // pixels (covered when all four are) once the fade spans 16 pixels or more, a quarter of the
-    // work for a pixel of error.
-    const int shift = options.silhouette_fade * box_w >= 16 ? 1 : 0;
+    return box;
+}
+
+/// The distance of every covered cell of the depth box to the nearest cell outside the face (or
+/// the photo's border, through the empty frame).
+struct SilhouetteDistance {
+    cv::Mat cells;  // rows x columns CV_32F, in cells
+    int shift = 0;  // a cell is 2^shift x 2^shift pixels
+    int columns = 0, rows = 0;
+};
+
+/// Cells are pixels for a small face, 2 x 2 pixels (covered when all four are) once the fade of
+/// `options` spans 16 pixels or more of the face box `face`, a quarter of the work for a pixel of
+/// error.
+SilhouetteDistance silhouette_distance(const DepthBox& box, const FaceBox& face,
+                                       const ExtractOptions& options) {
+    SilhouetteDistance out;
+    const int shift = options.silhouette_fade * face.width >= 16 ? 1 : 0;
     const int step = 1 << shift;
+    const int bw = box.width, bh = box.height;
     const int cw = (bw + step - 1) / step, ch = (bh + step - 1) / step;
     cv::Mat covered(ch, cw, CV_8U, cv::Scalar(0));
     for (int y = 0; y + step <= bh; y += step) {
-        std::uint8_t* out = covered.ptr<std::uint8_t>(y >> shift);
+        std::uint8_t* row = covered.ptr<std::uint8_t>(y >> shift);
         for (int x = 0; x + step <= bw; x += step) {
             bool all = true;
             for (int k = 0; k < step * step; ++k)
-                all = all && depth.at<float>(y + k / step, x + k % step) >
+                all = all && box.depth.at<float>(y + k / step, x + k % step) >
                                  -std::numeric_limits<float>::infinity();
-            out[x >> shift] = all ? 255 : 0;
+            row[x >> shift] = all ? 255 : 0;
         }
     }
     // Holes inside the face (an open mouth, whose teeth the lips' texels may rightly show) are
@@ -437,55 +467,72 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
         for (int x = 0; x < cw; ++x)
             row[x] = row[x] == 128 ? 0 : 255;
     }
-    cv::Mat silhouette_distance;  // in cells
-    cv::distanceTransform(covered, silhouette_distance, cv::DIST_L2, cv::DIST_MASK_3);
+    cv::distanceTransform(covered, out.cells, cv::DIST_L2, cv::DIST_MASK_3);
+    out.shift = shift;
+    out.columns = cw;
+    out.rows = ch;
+    return out;
+}
 
+}  // namespace
+
+void ExtractOptions::validate() const {
+    if (size < 256 || size > 4096)
+        fail(ErrorKind::usage, "texture size {} is outside 256..4096 (try 1024)", size);
+    if (!(depth_tolerance >= 0 && depth_tolerance <= 0.5f))
+        fail(ErrorKind::usage, "texture depth tolerance {} is outside 0..0.5", depth_tolerance);
+    if (!(silhouette_fade >= 0 && silhouette_fade <= 0.5f))
+        fail(ErrorKind::usage, "texture silhouette fade {} is outside 0..0.5", silhouette_fade);
+}
+
+ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
+                                 const ScaledOrthoCamera& camera, const UvRaster& raster,
+                                 const ExtractOptions& options) {
+    check_inputs(photo, fitted, raster, options);
+    const Projected p = project(fitted, camera);
+    const FaceBox face = face_box(p, photo);
+    const DepthBox box = rasterise_depth(photo, fitted, p, face);
+    const SilhouetteDistance silhouette = silhouette_distance(box, face, options);
     const std::vector<float> cosines = facing_cosines(fitted, camera);
-    const float tolerance = options.depth_tolerance * std::hypot(box_w, box_h);
-    const float inv_fade =  // per cell of distance
-        options.silhouette_fade > 0 ? static_cast<float>(step) / (options.silhouette_fade * box_w)
-                                    : 1e30f;
+    const std::vector<float> planes = texel_planes(fitted, raster, p, cosines);
 
     const int size = raster.size;
     ExtractedTexture result;
     result.color = Image(size, size, 3, 0);
     result.confidence.assign(static_cast<std::size_t>(size) * size, 0.0f);
-    const float max_x = photo.width - 1.0f, max_y = photo.height - 1.0f;
-    const MatrixX3i& tris = fitted.triangles;
 
-    const std::vector<float> planes = texel_planes(fitted, raster, p, cosines);
-    const float* depth_data = depth.ptr<float>();
-    const float* distance_data = silhouette_distance.ptr<float>();
-    const std::size_t box_stride = static_cast<std::size_t>(bw);
-
+    const int step = 1 << silhouette.shift;
     TexelPass pass;
     pass.size = size;
     pass.triangle = raster.triangle.data();
     pass.bary = raster.bary.data();
     pass.planes = planes.empty() ? nullptr : planes.data();
-    pass.tris = tris.data();
+    pass.tris = fitted.triangles.data();
     pass.px = p.x.data();
     pass.py = p.y.data();
     pass.pz = p.z.data();
     pass.cosines = cosines.data();
-    pass.depth = depth_data;
-    pass.distance = distance_data;
-    pass.distance_stride = static_cast<std::size_t>(cw);
-    pass.distance_shift = shift;
-    pass.distance_max_x = static_cast<float>(cw - 1);
-    pass.distance_max_y = static_cast<float>(ch - 1);
-    pass.box_stride = box_stride;
-    pass.bx0 = bx0;
-    pass.by0 = by0;
-    pass.bw = bw;
-    pass.bh = bh;
-    pass.tolerance = tolerance;
-    pass.inv_fade = inv_fade;
+    pass.depth = box.depth.ptr<float>();
+    pass.distance = silhouette.cells.ptr<float>();
+    pass.distance_stride = static_cast<std::size_t>(silhouette.columns);
+    pass.distance_shift = silhouette.shift;
+    pass.distance_max_x = static_cast<float>(silhouette.columns - 1);
+    pass.distance_max_y = static_cast<float>(silhouette.rows - 1);
+    pass.box_stride = static_cast<std::size_t>(box.width);
+    pass.bx0 = box.x0;
+    pass.by0 = box.y0;
+    pass.bw = box.width;
+    pass.bh = box.height;
+    pass.tolerance = options.depth_tolerance * std::hypot(face.width, face.height);
+    pass.inv_fade =  // per cell of distance
+        options.silhouette_fade > 0
+            ? static_cast<float>(step) / (options.silhouette_fade * face.width)
+            : 1e30f;
     pass.fade_start = options.silhouette_fade > 0 ? 1.5f / static_cast<float>(step) : 0.0f;
-    pass.bilinear_below = pass.fade_start + 1.0f / inv_fade + 1.0f;
-    pass.box_rgbx = box_rgbx.data();
-    pass.max_x = max_x;
-    pass.max_y = max_y;
+    pass.bilinear_below = pass.fade_start + 1.0f / pass.inv_fade + 1.0f;
+    pass.box_rgbx = box.rgbx.data();
+    pass.max_x = photo.width - 1.0f;
+    pass.max_y = photo.height - 1.0f;
     pass.color = result.color.pixels.data();
     pass.confidence = result.confidence.data();
     cv::parallel_for_(cv::Range(0, size),
