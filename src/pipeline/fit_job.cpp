@@ -5,7 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "facetween/core/error.hpp"
-#include "facetween/fit/overlay.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/obj.hpp"
@@ -128,7 +128,7 @@ FitJobResult run_fit(const std::vector<fs::path>& photos, const fs::path& out,
         const std::string stem = fmt::format("photo_{}", i + 1);
         io::write_obj(staged.path() / (stem + ".obj"), photo.mesh);
         io::save_image(staged.path() / (stem + "_fit.png"),
-                       fit::draw_fit_overlay(images[i], photo, inputs[i].landmarks));
+                       exporter::draw_fit_overlay(images[i], photo, inputs[i].landmarks));
         doc["inputs"].push_back(
             photo_json(photos[i], faces_found[i], stem, inputs[i], photo, face.model));
     }

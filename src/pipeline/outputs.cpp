@@ -11,9 +11,8 @@
 #include "facetween/export/mp4.hpp"
 #include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
-#include "facetween/fit/overlay.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/io/files.hpp"
-#include "facetween/landmarks/overlay.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 #include "frame_encoder.hpp"
@@ -136,9 +135,9 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         const char* suffix = i == 0 ? "a" : "b";
         const PhotoResult& p = pair.photos[i];
         exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
-                            landmarks::draw_landmarks(p.photo, {p.landmarks}));
+                            exporter::draw_landmarks(p.photo, {p.landmarks}));
         exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
-                            fit::draw_fit_overlay(p.photo, p.fit, p.landmarks));
+                            exporter::draw_fit_overlay(p.photo, p.fit, p.landmarks));
     }
     const Mesh& mesh_a = pair.photos[0].fit.mesh;
     const Mesh& mesh_b = pair.photos[1].fit.mesh;
