@@ -75,10 +75,11 @@ option(FACETWEEN_BUILD_PYTHON "Build the Python module facetween (python/)"
 
 add_subdirectory(src)
 add_subdirectory(bench/harness)
-add_subdirectory(apps/facetween)
+# The viewer before the CLI, which gets the `view` subcommand when the viewer target exists.
 if(FACETWEEN_BUILD_VIEWER AND EXISTS "${PROJECT_SOURCE_DIR}/viewer/CMakeLists.txt")
   add_subdirectory(viewer)
 endif()
+add_subdirectory(apps/facetween)
 
 if(FACETWEEN_BUILD_PYTHON)
   add_subdirectory(python)

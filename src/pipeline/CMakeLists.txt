@@ -3,5 +3,5 @@ facetween_add_module(pipeline
           fit_job.cpp
   PUBLIC facetween::io facetween::landmarks facetween::model facetween::fit facetween::texture
          facetween::animate facetween::render facetween::morph facetween::export
-  PRIVATE nlohmann_json::nlohmann_json Threads::Threads
-          opencv_imgproc)
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads opencv_imgproc
+  INTERNAL facetween::cv_private)
