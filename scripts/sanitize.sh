@@ -28,11 +28,13 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 # Excluded, and why (everything else runs):
 #   package_consumer: installs the (instrumented) static libraries and links a consumer project
 #     built without -fsanitize, which lacks the sanitizer runtime: a link failure by design.
-#   ViewerTest.ScreenshotMatchesTheOffscreenRenderer: run below without leak detection only. At
-#     exit LeakSanitizer finds 2 x 56 bytes allocated from code it cannot map to any module
-#     ("<unknown module>": by all signs a library of the GLX/Mesa stack under Xvfb, unloaded
-#     again), so no suppression can name it; ASan and UBSan still check the run.
-exclude="${ASAN_EXCLUDE:-^(package_consumer|ViewerTest\.ScreenshotMatchesTheOffscreenRenderer)\$}"
+#   ViewerTest.ScreenshotMatchesTheOffscreenRenderer and ViewerTest.ViewOfTwoPhotosRunsInMemory...:
+#     the two tests that open the viewer's window under Xvfb, run below without leak detection
+#     only. At exit LeakSanitizer finds 2 x 56 (+ 128) bytes allocated from code it cannot map to
+#     any module ("<unknown module>": by all signs a library of the GLX/Mesa stack under Xvfb,
+#     unloaded again), so no suppression can name it; ASan and UBSan still check the runs.
+window_tests='ViewerTest\.(ScreenshotMatchesTheOffscreenRenderer|ViewOfTwoPhotosRunsInMemoryAndWritesNothing)'
+exclude="${ASAN_EXCLUDE:-^(package_consumer|$window_tests)\$}"
 # LeakSanitizer's own tracer (the thread that stops the others to scan them at exit) crashes now
 # and then: "Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error", exit code
 # 1, after a test that passed (a fault of the sanitizer runtime, reported upstream as
@@ -66,7 +68,7 @@ if [ $status -ne 0 ] && [ -s "$build/Testing/Temporary/LastTestsFailed.log" ]; t
 fi
 if [ -z "${ASAN_EXCLUDE:-}" ] && [ $# -eq 0 ]; then
   ASAN_OPTIONS="${ASAN_OPTIONS/detect_leaks=1/detect_leaks=0}" \
-    ctest --test-dir "$build" --output-on-failure -R '^ViewerTest\.ScreenshotMatchesTheOffscreenRenderer$' ||
+    ctest --test-dir "$build" --output-on-failure -R "^$window_tests\$" ||
     status=1
 fi
 exit $status
