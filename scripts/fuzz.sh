@@ -25,7 +25,9 @@ CC=clang CXX=clang++ cmake -S "$root" -B "$build" -G Ninja \
   -DFACETWEEN_BUILD_TESTS=OFF -DFACETWEEN_BUILD_BENCH=OFF -DFACETWEEN_BUILD_VIEWER=OFF >/dev/null
 targets=(fuzz_make_seeds)
 for f in $fuzzers; do targets+=("fuzz_$f"); done
+build_start=$SECONDS
 ninja -C "$build" -j "$jobs" "${targets[@]}"
+echo "fuzz.sh: built in $((SECONDS - build_start)) s"
 
 seeds="$build/seeds"
 rm -rf "$seeds"

@@ -16,7 +16,10 @@ cmake -S "$root" -B "$build" -G Ninja \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" \
   -DFACETWEEN_SANITIZE=address,undefined -DFACETWEEN_BUILD_BENCH=OFF >/dev/null
+build_start=$SECONDS
 ninja -C "$build" -j "$jobs"
+echo "sanitize: built in $((SECONDS - build_start)) s"
+tests_start=$SECONDS
 
 # halt_on_error: the first report ends the process (the test then fails); abort_on_error off so
 # the exit code is ASan's (1) and not a core dump. detect_leaks: LeakSanitizer at exit.
@@ -71,4 +74,5 @@ if [ -z "${ASAN_EXCLUDE:-}" ] && [ $# -eq 0 ]; then
     ctest --test-dir "$build" --output-on-failure -R "^$window_tests\$" ||
     status=1
 fi
+echo "sanitize: tests ran in $((SECONDS - tests_start)) s"
 exit $status
