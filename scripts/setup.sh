@@ -56,6 +56,8 @@ packages=(
   # fuzzers and sanitizer builds (.ci/run, scripts/fuzz.sh, scripts/sanitize.sh): clang with
   # libFuzzer and the sanitizer runtimes; GCC's AddressSanitizer runtime
   clang libclang-rt-14-dev libasan8 libubsan1
+  # the batch runner's Slurm test (scripts/slurm_local.sh, tests/batch/slurm_test.sh)
+  slurm-wlm munge
 )
 sudo_cmd=""
 [ "$(id -u)" -ne 0 ] && sudo_cmd=sudo
