@@ -6,7 +6,7 @@ target_compile_definitions(facetween_test_support PRIVATE
     FACETWEEN_SHARED_DIR="${FACETWEEN_SHARED_DIR}"
     FACETWEEN_CLI_PATH="$<TARGET_FILE:facetween_cli>")
 
-foreach(module core io landmarks model fit texture morph animate render export pipeline cli package viewer python)
+foreach(module core io landmarks model fit texture morph animate render export pipeline batch cli package viewer python)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
     add_subdirectory(${module})
   endif()

@@ -1,9 +1,7 @@
 // facetween morph A B -o OUT [options]: the main job.
 
-#include <cmath>
 #include <filesystem>
 #include <memory>
-#include <sstream>
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
@@ -25,33 +23,13 @@ struct MorphArgs {
     bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false;
 };
 
-/// "front", "side" or a yaw in degrees, comma-separated.
+/// --views TEXT through render::parse_views, its message naming the flag.
 std::vector<render::View> parse_views(const std::string& text) {
-    std::vector<render::View> views;
-    std::stringstream in(text);
-    std::string item;
-    while (std::getline(in, item, ',')) {
-        if (item == "front") {
-            views.push_back(render::front_view);
-        } else if (item == "side") {
-            views.push_back(render::side_view);
-        } else {
-            try {
-                std::size_t used = 0;
-                const double yaw = std::stod(item, &used);
-                if (used != item.size() || !std::isfinite(yaw) || std::abs(yaw) > 180)
-                    throw std::invalid_argument(item);
-                views.push_back({yaw, 0.0});
-            } catch (const std::exception&) {
-                fail(ErrorKind::usage,
-                     "--views {}: '{}' is not front, side or a yaw in degrees (-180..180)", text,
-                     item);
-            }
-        }
+    try {
+        return render::parse_views(text);
+    } catch (const Error& e) {
+        fail(ErrorKind::usage, "--views {}: {}", text, e.what());
     }
-    if (views.empty() || views.size() > 4)
-        fail(ErrorKind::usage, "--views {}: give 1 to 4 views", text);
-    return views;
 }
 
 int run_morph(MorphArgs& args, const GlobalOptions& global) {

@@ -11,6 +11,7 @@ std::function<int()> setup_landmarks(CLI::App& app, const GlobalOptions& global)
 std::function<int()> setup_fit(CLI::App& app, const GlobalOptions& global);
 std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global);
 std::function<int()> setup_morph2d(CLI::App& app, const GlobalOptions& global);
+std::function<int()> setup_batch(CLI::App& app, const GlobalOptions& global);
 std::function<int()> setup_bench(CLI::App& app, const GlobalOptions& global);
 #ifdef FACETWEEN_HAS_VIEWER
 std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global);
@@ -22,6 +23,8 @@ inline std::vector<Command> command_table() {
         {"morph", "the main job: two photos -> a textured 3D face morph in OUT", setup_morph},
         {"landmarks", "detect faces and their 68 landmarks in a photo", setup_landmarks},
         {"fit", "fit the 3D face model to photos of one person (shared identity)", setup_fit},
+        {"batch", "many pairs from a manifest into one folder: resumable, sharded for clusters",
+         setup_batch},
         {"morph2d", "the 2D photo morph: Delaunay warp and blend of two photos", setup_morph2d},
         {"bench", "per-frame cost at 3448 / 16759 / 29587 vertices (paper's Table 1), stages",
          setup_bench},

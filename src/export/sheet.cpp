@@ -13,9 +13,11 @@
 namespace facetween::exporter {
 namespace {
 
-void check_frames(const std::vector<Image>& frames, const char* row) {
+void check_frames(const std::vector<Image>& frames, const char* row, bool allow_empty = false) {
     for (std::size_t i = 0; i < frames.size(); ++i) {
         const Image& f = frames[i];
+        if (allow_empty && f.empty() && f.pixels.empty())
+            continue;
         if (f.empty() || f.channels == 2 || f.channels < 1 || f.channels > 4 ||
             f.pixels.size() != static_cast<std::size_t>(f.width) * f.height * f.channels)
             fail(ErrorKind::internal, "make_sheet: {} frame {} is empty or not 1, 3 or 4 channels",
@@ -175,6 +177,69 @@ Image contact_sheet(const std::vector<Image>& frames, int columns, int cell_heig
                    cv::INTER_AREA);
     }
     return sheet;
+}
+
+Image labelled_grid(const std::vector<std::string>& labels, const std::vector<Image>& images,
+                    int cell_width, int columns) {
+    if (labels.empty() || labels.size() != images.size())
+        fail(ErrorKind::usage, "labelled grid: {} labels for {} images", labels.size(),
+             images.size());
+    if (cell_width < 1 || columns < 1)
+        fail(ErrorKind::usage, "labelled grid: cell width {} and columns {} must be positive",
+             cell_width, columns);
+    check_frames(images, "grid", true);  // an empty image: only the label is drawn
+    constexpr int gap = 6;
+    const int font = cv::FONT_HERSHEY_SIMPLEX;
+    const double scale = std::clamp(cell_width / 700.0, 0.4, 1.0);
+    const int thickness = scale > 0.7 ? 2 : 1;
+    int baseline = 0;
+    const int text_height = cv::getTextSize("Ag", font, scale, thickness, &baseline).height;
+    const int label_height = text_height + baseline + gap;
+
+    std::vector<Image> storage(images.size());
+    std::vector<const Image*> cells;
+    for (std::size_t i = 0; i < images.size(); ++i) {
+        const Image& image = images[i];
+        if (image.empty()) {
+            cells.push_back(&image);
+            continue;
+        }
+        const int height = std::max(
+            1, static_cast<int>(std::lround(double(image.height) * cell_width / image.width)));
+        cells.push_back(&scaled(image, height, storage[i]));
+    }
+    const int count = static_cast<int>(cells.size());
+    const int cols = std::min(columns, count);
+    const int rows = (count + cols - 1) / cols;
+    std::vector<int> row_height(static_cast<std::size_t>(rows), 0);
+    for (int i = 0; i < count; ++i)
+        row_height[static_cast<std::size_t>(i / cols)] =
+            std::max(row_height[static_cast<std::size_t>(i / cols)],
+                     label_height + cells[static_cast<std::size_t>(i)]->height);
+    int height = gap;
+    for (int h : row_height)
+        height += h + gap;
+    Image grid(gap + cols * (cell_width + gap), height, 3, 255);
+    cv::Mat canvas = io::mat_view(grid);
+    int top = gap;
+    for (int r = 0; r < rows; ++r) {
+        for (int c = 0; c < cols && r * cols + c < count; ++c) {
+            const auto i = static_cast<std::size_t>(r * cols + c);
+            const int left = gap + c * (cell_width + gap);
+            // The label cut to the cell's width, so that no label runs into its neighbour.
+            std::string label = labels[i];
+            while (label.size() > 1 &&
+                   cv::getTextSize(label, font, scale, thickness, nullptr).width > cell_width)
+                label.pop_back();
+            cv::putText(canvas, label, cv::Point(left, top + text_height), font, scale,
+                        cv::Scalar(40, 40, 40), thickness, cv::LINE_AA);
+            if (!cells[i]->empty())
+                paste(*cells[i], grid, left + (cell_width - cells[i]->width) / 2,
+                      top + label_height, {255, 255, 255});
+        }
+        top += row_height[static_cast<std::size_t>(r)] + gap;
+    }
+    return grid;
 }
 
 }  // namespace facetween::exporter

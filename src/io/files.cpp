@@ -157,6 +157,30 @@ fs::path hidden_sibling(const fs::path& path, const char* tag) {
     return path.parent_path() / name;
 }
 
+/// Removes the temporary folders that runs killed without unwinding (SIGKILL, a lost node) left
+/// beside `target`: `.NAME.partial-` and 12 hex digits, a real folder (not a symlink). Called
+/// with the target's lock held: no live run owns such a folder then, since every run takes the
+/// lock before it creates its own.
+bool remove_stale_partials(const fs::path& parent, const fs::path& target) {
+    std::string prefix = ".";  // appended piecewise, as in hidden_sibling()
+    prefix += target.filename().string();
+    prefix += ".partial-";
+    std::error_code ec;
+    std::vector<fs::path> stale;
+    for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (name.size() != prefix.size() + 12 || name.compare(0, prefix.size(), prefix) != 0)
+            continue;
+        if (name.find_first_not_of("0123456789abcdef", prefix.size()) != std::string::npos)
+            continue;
+        if (fs::is_directory(fs::symlink_status(it->path(), ec)))
+            stale.push_back(it->path());
+    }
+    for (const fs::path& path : stale)
+        fs::remove_all(path, ec);
+    return !stale.empty();
+}
+
 }  // namespace
 
 bool interrupt_output(int signal) {
@@ -550,6 +574,29 @@ void check_output_folder(const fs::path& target_path, const OutputFolderOptions&
     check_target(target, options);
 }
 
+bool remove_stale_output(const fs::path& target_path) {
+    const fs::path target = output_target(target_path);
+    fs::path parent = target.parent_path();
+    if (parent.empty())
+        parent = ".";
+    const fs::path lock_path = lock_file_of(target);
+    const FileDescriptor lock(::open(lock_path.c_str(), O_RDWR | O_CLOEXEC));
+    if (lock.fd < 0)
+        return errno == ENOENT && remove_stale_partials(parent, target);
+    if (::flock(lock.fd, LOCK_EX | LOCK_NB) != 0)
+        return false;  // a live run holds it (or it cannot be locked): nothing is touched
+    const bool removed = remove_stale_partials(parent, target);
+    // While locked, as StagedDirectory's release() does: no other run holds this file.
+    struct stat held {
+    }, named{};
+    if (::fstat(lock.fd, &held) == 0 && ::stat(lock_path.c_str(), &named) == 0 &&
+        held.st_dev == named.st_dev && held.st_ino == named.st_ino) {
+        ::unlink(lock_path.c_str());
+        return true;
+    }
+    return removed;
+}
+
 StagedDirectory::StagedDirectory(fs::path target, const OutputFolderOptions& options)
     : target_(output_target(std::move(target))), options_(options) {
     check_output_folder(target_, options_);
@@ -582,6 +629,7 @@ StagedDirectory::StagedDirectory(fs::path target, const OutputFolderOptions& opt
         lock_target();
         // Again, now that no other run can commit the target meanwhile.
         check_target(target_, options_);
+        remove_stale_partials(parent, target_);
         staging_ = hidden_sibling(parent / target_.filename(), ".partial-");
         std::lock_guard lock(r.mutex);
         // Registered and created in one step, so a discard_output() sees it or it is never made.

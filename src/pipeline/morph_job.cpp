@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <bit>
+#include <string_view>
+
+#include <fmt/ranges.h>
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/files.hpp"
@@ -45,6 +48,65 @@ render::RenderOptions MorphOptions::animation_render_options() const {
 int MorphOptions::animation_texture_size() const {
     const auto view = static_cast<unsigned>(std::max(size, 256));
     return std::min(texture_size, static_cast<int>(std::bit_ceil(view)));
+}
+
+namespace {
+
+/// The switch of `options` that output `name` (one of output_names) sets; null for "report".
+bool* output_switch(MorphOptions& options, std::string_view name) {
+    if (name == "sheet")
+        return &options.sheet;
+    if (name == "overlays")
+        return &options.overlays;
+    if (name == "mp4")
+        return &options.video;
+    if (name == "gif")
+        return &options.gif;
+    if (name == "glb")
+        return &options.glb;
+    if (name == "meshes")
+        return &options.meshes;
+    if (name == "viewer")
+        return &options.scene;
+    return nullptr;
+}
+
+}  // namespace
+
+void select_outputs(MorphOptions& options, const std::string& list) {
+    const bool all = list == "all";
+    for (const char* name : output_names) {
+        if (bool* on = output_switch(options, name))
+            *on = all;
+    }
+    if (all)
+        return;
+    std::vector<std::string> seen;
+    std::size_t begin = 0;
+    while (begin <= list.size()) {
+        const std::size_t end = std::min(list.find(',', begin), list.size());
+        const std::string name = list.substr(begin, end - begin);
+        begin = end + 1;
+        if (std::find(seen.begin(), seen.end(), name) != seen.end())
+            fail(ErrorKind::usage, "'{}' is listed twice", name);
+        if (std::find_if(output_names.begin(), output_names.end(),
+                         [&](const char* known) { return name == known; }) == output_names.end())
+            fail(ErrorKind::usage, "'{}' is not an output (expected all or some of {})", name,
+                 fmt::join(output_names, ","));
+        seen.push_back(name);
+        if (bool* on = output_switch(options, name))
+            *on = true;
+    }
+}
+
+std::string selected_outputs(const MorphOptions& options) {
+    MorphOptions copy = options;
+    std::string list = "report";
+    for (const char* name : output_names) {
+        if (const bool* on = output_switch(copy, name); on && *on)
+            list += fmt::format(",{}", name);
+    }
+    return list;
 }
 
 MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b,

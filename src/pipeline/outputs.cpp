@@ -9,9 +9,9 @@
 #include "facetween/export/gltf.hpp"
 #include "facetween/export/mesh_sequence.hpp"
 #include "facetween/export/mp4.hpp"
+#include "facetween/export/overlay.hpp"
 #include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
-#include "facetween/export/overlay.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/pipeline/morph_job.hpp"
@@ -56,7 +56,9 @@ public:
           // texture is small (see docs/BENCHMARKS.md).
           still_(options.still_render_options()),
           views_(options.views.size()),
-          total_frames_(options.sheet_frames + (animated_ ? options.frames : 0)) {
+          total_frames_(std::max(
+              1, (options.sheet || options.glb || options.meshes ? options.sheet_frames : 0) +
+                     (animated_ ? options.frames : 0))) {
         engine_.set_topology(still_);
         const render::RenderOptions still = options.still_render_options(),
                                     animation = options.animation_render_options();
@@ -129,9 +131,10 @@ KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
 /// The stills: the sheet, the overlays, the GLB, the meshes and the viewer's scene.
 void write_stills(const fs::path& dir, const PairResult& pair, const MorphOptions& options,
                   const KeyFrames& keys) {
-    exporter::write_png(dir / "sheet.png",
-                        exporter::make_sheet(keys.rows[0], keys.rows[1], keys.t));
-    for (int i = 0; i < 2; ++i) {
+    if (options.sheet)
+        exporter::write_png(dir / "sheet.png",
+                            exporter::make_sheet(keys.rows[0], keys.rows[1], keys.t));
+    for (int i = 0; options.overlays && i < 2; ++i) {
         const char* suffix = i == 0 ? "a" : "b";
         const PhotoResult& p = pair.photos[i];
         exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
@@ -154,7 +157,8 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
     if (options.meshes)
         exporter::write_mesh_sequence(dir, mesh_a, mesh_b.vertices, keys.t, keys.textures);
     // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
-    io::write_scene(dir / "viewer", pair.scene);
+    if (options.scene)
+        io::write_scene(dir / "viewer", pair.scene);
 }
 
 /// The animation into morph.mp4 / morph.gif, encoded on a thread of its own as the frames come.
@@ -202,7 +206,9 @@ MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
 
     progress.begin_stage("render");
     FrameDrawer drawer(pair, options, timings, cancel, progress);
-    const KeyFrames keys = draw_key_frames(drawer, options.sheet_frames);
+    // The key frames feed the sheet, the GLB's texture and the meshes' textures.
+    const bool need_keys = options.sheet || options.glb || options.meshes;
+    const KeyFrames keys = draw_key_frames(drawer, need_keys ? options.sheet_frames : 0);
 
     // The stills need nothing more than the key frames: they are written on a thread of their
     // own while the animation renders.

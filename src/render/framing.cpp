@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <sstream>
+#include <stdexcept>
 
 #include <Eigen/Geometry>
 
@@ -71,6 +73,36 @@ Eigen::Matrix4f clip_from_view(const Framing& framing, int width, int height, bo
     m(2, 2) = -1.0f / r;  // z = +r (closest) -> depth -1, z = -r -> +1
     m(3, 3) = 1.0f;
     return m;
+}
+
+std::vector<View> parse_views(const std::string& text) {
+    std::vector<View> views;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        if (item == "front") {
+            views.push_back(front_view);
+        } else if (item == "side") {
+            views.push_back(side_view);
+        } else {
+            double yaw = 0;
+            try {
+                std::size_t used = 0;
+                yaw = std::stod(item, &used);
+                if (used != item.size())
+                    throw std::invalid_argument(item);
+            } catch (const std::exception&) {
+                yaw = std::numeric_limits<double>::quiet_NaN();
+            }
+            if (!std::isfinite(yaw) || std::abs(yaw) > 180)
+                fail(ErrorKind::usage, "'{}' is not front, side or a yaw in degrees (-180..180)",
+                     item);
+            views.push_back({yaw, 0.0});
+        }
+    }
+    if (views.empty() || views.size() > 4)
+        fail(ErrorKind::usage, "give 1 to 4 views");
+    return views;
 }
 
 }  // namespace facetween::render

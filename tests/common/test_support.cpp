@@ -91,7 +91,16 @@ CliResult run_cli(const std::vector<std::string>& args) {
     const bool verbose = std::any_of(args.begin(), args.end(), [](const std::string& a) {
         return a == "-v" || a == "--verbose";
     });
-    if (result.exit_code > 0 && result.exit_code < 128 && !verbose) {
+    if (result.exit_code == 7) {
+        // `facetween batch` ran and some items failed: a line per failed item may come first,
+        // and the last line is the error that sums them up.
+        const std::size_t last = result.err.rfind('\n', result.err.size() - 2);
+        const std::size_t start = last == std::string::npos ? 0 : last + 1;
+        EXPECT_TRUE(!result.err.empty() && result.err.back() == '\n' &&
+                    result.err.compare(start, 18, "facetween: error: ") == 0)
+            << "exit code 7 must end with one error line on stderr; facetween printed:\n"
+            << result.err;
+    } else if (result.exit_code > 0 && result.exit_code < 128 && !verbose) {
         EXPECT_TRUE(result.err.rfind("facetween: error: ", 0) == 0 &&
                     result.err.find('\n') == result.err.size() - 1)
             << "exit code " << result.exit_code << " must come with exactly one error line on "

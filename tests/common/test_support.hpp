@@ -44,7 +44,8 @@ struct CliResult {
 /// Runs the facetween CLI ($FACETWEEN_CLI, set by CTest) with `args`, capturing both streams.
 /// Every run that fails (exit code 1..127) without -v/--verbose is checked to have printed
 /// exactly one line on stderr, "facetween: error: ..." (a test failure otherwise), so each
-/// error-path test holds the CLI to its one-line contract.
+/// error-path test holds the CLI to its one-line contract. Exit code 7 (a batch whose items
+/// partly failed) may print a line per failed item first; its last line is the error.
 CliResult run_cli(const std::vector<std::string>& args);
 
 /// Expects exactly one line on stderr, starting with "facetween: error: " and mentioning

@@ -346,5 +346,46 @@ TEST(StagedDirectory, TrailingSlashAndMissingParents) {
     EXPECT_TRUE(fs::is_directory(dir / "a" / "b" / "out"));
 }
 
+/// What a run killed with SIGKILL leaves (its temporary folder, its lock file) is removed by the
+/// next run for the same target, and only that: other names, symlinks and a live run's lock
+/// are left alone.
+TEST(StagedDirectory, TheNextRunRemovesWhatAKilledRunLeft) {
+    test::TempDir dir;
+    const fs::path stale = dir / ".out.partial-0123456789ab";
+    fs::create_directories(stale / "meshes");
+    test::write_bytes(stale / "meshes" / "t0.0.obj", "v 0 0 0\n");
+    fs::create_directory(dir / ".out.partial-notmine");         // not the 12 hex digits
+    fs::create_directory(dir / ".other.partial-0123456789ab");  // another target's
+    fs::create_directory(dir / "elsewhere");
+    test::write_bytes(dir / "elsewhere" / "keep.txt", "precious");
+    fs::create_directory_symlink(dir / "elsewhere", dir / ".out.partial-aaaaaaaaaaaa");
+    {
+        StagedDirectory staged(dir / "out", {});
+        staged.commit();
+    }
+    EXPECT_FALSE(fs::exists(stale));
+    EXPECT_TRUE(fs::is_directory(dir / ".out.partial-notmine"));
+    EXPECT_TRUE(fs::is_directory(dir / ".other.partial-0123456789ab"));
+    EXPECT_TRUE(fs::is_symlink(dir / ".out.partial-aaaaaaaaaaaa"));
+    EXPECT_EQ(test::read_bytes(dir / "elsewhere" / "keep.txt"), "precious");
+
+    // A finished target that is not written again: remove_stale_output cleans beside it, but
+    // never while a live run holds the lock.
+    fs::create_directory(dir / ".out.partial-00000000beef");
+    test::write_bytes(dir / ".out.lock", "");
+    {
+        StagedDirectory live(dir / "next", {});  // holds .next.lock
+        fs::create_directory(dir / ".next.partial-00000000cafe");
+        EXPECT_FALSE(remove_stale_output(dir / "next"));
+        EXPECT_TRUE(fs::exists(dir / ".next.partial-00000000cafe"));
+        fs::remove(dir / ".next.partial-00000000cafe");
+    }
+    EXPECT_TRUE(remove_stale_output(dir / "out"));
+    EXPECT_FALSE(fs::exists(dir / ".out.partial-00000000beef"));
+    EXPECT_FALSE(fs::exists(dir / ".out.lock"));
+    EXPECT_FALSE(remove_stale_output(dir / "out"));  // nothing left to remove
+    EXPECT_TRUE(fs::is_directory(dir / "out"));
+}
+
 }  // namespace
 }  // namespace facetween::io

@@ -21,6 +21,26 @@ enum class ErrorKind {
     output = 6,    ///< an output file or folder cannot be written
 };
 
+/// The kind's name as records and reports write it: "internal", "usage", "input", "no_face",
+/// "model", "output".
+constexpr const char* error_kind_name(ErrorKind kind) noexcept {
+    switch (kind) {
+        case ErrorKind::usage:
+            return "usage";
+        case ErrorKind::input:
+            return "input";
+        case ErrorKind::no_face:
+            return "no_face";
+        case ErrorKind::model:
+            return "model";
+        case ErrorKind::output:
+            return "output";
+        case ErrorKind::internal:
+            break;
+    }
+    return "internal";
+}
+
 /// The exception every facetween function throws on bad input or failure. `what()` is a
 /// complete one-line message naming the file and the problem (no trailing newline).
 class Error : public std::runtime_error {

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "facetween/core/image.hpp"
@@ -42,5 +43,13 @@ Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side
 /// background with a 4-pixel gap; no labels. Throws Error(usage) when frames is empty, sizes
 /// differ, or columns / cell_height < 1.
 Image contact_sheet(const std::vector<Image>& frames, int columns, int cell_height);
+
+/// A labelled grid: cell i is `labels[i]` over `images[i]` scaled to `cell_width` pixels wide
+/// (aspect kept, area averaging; an empty image leaves only the label), in rows of `columns`,
+/// each row as high as its highest cell, on a white background with a 6-pixel gap. Images may be
+/// grey, RGB or RGBA; the grid is RGB. Throws Error(usage) when there are no cells, the two lists
+/// differ in length, or cell_width / columns < 1.
+Image labelled_grid(const std::vector<std::string>& labels, const std::vector<Image>& images,
+                    int cell_width, int columns);
 
 }  // namespace facetween::exporter

@@ -95,14 +95,23 @@ struct OutputFolderOptions {
 /// check; a program calls this to refuse a bad OUT before its slow work (loading models).
 void check_output_folder(const std::filesystem::path& target, const OutputFolderOptions& options);
 
+/// Removes what runs killed without unwinding (SIGKILL, a lost node) left beside `target`: its
+/// temporary folders (`.NAME.partial-XXXX`) and its lock file (`.NAME.lock`), unless a live run
+/// holds the lock (then nothing is touched). Returns whether anything was removed. Needed where a
+/// finished `target` is not written again (a batch's finished item) and so no StagedDirectory
+/// for it would clean up.
+bool remove_stale_output(const std::filesystem::path& target);
+
 /// An output folder built in a temporary sibling (`.NAME.partial-XXXX` beside `target`) and
 /// renamed into place by commit(), so that a failed run never leaves a partial folder at
 /// `target` and never loses an earlier one. The destructor removes the temporary folder when
 /// commit() was not reached, and then the missing parents of `target` the constructor created.
 /// While the object lives it holds a lock on `target` (the file `.NAME.lock` beside it, locked
 /// with flock): a second StagedDirectory for the same target, in this or another process, is
-/// refused at once. The folder is registered for interruption (see interrupt_output()): the
-/// constructor and commit() throw Interrupted once it was called.
+/// refused at once. Temporary folders of the same target that killed runs left behind (SIGKILL,
+/// a lost node: no unwinding) are removed once the lock is held. The folder is registered for
+/// interruption (see interrupt_output()): the constructor and commit() throw Interrupted once it
+/// was called.
 class StagedDirectory {
 public:
     /// Runs check_output_folder(), creates the missing parents of `target`, takes the lock and

@@ -35,10 +35,13 @@ struct MorphOptions : PrepareOptions {
     /// The views of the sheet rows and of the animation (side by side), at least one.
     std::vector<render::View> views{render::front_view, render::side_view};
     int sheet_frames = 11;  ///< sheet columns, t = 0, 0.1, ..., 1 (2..21)
+    bool sheet = true;      ///< write sheet.png
+    bool overlays = true;   ///< write landmarks_a/b.png and fit_a/b.png
     bool video = true;      ///< write morph.mp4
     bool gif = true;        ///< write morph.gif
     bool glb = true;        ///< write morph.glb
     bool meshes = true;     ///< write meshes/t*.obj with .mtl and textures
+    bool scene = true;      ///< write viewer/ (what `facetween view OUT` reads)
     bool force = false;     ///< replace an existing OUT (only one facetween wrote: io/files.hpp)
     morph::TextureMorphOptions texture_morph;
     /// How the sheet and the still views are rendered; width and height come from `size`.
@@ -60,6 +63,20 @@ struct MorphOptions : PrepareOptions {
     /// as a view (about a texel per pixel), never more than texture_size.
     int animation_texture_size() const;
 };
+
+/// The names of the files a job can write, as `--outputs` lists them: report (always written),
+/// sheet, overlays, mp4, gif, glb, meshes, viewer.
+inline constexpr std::array<const char*, 8> output_names = {
+    "report", "sheet", "overlays", "mp4", "gif", "glb", "meshes", "viewer"};
+
+/// Sets the output switches of `options` (sheet, overlays, video, gif, glb, meshes, scene) from
+/// a comma-separated list of output_names, or "all". report.json is always written (it is what
+/// marks a finished output folder), so "report" alone writes only it. Throws Error(usage) naming
+/// an unknown or repeated name.
+void select_outputs(MorphOptions& options, const std::string& list);
+
+/// The outputs `options` write, as select_outputs() reads them ("report,sheet,glb").
+std::string selected_outputs(const MorphOptions& options);
 
 /// What one job did, also written as OUT/report.json.
 struct MorphResult {

@@ -4,6 +4,7 @@
 // orthographic: the face keeps its size when it turns, and the front view matches the photo's
 // scaled orthographic camera used by the fit.
 
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -24,6 +25,11 @@ struct View {
 /// The front view, and the default side view of the paper-style sheets (yaw 60 degrees).
 inline constexpr View front_view{0, 0};
 inline constexpr View side_view{60, 0};
+
+/// Views from their names, comma-separated: "front", "side" or a yaw in degrees (-180..180),
+/// 1 to 4 of them ("front,side", "0,30,-30"). Throws Error(usage) saying what is wrong with
+/// which item; the caller names where the text came from (a flag, a manifest column).
+std::vector<View> parse_views(const std::string& text);
 
 /// The framing of the views (core/geometry.hpp).
 using Framing = facetween::Framing;
