@@ -36,8 +36,11 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 #     only. At exit LeakSanitizer finds 2 x 56 (+ 128) bytes allocated from code it cannot map to
 #     any module ("<unknown module>": by all signs a library of the GLX/Mesa stack under Xvfb,
 #     unloaded again), so no suppression can name it; ASan and UBSan still check the runs.
+#   BatchSlurm.ArrayMergeCancelAndResubmit: the cluster test (scripts/slurm_local.sh, 24 pair jobs
+#     through Slurm's daemons); the batch code it drives runs under the sanitizers in batch_test
+#     (manifest, shards, failures, resume after SIGKILL), so here it would only add minutes.
 window_tests='ViewerTest\.(ScreenshotMatchesTheOffscreenRenderer|ViewOfTwoPhotosRunsInMemoryAndWritesNothing)'
-exclude="${ASAN_EXCLUDE:-^(package_consumer|$window_tests)\$}"
+exclude="${ASAN_EXCLUDE:-^(package_consumer|BatchSlurm\..*|$window_tests)\$}"
 # LeakSanitizer's own tracer (the thread that stops the others to scan them at exit) crashes now
 # and then: "Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error", exit code
 # 1, after a test that passed (a fault of the sanitizer runtime, reported upstream as
