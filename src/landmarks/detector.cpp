@@ -10,6 +10,7 @@
 #include <dlib/image_transforms.h>
 #include <opencv2/imgproc.hpp>
 
+#include "compact_predictor.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/io/cv_image.hpp"
 
@@ -52,9 +53,10 @@ fs::path default_predictor_path() {
 }
 
 struct LandmarkDetector::Impl {
-    dlib::shape_predictor predictor;
+    detail::CompactPredictor predictor;
+    detail::LoadNote load_note;
     // dlib's object_detector keeps scratch state in operator(), so each thread gets its own copy.
-    dlib::frontal_face_detector prototype = dlib::get_frontal_face_detector();
+    dlib::frontal_face_detector prototype = detail::load_face_detector();
     mutable std::mutex pool_mutex;
     mutable std::vector<std::unique_ptr<dlib::frontal_face_detector>> pool;
 
@@ -81,17 +83,17 @@ LandmarkDetector::LandmarkDetector(const fs::path& predictor_path)
              "(scripts/setup.sh does) or set FACETWEEN_DLIB_MODEL",
              predictor_path.string());
     }
-    try {
-        dlib::deserialize(predictor_path.string()) >> impl_->predictor;
-    } catch (const std::exception& e) {
-        fail(ErrorKind::model,
-             "{} is not a valid dlib shape predictor ({}); reinstall libdlib-data",
-             predictor_path.string(), e.what());
-    }
+    // From the compact cache of the file when there is one (tens of milliseconds), else read
+    // with dlib's deserializer (about a second) and the cache written for the next start.
+    impl_->predictor = detail::load_predictor(predictor_path, &impl_->load_note);
     if (impl_->predictor.num_parts() != landmark_count) {
         fail(ErrorKind::model, "{} places {} points, expected the 68-point ibug model",
              predictor_path.string(), impl_->predictor.num_parts());
     }
+}
+
+const std::string& LandmarkDetector::load_note() const {
+    return impl_->load_note.how;
 }
 
 LandmarkDetector::~LandmarkDetector() = default;

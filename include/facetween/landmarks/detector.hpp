@@ -59,6 +59,10 @@ public:
     /// predictor, with a message saying how to get it.
     explicit LandmarkDetector(
         const std::filesystem::path& predictor_path = default_predictor_path());
+    /// How the predictor was loaded, for -v: from its compact cache (written beside the user's
+    /// other caches the first time the file is read, ${XDG_CACHE_HOME:-~/.cache}/facetween/
+    /// predictor, or $FACETWEEN_PREDICTOR_CACHE; "0" turns it off), or from the dlib file.
+    const std::string& load_note() const;
     ~LandmarkDetector();
     LandmarkDetector(LandmarkDetector&&) noexcept;
     LandmarkDetector& operator=(LandmarkDetector&&) noexcept;
