@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Builds the test suite with AddressSanitizer + UndefinedBehaviorSanitizer (GCC, RelWithDebInfo
-# at -O1) in build-asan and runs it; any sanitizer report fails the test that triggers it.
+# at -O1, -g1: the line tables a report's stack needs, without the full debug information that
+# made the build slower) in build-asan and runs it; any sanitizer report fails the test that
+# triggers it.
 #   scripts/sanitize.sh [CTEST_ARGS...]
 # Environment: ASAN_BUILD (build folder, default build-asan), JOBS (build and test parallelism,
 # default 2), ASAN_EXCLUDE (a ctest -E regex replacing the default exclusions below).
@@ -14,7 +16,7 @@ jobs="${JOBS:-2}"
 
 cmake -S "$root" -B "$build" -G Ninja \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" \
   -DFACETWEEN_SANITIZE=address,undefined -DFACETWEEN_BUILD_BENCH=OFF >/dev/null
 build_start=$SECONDS
 ninja -C "$build" -j "$jobs"

@@ -88,8 +88,9 @@ int run_batch(const BatchArgs& args, const GlobalOptions& global) {
          "shard {} of {}: {} items, {} done, {} skipped (done before), {} failed, {:.1f} s{}",
          options.shard.name(), args.manifest, s.items, s.done, s.skipped, s.failed, s.seconds,
          s.index_written ? fmt::format("; wrote {}/index.jsonl", args.out)
-                         : std::string("; other shards still have items: run facetween batch "
-                                       "--merge OUT when they are done"));
+                         : fmt::format("; other shards still have items: run facetween batch "
+                                       "--merge {} when they are done",
+                                       args.out));
     return batch_exit(s.failed, s.items,
                       fmt::format("failed: see {}/.facetween-batch/items/ {}", args.out,
                                   s.index_written ? "and index.jsonl" : "(and the merged index)"));
