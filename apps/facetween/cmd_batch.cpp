@@ -67,9 +67,7 @@ int run_batch(const BatchArgs& args, const GlobalOptions& global) {
     detail(global, "{}", model::describe(resources.face_model().integrity));
     std::mutex mutex;
     int seen = 0;
-    const int mine = int((manifest.items.size() + std::size_t(options.shard.count) - 1 -
-                          std::size_t(options.shard.index)) /
-                         std::size_t(options.shard.count));
+    const std::size_t mine = options.shard.size(manifest.items.size());
     auto on_item = [&](const pipeline::BatchItem& item, const pipeline::ItemRecord& record) {
         std::lock_guard lock(mutex);
         ++seen;

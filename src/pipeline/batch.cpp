@@ -64,16 +64,15 @@ std::vector<std::string> listing(const fs::path& folder) {
 }
 
 int parse_positive(const std::string& text, const char* what) {
-    std::size_t used = 0;
-    long value = -1;
+    int value = -1;
     try {
-        value = std::stol(text, &used);
-    } catch (const std::exception&) {
-        used = 0;
+        value = parse_whole_number(text);
+    } catch (const Error&) {
+        value = -1;
     }
-    if (used != text.size() || value < 0 || value > 100000)
+    if (value < 0 || value > 100000)
         fail(ErrorKind::usage, "{} '{}' is not a number from 0 to 100000", what, text);
-    return int(value);
+    return value;
 }
 
 std::string now_utc() {
@@ -209,18 +208,6 @@ ItemRecord run_item(Resources& resources, const BatchItem& item, const fs::path&
     return record;
 }
 
-/// Whether every item of the plan has an outcome: finished, or recorded as failed.
-bool every_item_has_an_outcome(const fs::path& out, const Manifest& manifest) {
-    for (const BatchItem& item : manifest.items) {
-        if (finished(out / item.name))
-            continue;
-        const json record = read_json(record_path(out, item.name));
-        if (!record.is_object() || record.value("status", "") != "failed")
-            return false;
-    }
-    return true;
-}
-
 /// The overview's cell width and columns for `count` sheets of about `aspect` (height / width):
 /// cells as wide as legible (up to 1100 px) while the whole picture stays under about 40
 /// megapixels, laid out about as wide as high.
@@ -262,6 +249,45 @@ void write_overview(const fs::path& out, const json& plan, const std::vector<jso
     const auto [width, columns] = overview_layout(sheets.size(), aspect);
     exporter::write_png(out / "overview.png",
                         exporter::labelled_grid(labels, sheets, width, columns));
+}
+
+/// One index line per item of `plan`, from what the batch folder says of it: done (its folder
+/// holds report.json), failed (its record says so) or pending; counted into `summary`.
+std::vector<json> index_lines(const fs::path& out, const json& plan, MergeSummary& summary) {
+    std::vector<json> lines;
+    for (const json& item : plan["items"]) {
+        const std::string name = item.value("name", "");
+        json line = item;
+        const json record = read_json(record_path(out, name));
+        const std::string said = record.is_object() ? record.value("status", "") : "";
+        const bool done = finished(out / name);
+        const bool failed = !done && said == "failed";
+        line["status"] = done ? "done" : failed ? "failed" : "pending";
+        line["error"] = failed ? record.value("error", json(nullptr)) : json(nullptr);
+        // A finished item whose record is missing (the run was killed between the commit and
+        // the record) is listed from its folder.
+        const bool recorded = (done && said == "done") || failed;
+        line["outputs"] = !done      ? json::array()
+                          : recorded ? record.value("outputs", json::array())
+                                     : json(listing(out / name));
+        line["seconds"] = recorded ? record.value("seconds", 0.0) : 0.0;
+        for (const char* key : {"shard", "host", "finished_at"})
+            line[key] = recorded ? record.value(key, json(nullptr)) : nullptr;
+        summary.items++;
+        summary.done += done;
+        summary.failed += failed;
+        summary.pending += !done && !failed;
+        lines.push_back(std::move(line));
+    }
+    return lines;
+}
+
+void write_index(const fs::path& out, const json& plan, const std::vector<json>& lines) {
+    std::string index;
+    for (const json& line : lines)
+        index += line.dump() + "\n";
+    io::write_text_atomic(out / "index.jsonl", index);
+    write_overview(out, plan, lines);
 }
 
 }  // namespace
@@ -337,9 +363,11 @@ BatchSummary run_batch(Resources& resources, const Manifest& manifest, const fs:
                        const ItemCallback& on_item) {
     const auto start = std::chrono::steady_clock::now();
     open_batch_folder(out);
-    io::write_text_atomic(batch_dir(out) / "plan.json", plan_json(manifest).dump(1) + "\n");
+    const json plan = plan_json(manifest);
+    io::write_text_atomic(batch_dir(out) / "plan.json", plan.dump(1) + "\n");
 
     std::vector<const BatchItem*> mine;
+    mine.reserve(options.shard.size(manifest.items.size()));
     for (std::size_t i = 0; i < manifest.items.size(); ++i) {
         if (options.shard.holds(i))
             mine.push_back(&manifest.items[i]);
@@ -388,8 +416,10 @@ BatchSummary run_batch(Resources& resources, const Manifest& manifest, const fs:
     if (fatal)
         std::rethrow_exception(fatal);
 
-    if (every_item_has_an_outcome(out, manifest)) {
-        merge_batch(out);
+    MergeSummary outcomes;
+    std::vector<json> lines = index_lines(out, plan, outcomes);
+    if (outcomes.pending == 0) {
+        write_index(out, plan, lines);
         summary.index_written = true;
     }
     summary.seconds =
@@ -403,34 +433,7 @@ MergeSummary merge_batch(const fs::path& out) {
         fail(ErrorKind::output, "{} is not a batch folder (no readable {}/plan.json)", out.string(),
              batch_dir_name);
     MergeSummary summary;
-    std::vector<json> lines;
-    std::string index;
-    for (const json& item : plan["items"]) {
-        const std::string name = item.value("name", "");
-        json line = item;
-        const json record = read_json(record_path(out, name));
-        const bool done = finished(out / name);
-        const bool failed = !done && record.is_object() && record.value("status", "") == "failed";
-        line["status"] = done ? "done" : failed ? "failed" : "pending";
-        line["error"] = failed ? record.value("error", json(nullptr)) : json(nullptr);
-        // A finished item whose record is missing (the run was killed between the commit and
-        // the record) is listed from its folder.
-        const bool recorded = record.is_object() && record.value("status", "") == "done";
-        line["outputs"] =
-            done ? (recorded ? record.value("outputs", json::array()) : json(listing(out / name)))
-                 : json::array();
-        line["seconds"] = (done && recorded) || failed ? record.value("seconds", 0.0) : 0.0;
-        for (const char* key : {"shard", "host", "finished_at"})
-            line[key] = (done && recorded) || failed ? record.value(key, json(nullptr)) : nullptr;
-        summary.items++;
-        summary.done += done;
-        summary.failed += failed;
-        summary.pending += !done && !failed;
-        index += line.dump() + "\n";
-        lines.push_back(std::move(line));
-    }
-    io::write_text_atomic(out / "index.jsonl", index);
-    write_overview(out, plan, lines);
+    write_index(out, plan, index_lines(out, plan, summary));
     return summary;
 }
 

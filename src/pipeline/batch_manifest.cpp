@@ -178,14 +178,6 @@ std::vector<RawRow> read_json_lines(std::string_view text, Problems& problems) {
 
 // --- Values -----------------------------------------------------------------------------------
 
-int parse_int(const std::string& text) {
-    int value = 0;
-    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
-    if (error != std::errc() || end != text.data() + text.size() || text.empty())
-        fail(ErrorKind::usage, "'{}' is not a whole number", text);
-    return value;
-}
-
 bool parse_bool(const std::string& text) {
     if (text == "true" || text == "1" || text == "yes")
         return true;
@@ -208,13 +200,13 @@ void apply_setting(MorphOptions& options, const std::string& column, const std::
     if (column == "identity")
         options.identity = parse_identity_mode(text);
     else if (column == "frames")
-        options.frames = parse_int(text);
+        options.frames = parse_whole_number(text);
     else if (column == "fps")
-        options.fps = parse_int(text);
+        options.fps = parse_whole_number(text);
     else if (column == "size")
-        options.size = parse_int(text);
+        options.size = parse_whole_number(text);
     else if (column == "texture_size")
-        options.texture_size = parse_int(text);
+        options.texture_size = parse_whole_number(text);
     else if (column == "views")
         options.views = render::parse_views(text);
     else if (column == "easing")
@@ -357,6 +349,15 @@ Manifest read_manifest(const fs::path& path, const MorphOptions& defaults) {
     if (manifest.items.empty())
         fail(ErrorKind::usage, "{}: the manifest has no items", path.string());
     return manifest;
+}
+
+int parse_whole_number(const std::string& text) {
+    const char* first = text.data() + (text.starts_with('+') ? 1 : 0);
+    int value = 0;
+    const auto [end, error] = std::from_chars(first, text.data() + text.size(), value);
+    if (error != std::errc() || end != text.data() + text.size() || first == end)
+        fail(ErrorKind::usage, "'{}' is not a whole number", text);
+    return value;
 }
 
 }  // namespace facetween::pipeline

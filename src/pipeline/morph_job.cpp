@@ -99,16 +99,6 @@ void select_outputs(MorphOptions& options, const std::string& list) {
     }
 }
 
-std::string selected_outputs(const MorphOptions& options) {
-    MorphOptions copy = options;
-    std::string list = "report";
-    for (const char* name : output_names) {
-        if (const bool* on = output_switch(copy, name); on && *on)
-            list += fmt::format(",{}", name);
-    }
-    return list;
-}
-
 MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b,
                       const fs::path& out, const MorphOptions& options, Progress& progress,
                       const CancelToken& cancel) {

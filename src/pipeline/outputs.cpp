@@ -56,9 +56,8 @@ public:
           // texture is small (see docs/BENCHMARKS.md).
           still_(options.still_render_options()),
           views_(options.views.size()),
-          total_frames_(std::max(
-              1, (options.sheet || options.glb || options.meshes ? options.sheet_frames : 0) +
-                     (animated_ ? options.frames : 0))) {
+          total_frames_(std::max(1, (options.needs_key_frames() ? options.sheet_frames : 0) +
+                                        (animated_ ? options.frames : 0))) {
         engine_.set_topology(still_);
         const render::RenderOptions still = options.still_render_options(),
                                     animation = options.animation_render_options();
@@ -207,8 +206,8 @@ MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
     progress.begin_stage("render");
     FrameDrawer drawer(pair, options, timings, cancel, progress);
     // The key frames feed the sheet, the GLB's texture and the meshes' textures.
-    const bool need_keys = options.sheet || options.glb || options.meshes;
-    const KeyFrames keys = draw_key_frames(drawer, need_keys ? options.sheet_frames : 0);
+    const KeyFrames keys =
+        draw_key_frames(drawer, options.needs_key_frames() ? options.sheet_frames : 0);
 
     // The stills need nothing more than the key frames: they are written on a thread of their
     // own while the animation renders.

@@ -169,13 +169,18 @@ TEST(BatchShard, ShardsCoverTheManifestExactlyOnce) {
         for (int k = 1; k <= count; ++k) {
             const pl::Shard shard = pl::parse_shard(fmt::format("{}/{}", k, count));
             EXPECT_EQ(shard.name(), fmt::format("{}/{}", k, count));
-            for (std::size_t i = 0; i < owners.size(); ++i)
+            std::size_t held = 0;
+            for (std::size_t i = 0; i < owners.size(); ++i) {
                 owners[i] += shard.holds(i);
+                held += shard.holds(i);
+            }
+            EXPECT_EQ(shard.size(owners.size()), held) << shard.name();
         }
         EXPECT_TRUE(std::all_of(owners.begin(), owners.end(), [](int n) { return n == 1; }))
             << count << " shards";
     }
-    for (const char* bad : {"0/3", "4/3", "3", "a/b", "1/0", "-1/2", "1/2/3", ""})
+    EXPECT_EQ(pl::parse_shard("+2/3").name(), "2/3");
+    for (const char* bad : {"0/3", "4/3", "3", "a/b", "1/0", "-1/2", "1/2/3", "", "1 /2", "1/2x"})
         EXPECT_THROW(pl::parse_shard(bad), Error) << bad;
 }
 

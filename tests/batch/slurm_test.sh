@@ -346,16 +346,20 @@ check_out() {  # check_out OUT LABEL
     fail "$2: the merged output in $1 is not the local run's (above)"
 }
 
+finish_array() {  # finish_array JOB OUT LABEL: waits, checks every task, merges, compares
+  wait_array "$1" "$3"
+  all_completed "$1" "$3"
+  merge "$2" "$3" 0
+  check_out "$2" "$3"
+}
+
 # --- 4. The array. --------------------------------------------------------------------------------
 slurm_out="$tmp/OUT_SLURM"
 t0=$SECONDS
 job=$(submit "$slurm_out" slurm)
 say "slurm: submitted array job $job (tasks 0-3)"
-wait_array "$job" slurm
-all_completed "$job" slurm
+finish_array "$job" "$slurm_out" slurm
 slurm_s=$((SECONDS - t0))
-merge "$slurm_out" slurm 0
-check_out "$slurm_out" slurm
 say "slurm: array of 4 tasks in ${slurm_s} s, merged"
 
 # --- 5. Cancellation and the rerun. -----------------------------------------------------------
@@ -412,11 +416,8 @@ fi
 
 job2=$(submit "$cancel_out" cancel)
 say "cancel: submitted the same array again: job $job2"
-wait_array "$job2" cancel
-all_completed "$job2" cancel
+finish_array "$job2" "$cancel_out" cancel
 cancel_s=$((SECONDS - t0))
-merge "$cancel_out" cancel 0
-check_out "$cancel_out" cancel
 say "cancel: resumed and merged in ${cancel_s} s"
 
 # --- 6. Summary. ----------------------------------------------------------------------------------

@@ -56,9 +56,16 @@ struct Shard {
     int index = 0;  ///< 0-based
     int count = 1;
     bool holds(std::size_t item) const noexcept { return int(item % std::size_t(count)) == index; }
+    /// How many of `total` items this shard holds.
+    std::size_t size(std::size_t total) const noexcept {
+        return (total + std::size_t(count - 1 - index)) / std::size_t(count);
+    }
     /// "K/N", 1-based as the user writes it.
     std::string name() const;
 };
+
+/// A whole number written exactly (digits, an optional sign), else Error(usage) quoting the text.
+int parse_whole_number(const std::string& text);
 
 /// "K/N" with 1 <= K <= N <= 100000, else Error(usage) naming the text.
 Shard parse_shard(const std::string& text);

@@ -59,6 +59,9 @@ struct MorphOptions : PrepareOptions {
     /// The animation's frames: animation_samples, and no mipmaps when their texture is no larger
     /// than a view.
     render::RenderOptions animation_render_options() const;
+    /// Whether the key frames t = 0, 1/(sheet_frames-1), ..., 1 are drawn: the sheet, the GLB and
+    /// the meshes use them.
+    bool needs_key_frames() const noexcept { return sheet || glb || meshes; }
     /// The texture size of the animation's frames: the smallest power of two at least as large
     /// as a view (about a texel per pixel), never more than texture_size.
     int animation_texture_size() const;
@@ -74,9 +77,6 @@ inline constexpr std::array<const char*, 8> output_names = {
 /// marks a finished output folder), so "report" alone writes only it. Throws Error(usage) naming
 /// an unknown or repeated name.
 void select_outputs(MorphOptions& options, const std::string& list);
-
-/// The outputs `options` write, as select_outputs() reads them ("report,sheet,glb").
-std::string selected_outputs(const MorphOptions& options);
 
 /// What one job did, also written as OUT/report.json.
 struct MorphResult {
