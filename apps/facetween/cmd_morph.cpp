@@ -20,7 +20,8 @@ struct MorphArgs {
     std::string easing = "linear";
     std::string views = "front,side";
     pipeline::MorphOptions options;
-    bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false;
+    bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false,
+         no_light = false;
 };
 
 /// --views TEXT through render::parse_views, its message naming the flag.
@@ -43,6 +44,7 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.glb = !args.no_glb;
     options.meshes = !args.no_meshes;
     options.fit.refine = !args.no_refine;
+    options.light.enabled = !args.no_light;
     validate_as_flags([&] { options.validate(); },
                       {{"frames", "--frames"},
                        {"fps", "--fps"},
@@ -106,6 +108,8 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
     app.add_flag("--no-meshes", args->no_meshes, "do not write meshes/");
     app.add_flag("--no-refine", args->no_refine,
                  "meshes are pure model instances (no landmark refinement)");
+    app.add_flag("--no-light", args->no_light,
+                 "fuse the photos' colours as they are (no light estimate, no albedo)");
     add_identity_prior_option(app, args->options.fit.identity_prior_weight);
     app.add_option("--model", args->model_dir,
                    "folder with the Surrey Face Model files (default: the lookup in README)");

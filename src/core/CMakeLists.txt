@@ -1,3 +1,3 @@
 facetween_add_module(core
-  SOURCES normals.cpp
+  SOURCES normals.cpp light.cpp
   PUBLIC Eigen3::Eigen fmt::fmt)

@@ -63,6 +63,31 @@ std::vector<Eigen::Vector2f> points_from_json(const nlohmann::json& list, const 
     return points;
 }
 
+nlohmann::json light_json(const ShLight& light, const Eigen::Matrix3f& frame) {
+    nlohmann::json sh = nlohmann::json::array(), rows = nlohmann::json::array();
+    for (int k = 0; k < ShLight::count; ++k)
+        sh.push_back(
+            {light.coefficients(k, 0), light.coefficients(k, 1), light.coefficients(k, 2)});
+    for (int r = 0; r < 3; ++r)
+        rows.push_back({frame(r, 0), frame(r, 1), frame(r, 2)});
+    return {{"sh", sh}, {"frame", rows}};
+}
+
+/// One light of scene.json: Error(input) naming the file unless it is 9 x 3 finite coefficients
+/// and a rotation.
+void light_from_json(const nlohmann::json& j, const fs::path& file, ShLight& light,
+                     Eigen::Matrix3f& frame) {
+    for (int k = 0; k < ShLight::count; ++k)
+        for (int c = 0; c < 3; ++c)
+            light.coefficients(k, c) = j.at("sh").at(k).at(c).get<float>();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c)
+            frame(r, c) = j.at("frame").at(r).at(c).get<float>();
+    if (!light.is_finite() || !frame.allFinite() || !(frame.transpose() * frame).isIdentity(1e-3f))
+        fail(ErrorKind::input, "{}: a light is not finite or its frame is not a rotation",
+             file.string());
+}
+
 }  // namespace
 
 void write_scene(const fs::path& dir, const Scene& scene) {
@@ -70,7 +95,9 @@ void write_scene(const fs::path& dir, const Scene& scene) {
     if (n == 0 || scene.b.rows() != n || scene.uvs.rows() != n || scene.triangles.rows() == 0 ||
         scene.texture_a.empty() || scene.texture_a.width != scene.texture_b.width ||
         scene.texture_a.height != scene.texture_b.height ||
-        scene.uv_landmarks_a.size() != scene.uv_landmarks_b.size()) {
+        scene.uv_landmarks_a.size() != scene.uv_landmarks_b.size() ||
+        (scene.has_albedo() && (scene.albedo_a.width != scene.texture_a.width ||
+                                scene.albedo_b.width != scene.texture_a.width))) {
         fail(ErrorKind::internal, "write_scene: inconsistent scene ({} / {} vertices, {} uvs)", n,
              scene.b.rows(), scene.uvs.rows());
     }
@@ -105,6 +132,15 @@ void write_scene(const fs::path& dir, const Scene& scene) {
         json["mouth_cap_triangles"] = scene.mouth_cap.rows();
         json["files"]["mouth_cap"] = "mouth_cap.bin";
     }
+    if (scene.has_albedo()) {
+        io::save_image(dir / "albedo_a.png", scene.albedo_a);
+        io::save_image(dir / "albedo_b.png", scene.albedo_b);
+        json["files"]["albedo_a"] = "albedo_a.png";
+        json["files"]["albedo_b"] = "albedo_b.png";
+        json["lights"] = nlohmann::json::array();
+        for (int i = 0; i < 2; ++i)
+            json["lights"].push_back(light_json(scene.lights[i], scene.light_frames[i]));
+    }
     io::write_text_atomic(dir / "scene.json", json.dump(1) + "\n");
 }
 
@@ -113,6 +149,7 @@ Scene read_scene(const fs::path& dir) {
     const std::vector<std::uint8_t> text = io::read_file(json_path, 16 << 20);
     Scene scene;
     long n = 0, f = 0, caps = 0;
+    bool lights = false;
     try {
         const nlohmann::json json = nlohmann::json::parse(text.begin(), text.end());
         if (json.at("version").get<int>() != scene_version)
@@ -131,6 +168,15 @@ Scene read_scene(const fs::path& dir) {
         for (int k = 0; k < 3; ++k)
             scene.framing.center[k] = framing.at("center").at(k).get<float>();
         scene.framing.radius = framing.at("radius").get<float>();
+        // Scenes of jobs without the light stage (and older ones) have no lights or albedos.
+        if (json.contains("lights")) {
+            lights = true;
+            if (json.at("lights").size() != 2)
+                fail(ErrorKind::input, "{}: expected two lights", json_path.string());
+            for (int i = 0; i < 2; ++i)
+                light_from_json(json.at("lights").at(i), json_path, scene.lights[i],
+                                scene.light_frames[i]);
+        }
     } catch (const nlohmann::json::exception& e) {
         fail(ErrorKind::input, "{}: {}", json_path.string(), e.what());
     }
@@ -168,6 +214,17 @@ Scene read_scene(const fs::path& dir) {
         scene.texture_a.height != scene.texture_b.height)
         fail(ErrorKind::input, "{}: texture_a.png and texture_b.png must be RGB of one size",
              dir.string());
+    if (lights) {
+        scene.albedo_a = io::load_image(dir / "albedo_a.png");
+        scene.albedo_b = io::load_image(dir / "albedo_b.png");
+        for (const Image* albedo : {&scene.albedo_a, &scene.albedo_b})
+            if (albedo->channels != 3 || albedo->width != scene.texture_a.width ||
+                albedo->height != scene.texture_a.height)
+                fail(ErrorKind::input,
+                     "{}: albedo_a.png and albedo_b.png must be RGB of the "
+                     "textures' size",
+                     dir.string());
+    }
     return scene;
 }
 

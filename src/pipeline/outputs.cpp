@@ -13,6 +13,7 @@
 #include "facetween/export/png.hpp"
 #include "facetween/export/sheet.hpp"
 #include "facetween/io/files.hpp"
+#include "facetween/morph/texture_morph.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 #include "frame_encoder.hpp"
@@ -148,8 +149,18 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         glb.a = mesh_a;
         glb.b_vertices = mesh_b.vertices;
         glb.b_normals = mesh_b.normals;
-        // One texture serves the whole glTF animation: the texture morph half way.
-        glb.texture = keys.textures[keys.textures.size() / 2];
+        // One texture serves the whole glTF animation: the texture morph half way, of the
+        // albedos where the job estimated the light (a viewer lights the PBR material itself;
+        // the photos' light would be applied twice), else of the photo textures.
+        if (pair.scene.has_albedo()) {
+            const io::Scene& scene = pair.scene;
+            glb.texture = Image(scene.albedo_a.width, scene.albedo_a.height);
+            morph::TextureMorph(scene.albedo_a, scene.albedo_b, scene.uv_landmarks_a,
+                                scene.uv_landmarks_b, options.texture_morph)
+                .frame(0.5f, glb.texture);
+        } else {
+            glb.texture = keys.textures[keys.textures.size() / 2];
+        }
         glb.duration_s = 2.0 * options.frames / options.fps;
         exporter::write_glb(dir / "morph.glb", glb);
     }

@@ -48,6 +48,7 @@ void PrepareOptions::validate() const {
     e.size = texture_size;
     e.validate();
     fuse.validate();
+    light.validate();
 }
 
 void load_photos(PairResult& pair, const std::array<fs::path, 2>& paths,
@@ -121,6 +122,55 @@ void fit_pair(const Resources& resources, PairResult& pair, const CancelToken& c
     }
 }
 
+namespace {
+
+/// The light stage and the fusion in albedo space: each photo's light estimated and divided
+/// out, photo B's albedo brought to photo A's exposure and white balance, the albedos fused into
+/// scene.albedo_a / _b, and each photo's own light put back on them for scene.texture_a / _b.
+texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& raster,
+                                    const std::vector<int>& symmetry, const CancelToken& cancel) {
+    const texture::LightOptions& options = pair.options.light;
+    std::array<MatrixX3f, 2> normals;
+    std::array<texture::ExtractedTexture, 2> albedo;
+    for_both([&](int i) {
+        PhotoResult& p = pair.photos[i];
+        normals[i] = texture::camera_normals(p.fit.mesh, p.fit.camera);
+        p.light = texture::estimate_light(p.extracted, normals[i], p.fit.mesh, raster, options);
+        albedo[i] = texture::remove_light(p.extracted, normals[i], p.fit.mesh, raster,
+                                          p.light.light, options);
+        return 0;
+    });
+    cancel.check();
+    PhotoResult& b = pair.photos[1];
+    b.albedo_gain = texture::match_albedo(albedo[0], albedo[1], raster);
+    if (!b.albedo_gain.isOnes()) {
+        albedo[1] = texture::remove_light(b.extracted, normals[1], b.fit.mesh, raster,
+                                          b.light.light, options, b.albedo_gain);
+        for (int c = 0; c < 3; ++c)
+            b.light.light.coefficients.col(c) /= b.albedo_gain[c];
+    }
+    texture::FusedTextures fused = texture::fuse_textures(
+        albedo[0], albedo[1], raster, symmetry, pair.photos[0].fit.mesh, pair.options.fuse);
+    cancel.check();
+    io::Scene& scene = pair.scene;
+    scene.albedo_a = std::move(fused.a);
+    scene.albedo_b = std::move(fused.b);
+    auto lit = for_both([&](int i) {
+        const PhotoResult& p = pair.photos[i];
+        return texture::apply_light(i == 0 ? scene.albedo_a : scene.albedo_b, normals[i],
+                                    p.fit.mesh, raster, p.light.light, options);
+    });
+    scene.texture_a = std::move(lit[0]);
+    scene.texture_b = std::move(lit[1]);
+    for (int i = 0; i < 2; ++i) {
+        scene.lights[i] = pair.photos[i].light.light;
+        scene.light_frames[i] = pair.photos[i].fit.camera.rotation;
+    }
+    return fused;
+}
+
+}  // namespace
+
 void make_textures(Resources& resources, PairResult& pair, const CancelToken& cancel) {
     cancel.check();
     StageTimer timer(pair.timings.texture);
@@ -137,22 +187,27 @@ void make_textures(Resources& resources, PairResult& pair, const CancelToken& ca
     for (int i = 0; i < 2; ++i)
         pair.photos[i].extracted = std::move(extracted[i]);
     const Mesh& mesh_a = pair.photos[0].fit.mesh;
-    texture::FusedTextures fused = texture::fuse_textures(
-        pair.photos[0].extracted, pair.photos[1].extracted, raster, symmetry, mesh_a, options.fuse);
+    io::Scene& scene = pair.scene;
+    texture::FusedTextures fused;
+    if (options.light.enabled) {
+        fused = fuse_albedos(pair, raster, symmetry, cancel);
+    } else {
+        fused = texture::fuse_textures(pair.photos[0].extracted, pair.photos[1].extracted, raster,
+                                       symmetry, mesh_a, options.fuse);
+        scene.texture_a = std::move(fused.a);
+        scene.texture_b = std::move(fused.b);
+    }
     pair.texture = {fused.coverage_a, fused.coverage_b, fused.inpainted_a, fused.inpainted_b};
     for (int i = 0; i < 2; ++i) {
         PhotoResult& p = pair.photos[i];
         p.uv_landmarks = texture::landmarks_in_uv(p.landmarks, p.fit.mesh, p.fit.camera);
     }
 
-    io::Scene& scene = pair.scene;
     scene.a = mesh_a.vertices;
     scene.b = pair.photos[1].fit.mesh.vertices;
     scene.triangles = mesh_a.triangles;
     scene.mouth_cap = resources.mouth_cap();
     scene.uvs = mesh_a.uvs;
-    scene.texture_a = std::move(fused.a);
-    scene.texture_b = std::move(fused.b);
     scene.uv_landmarks_a = pair.photos[0].uv_landmarks;
     scene.uv_landmarks_b = pair.photos[1].uv_landmarks;
     scene.framing = render::frame_meshes({&scene.a, &scene.b});

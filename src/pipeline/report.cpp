@@ -24,6 +24,25 @@ std::vector<float> to_vector(const Eigen::VectorXf& v) {
     return {v.data(), v.data() + v.size()};
 }
 
+/// The photo's estimated light (texture/light.hpp): the SH coefficients per channel, where it
+/// comes from, how directional it is, how well it explains the photo.
+nlohmann::json light_json(const PhotoResult& p) {
+    const ShLight& light = p.light.light;
+    nlohmann::json sh = nlohmann::json::array();
+    for (int k = 0; k < ShLight::count; ++k)
+        sh.push_back(
+            {light.coefficients(k, 0), light.coefficients(k, 1), light.coefficients(k, 2)});
+    const Eigen::Vector3f d = light.direction();
+    return {{"model", "sh2 irradiance, linear RGB, camera frame (x right, y up, z to the camera)"},
+            {"sh", sh},
+            {"direction", {d.x(), d.y(), d.z()}},
+            {"directionality", light.directionality()},
+            {"explained", p.light.explained},
+            {"residual", p.light.residual},
+            {"samples", p.light.samples},
+            {"albedo_gain", {p.albedo_gain.x(), p.albedo_gain.y(), p.albedo_gain.z()}}};
+}
+
 nlohmann::json input_json(const PhotoResult& p, IdentityMode identity) {
     nlohmann::json in;
     in["path"] = p.name;
@@ -44,6 +63,8 @@ nlohmann::json input_json(const PhotoResult& p, IdentityMode identity) {
                  {"projected_landmarks", projected_landmarks_json(p.fit)}};
     if (identity == IdentityMode::separate)
         in["identity"] = to_vector(p.identity);
+    if (p.light.samples > 0)
+        in["light"] = light_json(p);
     return in;
 }
 

@@ -95,8 +95,10 @@ void check_outputs(const fs::path& out, const pipeline::MorphOptions& options) {
     }
     EXPECT_EQ(report["identity"].size(), 63u);
     EXPECT_EQ(report["model"]["vertices"], 3448);
-    // The share of the face's UV area sampled from a photo (the rest mirrored or inpainted).
-    EXPECT_GE(report["texture"]["coverage"].get<double>(), 0.7);
+    // The share of the face's UV area sampled from a photo (the rest mirrored or inpainted),
+    // samples in the photo's deep shadow counting less (0.715 without the light stage, 0.679
+    // with it).
+    EXPECT_GE(report["texture"]["coverage"].get<double>(), 0.65);
     for (const char* key :
          {"load", "detect", "landmarks", "fit", "texture", "morph", "render", "encode", "total"}) {
         EXPECT_GE(report["timings_ms"][key].get<double>(), 0.0) << key;

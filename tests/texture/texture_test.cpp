@@ -1,8 +1,10 @@
 // Synthetic round trips for the texture module: a textured hemisphere is "photographed" through a
 // known camera (exact ray casting), its texture extracted, fused and compared with the truth.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -11,6 +13,7 @@
 #include "facetween/core/error.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
+#include "facetween/texture/light.hpp"
 #include "facetween/texture/uv_raster.hpp"
 
 namespace facetween::texture {
@@ -76,9 +79,17 @@ ScaledOrthoCamera camera_with_yaw(float yaw_degrees, float scale = 150,
     return camera;
 }
 
-/// Ray-casts the exact hemisphere (front side only) into a width x height photo.
+/// A skin-like albedo (sRGB) with detail of several scales, for the light tests.
+Eigen::Vector3f skin_albedo(Eigen::Vector2f uv) {
+    const float u = uv.x() - 0.5f, v = uv.y();
+    return {190 + 30 * std::sin(u * 40.0f) * std::cos(v * 30.0f),
+            140 + 25 * std::cos(u * 25.0f + v * 20.0f), 115 + 25 * v};
+}
+
+/// Ray-casts the exact hemisphere (front side only) into a width x height photo. With `light`,
+/// the surface is skin_albedo lit by it (linear albedo x shading at the camera-frame normal).
 Image photograph(const ScaledOrthoCamera& camera, bool symmetric = false, int width = 400,
-                 int height = 400) {
+                 int height = 400, const ShLight* light = nullptr) {
     Image photo(width, height);
     for (int py = 0; py < height; ++py)
         for (int px = 0; px < width; ++px) {
@@ -89,9 +100,18 @@ Image photograph(const ScaledOrthoCamera& camera, bool symmetric = false, int wi
             if (r2 >= 0) {
                 const Eigen::Vector3f m =
                     camera.rotation.transpose() * Eigen::Vector3f(xc, yc, std::sqrt(r2));
-                if (m.z() >= 0)
-                    colour = surface_colour({0.5f + uv_radius * m.x(), 0.5f - uv_radius * m.y()},
-                                            symmetric);
+                const Eigen::Vector2f uv(0.5f + uv_radius * m.x(), 0.5f - uv_radius * m.y());
+                if (m.z() >= 0 && light) {
+                    const Eigen::Vector3f shading =
+                        light->shade(Eigen::Vector3f(xc, yc, std::sqrt(r2))).cwiseMax(0.0f);
+                    const Eigen::Vector3f a = skin_albedo(uv);
+                    for (int c = 0; c < 3; ++c)
+                        colour[c] = linear_to_srgb(
+                            srgb_to_linear(static_cast<std::uint8_t>(std::lround(a[c]))) *
+                            shading[c]);
+                } else if (m.z() >= 0) {
+                    colour = surface_colour(uv, symmetric);
+                }
             }
             for (int c = 0; c < 3; ++c)
                 photo.at(px, py)[c] = static_cast<std::uint8_t>(std::lround(colour[c]));
@@ -132,6 +152,138 @@ Comparison compare(const Image& texture, const std::vector<float>* confidence, f
     if (result.compared)
         result.mean_error /= result.compared;
     return result;
+}
+
+/// The SH light of a distant light from `direction` (unit, camera frame) of `intensity`, plus a
+/// uniform `ambient`, through the Lambertian convolution (A0 = pi, A1 = 2 pi / 3, A2 = pi / 4).
+ShLight directional_light(const Eigen::Vector3f& direction, const Eigen::Vector3f& intensity,
+                          float ambient) {
+    ShLight light = ShLight::ambient(ambient);
+    const auto y = ShLight::basis(direction);
+    const float band[ShLight::count] = {
+        std::numbers::pi_v<float>,         2 * std::numbers::pi_v<float> / 3,
+        2 * std::numbers::pi_v<float> / 3, 2 * std::numbers::pi_v<float> / 3,
+        std::numbers::pi_v<float> / 4,     std::numbers::pi_v<float> / 4,
+        std::numbers::pi_v<float> / 4,     std::numbers::pi_v<float> / 4,
+        std::numbers::pi_v<float> / 4};
+    for (int k = 0; k < ShLight::count; ++k)
+        light.coefficients.row(k) += band[k] * y[k] * intensity.transpose();
+    return light;
+}
+
+double angle_degrees(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+    return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0f, 1.0f)) * 180 /
+           std::numbers::pi;
+}
+
+TEST(Light, SphericalHarmonicsAndSrgbBasics) {
+    for (int v = 0; v < 256; ++v)
+        ASSERT_EQ(linear_to_srgb(srgb_to_linear(static_cast<std::uint8_t>(v))), v);
+    EXPECT_EQ(linear_to_srgb(-1), 0);
+    EXPECT_EQ(linear_to_srgb(2), 255);
+    EXPECT_EQ(linear_to_srgb(std::numeric_limits<float>::quiet_NaN()), 0);
+    const ShLight flat = ShLight::ambient(0.7f);
+    EXPECT_NEAR(flat.shade(Eigen::Vector3f(0.6f, 0, 0.8f)).x(), 0.7f, 1e-5f);
+    EXPECT_NEAR(flat.directionality(), 0.0f, 1e-6f);
+    const Eigen::Vector3f d = Eigen::Vector3f(-0.5f, 0.4f, 0.77f).normalized();
+    const ShLight key = directional_light(d, Eigen::Vector3f::Constant(1.0f), 0.0f);
+    EXPECT_LT(angle_degrees(key.direction(), d), 0.5);
+    // The convolved light is close to max(0, n . d) on the lit side.
+    EXPECT_NEAR(key.shade(d).x(), 1.0f, 0.1f);
+    EXPECT_NEAR(key.shade(-d).x(), 0.0f, 0.1f);
+}
+
+/// A hemisphere of skin_albedo photographed under a known light, at yaw 0 and 30 degrees: the
+/// light is recovered (direction, directionality, the coefficients relative to the ambient band)
+/// and the albedo to within 4 grey levels after one gain per channel.
+TEST(Light, RecoversAKnownLightAndAlbedo) {
+    const Mesh mesh = hemisphere(48, 96);
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const Eigen::Vector3f d = Eigen::Vector3f(-0.55f, 0.35f, 0.76f).normalized();
+    const ShLight truth = directional_light(d, {0.75f, 0.7f, 0.65f}, 0.25f);
+    for (const float yaw : {0.0f, 30.0f}) {
+        SCOPED_TRACE(testing::Message() << "yaw " << yaw);
+        const ScaledOrthoCamera camera = camera_with_yaw(yaw);
+        ExtractOptions extract;
+        extract.size = texture_size;
+        const ExtractedTexture t = extract_texture(photograph(camera, false, 400, 400, &truth),
+                                                   mesh, camera, raster, extract);
+        const MatrixX3f normals = camera_normals(mesh, camera);
+        const LightEstimate e = estimate_light(t, normals, mesh, raster);
+        EXPECT_GT(e.samples, 2000);
+        // The shading over the normals the photo sees, up to one scale (the split of brightness
+        // between light and albedo is free): relative RMS error.
+        double sgg = 0, sgt = 0, stt = 0;
+        for (Eigen::Index v = 0; v < normals.rows(); ++v) {
+            const Eigen::Vector3f n = normals.row(v).transpose();
+            if (n.z() < 0.3f)
+                continue;
+            const double g = e.light.shade(n).x(), w = truth.shade(n).x();
+            sgg += g * g;
+            sgt += g * w;
+            stt += w * w;
+        }
+        const double shading_error = std::sqrt(std::max(0.0, 1 - sgt * sgt / (sgg * stt)));
+        EXPECT_LT(shading_error, 0.04) << "relative RMS of the shading";
+        std::fprintf(stderr, "yaw %.0f: shading error %.4f, direction %.2f degrees\n", yaw,
+                     shading_error, angle_degrees(e.light.direction(), truth.direction()));
+        EXPECT_LT(angle_degrees(e.light.direction(), truth.direction()), 10.0);
+        const ExtractedTexture albedo = remove_light(t, normals, mesh, raster, e.light);
+        // One gain per channel (the split of brightness between light and albedo is free).
+        ExtractedTexture reference;
+        reference.color = Image(texture_size, texture_size);
+        reference.confidence.assign(t.confidence.size(), 0.0f);
+        for (int y = 0; y < texture_size; ++y)
+            for (int x = 0; x < texture_size; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * texture_size + x;
+                if (!raster.covers(i))
+                    continue;
+                const Eigen::Vector3f a = skin_albedo(texel_uv(x, y, texture_size));
+                for (int c = 0; c < 3; ++c)
+                    reference.color.at(x, y)[c] = static_cast<std::uint8_t>(std::lround(a[c]));
+                reference.confidence[i] = 1;
+            }
+        const Eigen::Vector3f gain = match_albedo(reference, albedo, raster, 0.4f);
+        const ExtractedTexture matched = remove_light(t, normals, mesh, raster, e.light, {}, gain);
+        double error = 0;
+        int compared = 0;
+        for (std::size_t i = 0; i < matched.confidence.size(); ++i) {
+            if (matched.confidence[i] < 0.4f)
+                continue;
+            for (int c = 0; c < 3; ++c)
+                error += std::abs(int(matched.color.pixels[3 * i + c]) -
+                                  int(reference.color.pixels[3 * i + c]));
+            compared += 3;
+        }
+        ASSERT_GT(compared, 3000);
+        EXPECT_LT(error / compared, 4.0) << "grey levels";
+        std::fprintf(stderr, "yaw %.0f: albedo error %.2f grey levels\n", yaw, error / compared);
+        // The inverse: the albedo under the light it was taken in is the photo's texture.
+        const Image relit = apply_light(albedo.color, normals, mesh, raster, e.light);
+        double back = 0;
+        int n = 0;
+        for (std::size_t i = 0; i < albedo.confidence.size(); ++i)
+            if (albedo.confidence[i] >= 0.4f)
+                for (int c = 0; c < 3; ++c, ++n)
+                    back += std::abs(int(relit.pixels[3 * i + c]) - int(t.color.pixels[3 * i + c]));
+        EXPECT_LT(back / n, 1.0) << "grey levels";
+    }
+}
+
+TEST(Light, RefusesTooFewSamplesAndBadOptions) {
+    const Mesh mesh = hemisphere();
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    ExtractedTexture unseen;
+    unseen.color = Image(texture_size, texture_size);
+    unseen.confidence.assign(std::size_t(texture_size) * texture_size, 0.0f);
+    const MatrixX3f normals = camera_normals(mesh, camera_with_yaw(0));
+    EXPECT_THROW(estimate_light(unseen, normals, mesh, raster), Error);
+    LightOptions bad;
+    bad.iterations = 50;
+    EXPECT_THROW(bad.validate(), Error);
+    ExtractedTexture small = unseen;
+    small.color = Image(8, 8);
+    EXPECT_THROW(estimate_light(small, normals, mesh, raster), Error);
 }
 
 TEST(UvRaster, CoversTheUvDiskWithConsistentBarycentrics) {

@@ -4,6 +4,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/scene.hpp"
@@ -67,6 +68,39 @@ TEST(Scene, RoundTrip) {
     io::write_scene(dir / "uncapped", uncapped);
     EXPECT_FALSE(fs::exists(dir / "uncapped" / "mouth_cap.bin"));
     EXPECT_EQ(io::read_scene(dir / "uncapped").mouth_cap.rows(), 0);
+    EXPECT_FALSE(out.has_albedo());
+    EXPECT_FALSE(fs::exists(dir / "viewer" / "albedo_a.png"));
+}
+
+TEST(Scene, AlbedosAndLightsRoundTripAndAreChecked) {
+    test::TempDir dir;
+    io::Scene in = small_scene();
+    in.albedo_a = Image(16, 16, 3, 60);
+    in.albedo_b = Image(16, 16, 3, 70);
+    in.lights[0] = ShLight::ambient(0.5f);
+    in.lights[1].coefficients(3, 1) = 0.25f;
+    in.light_frames[1] = Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitY()).toRotationMatrix();
+    const fs::path v = dir / "viewer";
+    io::write_scene(v, in);
+    const io::Scene out = io::read_scene(v);
+    ASSERT_TRUE(out.has_albedo());
+    EXPECT_EQ(out.albedo_a.pixels, in.albedo_a.pixels);
+    EXPECT_EQ(out.albedo_b.pixels, in.albedo_b.pixels);
+    EXPECT_TRUE(out.lights[0].coefficients.isApprox(in.lights[0].coefficients));
+    EXPECT_EQ(out.lights[1].coefficients(3, 1), 0.25f);
+    EXPECT_TRUE(out.light_frames[1].isApprox(in.light_frames[1], 1e-6f));
+
+    fs::remove(v / "albedo_b.png");
+    EXPECT_EQ(kind_of_read(v), ErrorKind::input);
+    io::write_scene(v, in);
+    const std::string json = test::read_bytes(v / "scene.json");
+    std::string bad = json;
+    bad.replace(bad.find("\"frame\""), 7, "\"frame_\"");
+    test::write_bytes(v / "scene.json", bad);
+    EXPECT_EQ(kind_of_read(v), ErrorKind::input);
+    in.light_frames[0] *= 2;  // not a rotation
+    io::write_scene(v, in);
+    EXPECT_EQ(kind_of_read(v), ErrorKind::input);
 }
 
 TEST(Scene, RefusesDamagedFolders) {

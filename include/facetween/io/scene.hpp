@@ -3,6 +3,7 @@
 // morph` as OUT/viewer/ (format in docs/VIEWER.md). [paper: Interpolation of Mesh Coordinates,
 // Morphed Texture Images: the two end meshes and textures the in-betweens are made from.]
 
+#include <array>
 #include <filesystem>
 #include <vector>
 
@@ -10,6 +11,7 @@
 
 #include "facetween/core/geometry.hpp"
 #include "facetween/core/image.hpp"
+#include "facetween/core/light.hpp"
 
 namespace facetween::io {
 
@@ -19,19 +21,29 @@ namespace facetween::io {
 /// normals come from `triangles`; may be empty). texture_a / texture_b: the fused RGB textures
 /// (square, same size). uv_landmarks_a / _b: the 68 landmarks of each photo in uv (image
 /// convention, [0, 1]), the texture morph's control points. framing: the camera framing of both
-/// meshes (as in the rendered frames).
+/// meshes (as in the rendered frames). albedo_a / _b: the same textures with the photos' light
+/// divided out (texture/light.hpp), in photo A's exposure; texture_a / _b are these with each
+/// photo's own light put back. lights: each photo's light in its camera frame, light_frames the
+/// rotation of that frame from model space. Albedos and lights are absent (empty) for a job run
+/// without the light stage.
 struct Scene {
     MatrixX3f a, b;
     MatrixX3i triangles;
     MatrixX3i mouth_cap;
     MatrixX2f uvs;
     Image texture_a, texture_b;
+    Image albedo_a, albedo_b;
+    std::array<ShLight, 2> lights;
+    std::array<Eigen::Matrix3f, 2> light_frames{Eigen::Matrix3f::Identity(),
+                                                Eigen::Matrix3f::Identity()};
+    bool has_albedo() const noexcept { return !albedo_a.empty() && !albedo_b.empty(); }
     std::vector<Eigen::Vector2f> uv_landmarks_a, uv_landmarks_b;
     Framing framing;
 };
 
 /// Writes `scene` into folder `dir` (created if missing): scene.json, a.bin, b.bin,
-/// triangles.bin, mouth_cap.bin (when there is a cap), uvs.bin, texture_a.png, texture_b.png
+/// triangles.bin, mouth_cap.bin (when there is a cap), uvs.bin, texture_a.png, texture_b.png,
+/// albedo_a.png and albedo_b.png with the lights in scene.json (when there are albedos)
 /// (docs/VIEWER.md). Throws Error(internal) for inconsistent shapes, Error(output) when a file
 /// cannot be written.
 void write_scene(const std::filesystem::path& dir, const Scene& scene);

@@ -19,6 +19,7 @@
 #include "facetween/pipeline/resources.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
+#include "facetween/texture/light.hpp"
 
 namespace facetween::pipeline {
 
@@ -42,6 +43,8 @@ struct PrepareOptions {
     int texture_size = 1024;
     texture::ExtractOptions extract;
     texture::FuseOptions fuse;
+    /// Each photo's light and albedo before the fusion (texture/light.hpp); enabled by default.
+    texture::LightOptions light;
     /// Throws Error(usage) whose message names the field ("texture_size 100: expected ...").
     void validate() const;
 };
@@ -63,6 +66,10 @@ struct PhotoResult {
     Eigen::VectorXf identity;  ///< the fitted identity (the same for both in shared mode)
     texture::ExtractedTexture extracted;
     std::vector<Eigen::Vector2f> uv_landmarks;  ///< the landmarks in uv (the texture morph's)
+    /// The photo's light (options.light.enabled), scaled to photo A's exposure for photo B.
+    texture::LightEstimate light;
+    /// The gain that brought this photo's albedo to photo A's (1, 1, 1 for A).
+    Eigen::Vector3f albedo_gain = Eigen::Vector3f::Ones();
 };
 
 /// The texture figures of the fusion.

@@ -1,0 +1,87 @@
+#pragma once
+// Each photo's light, estimated from the fitted geometry and the texels the photo sees well, and
+// divided out of its texture to give an albedo texture [goes beyond the paper, which bakes the
+// photo's light into the texture and lights it again with Phong (its Discussion names this)].
+// The two albedos are matched in exposure and white balance before fusion, so that what one photo
+// fills for the other matches it; each photo's own light is then put back on the fused albedo for
+// the "photo" shading.
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "facetween/core/camera.hpp"
+#include "facetween/core/image.hpp"
+#include "facetween/core/light.hpp"
+#include "facetween/core/mesh.hpp"
+#include "facetween/texture/extract.hpp"
+#include "facetween/texture/uv_raster.hpp"
+
+namespace facetween::texture {
+
+struct LightOptions {
+    /// Off: no light is estimated, the textures are fused as the photos show them (as before
+    /// the light stage) and the scene carries no albedo.
+    bool enabled = true;
+    /// Texels seen with at least this confidence (cosine of the view angle x silhouette fade)
+    /// take part in the estimate, 0.05..1.
+    float min_confidence = 0.4f;
+    /// Reweighting rounds of the robust fit (Cauchy weights on the luminance residual), 0..20:
+    /// shadows that the light cannot explain (cast by the nose), specular highlights, brows,
+    /// eyes, lips, hair and glasses end with small weights.
+    int iterations = 6;
+    /// Shading is clamped below at this fraction of the light's bright level before dividing it
+    /// out (0.01..1), and a photo's samples count less in the fusion where its shading is below
+    /// twice this (deep shadow: the other photo or the mirror know the albedo better).
+    float shadow_floor = 0.12f;
+    /// Throws Error(usage) for a value out of range.
+    void validate() const;
+};
+
+/// What estimate_light found in one photo.
+struct LightEstimate {
+    /// The light in linear RGB, camera frame of the photo, scaled so that the bright level (the
+    /// 95th percentile of the shading over the samples) is 1 in each channel: the albedo is the
+    /// photo's colour where the face is brightly lit, shadows lifted to it.
+    ShLight light;
+    int samples = 0;       ///< texels that took part
+    double residual = 0;   ///< robust RMS of the fit's luminance residual, linear units
+    double explained = 0;  ///< 1 - residual variance / luminance variance over the samples
+};
+
+/// Unit vertex normals of `fitted` (#V x 3, model space) turned into the camera frame of
+/// `camera` (x right, y up, z towards the camera), the frame the light is estimated in.
+MatrixX3f camera_normals(const Mesh& fitted, const ScaledOrthoCamera& camera);
+
+/// Estimates the light of one photo from its extracted texture and the fitted mesh's camera
+/// normals (camera_normals): an ambient plus one distant light (direction searched, both
+/// strengths >= 0), in second-order spherical harmonics, fitted to the linear luminance of the
+/// well-seen texels under a constant albedo, robustly (see LightOptions). The light is grey (one
+/// shape for the three channels); the albedo keeps the photo's colour. Throws Error(usage) for bad options or sizes that disagree
+/// with `raster`; Error(input) when fewer than 500 texels are seen well enough.
+LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
+                             const Mesh& fitted, const UvRaster& raster,
+                             const LightOptions& options = {});
+
+/// The albedo of one photo's texture: its linear colour divided by the light's shading at each
+/// texel (clamped below at shadow_floor), sRGB-encoded; the confidence is the texture's, less
+/// where the shading is below twice the floor. Texels the photo does not see stay black with
+/// confidence 0. `gain` (per channel) multiplies the albedo (see match_albedo).
+ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& normals,
+                              const Mesh& fitted, const UvRaster& raster, const ShLight& light,
+                              const LightOptions& options = {},
+                              const Eigen::Vector3f& gain = Eigen::Vector3f::Ones());
+
+/// The per-channel gain that brings albedo `b` to the exposure and white balance of albedo `a`
+/// over the texels both see with confidence at least `min_confidence`: the median of the linear
+/// ratios a / b. (1, 1, 1) when fewer than 500 texels are shared.
+Eigen::Vector3f match_albedo(const ExtractedTexture& a, const ExtractedTexture& b,
+                             const UvRaster& raster, float min_confidence = 0.5f);
+
+/// Puts `light` back on an albedo texture (every face texel): linear albedo x shading, encoded
+/// to sRGB; texels outside the face keep the albedo's colour. The inverse of remove_light where
+/// the photo saw the face.
+Image apply_light(const Image& albedo, const MatrixX3f& normals, const Mesh& fitted,
+                  const UvRaster& raster, const ShLight& light, const LightOptions& options = {});
+
+}  // namespace facetween::texture
