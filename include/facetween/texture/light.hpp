@@ -57,8 +57,9 @@ MatrixX3f camera_normals(const Mesh& fitted, const ScaledOrthoCamera& camera);
 /// normals (camera_normals): an ambient plus one distant light (direction searched, both
 /// strengths >= 0), in second-order spherical harmonics, fitted to the linear luminance of the
 /// well-seen texels under a constant albedo, robustly (see LightOptions). The light is grey (one
-/// shape for the three channels); the albedo keeps the photo's colour. Throws Error(usage) for bad options or sizes that disagree
-/// with `raster`; Error(input) when fewer than 500 texels are seen well enough.
+/// shape for the three channels); the albedo keeps the photo's colour. Throws Error(usage) for bad
+/// options or sizes that disagree with `raster`; Error(input) when fewer than 500 texels are seen
+/// well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
                              const Mesh& fitted, const UvRaster& raster,
                              const LightOptions& options = {});
