@@ -21,6 +21,7 @@
 #include "facetween/morph/texture_morph.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
+#include "facetween/texture/light.hpp"
 #include "facetween/texture/uv_raster.hpp"
 
 namespace {
@@ -125,6 +126,28 @@ BENCHMARK(BM_TextureMorphFrame)
     ->Arg(2048)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+/// The light stage of one photo: its light estimated (Arg 0), or divided out (1, the albedo),
+/// or put back on an albedo (2).
+void BM_Light(benchmark::State& state) {
+    const Scene& s = scene();
+    const texture::UvRaster raster = texture::build_uv_raster(s.mean, 1024);
+    const texture::ExtractedTexture t = texture::extract_texture(s.photo, s.mean, s.camera, raster);
+    const MatrixX3f normals = texture::camera_normals(s.mean, s.camera);
+    const texture::LightEstimate e = texture::estimate_light(t, normals, s.mean, raster);
+    const texture::ExtractedTexture albedo =
+        texture::remove_light(t, normals, s.mean, raster, e.light);
+    for (auto _ : state) {
+        if (state.range(0) == 0)
+            benchmark::DoNotOptimize(texture::estimate_light(t, normals, s.mean, raster));
+        else if (state.range(0) == 1)
+            benchmark::DoNotOptimize(texture::remove_light(t, normals, s.mean, raster, e.light));
+        else
+            benchmark::DoNotOptimize(
+                texture::apply_light(albedo.color, normals, s.mean, raster, e.light));
+    }
+}
+BENCHMARK(BM_Light)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 /// The same work on one thread: its CPU time is the cost per core, independent of how busy the
 /// machine's other core is.

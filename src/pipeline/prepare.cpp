@@ -144,8 +144,7 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
     PhotoResult& b = pair.photos[1];
     b.albedo_gain = texture::match_albedo(albedo[0], albedo[1], raster);
     if (!b.albedo_gain.isOnes()) {
-        albedo[1] = texture::remove_light(b.extracted, normals[1], b.fit.mesh, raster,
-                                          b.light.light, options, b.albedo_gain);
+        texture::scale_albedo(albedo[1].color, b.albedo_gain);
         for (int c = 0; c < 3; ++c)
             b.light.light.coefficients.col(c) /= b.albedo_gain[c];
     }

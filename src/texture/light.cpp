@@ -45,35 +45,62 @@ Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
     return length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
 }
 
-Eigen::Vector3f linear_colour(const std::uint8_t* c) {
-    return {srgb_to_linear(c[0]), srgb_to_linear(c[1]), srgb_to_linear(c[2])};
+/// Each vertex's shading under `light` (#V x 3, linear), clamped below at `floor`.
+MatrixX3f vertex_shading(const MatrixX3f& normals, const ShLight& light, float floor) {
+    MatrixX3f shading(normals.rows(), 3);
+    for (Eigen::Index v = 0; v < normals.rows(); ++v)
+        shading.row(v) = light.shade(normals.row(v).transpose()).cwiseMax(floor).transpose();
+    return shading;
+}
+
+/// The shading at face texel i: the raster's barycentric blend of its triangle's vertex
+/// shadings (second-order SH shading is smooth: interpolating it differs from evaluating it at
+/// the interpolated normal far below a grey level on the model's mesh, and costs 9 products).
+Eigen::Vector3f texel_shading(const UvRaster& raster, const MatrixX3i& triangles,
+                              const MatrixX3f& shading, std::size_t i) {
+    const int f = raster.triangle[i];
+    const float* b = &raster.bary[3 * i];
+    return b[0] * shading.row(triangles(f, 0)).transpose() +
+           b[1] * shading.row(triangles(f, 1)).transpose() +
+           b[2] * shading.row(triangles(f, 2)).transpose();
+}
+
+Eigen::Vector3f linear_colour(const std::uint8_t* c, const SrgbTables& srgb = srgb_tables()) {
+    return {srgb.decode(c[0]), srgb.decode(c[1]), srgb.decode(c[2])};
 }
 
 float luminance(const Eigen::Vector3f& c) {
     return 0.2126f * c.x() + 0.7152f * c.y() + 0.0722f * c.z();
 }
 
-/// The samples of the estimate: basis values, linear colour and the seeing confidence.
+/// The samples of the estimate: one row of basis values per texel, its linear luminance and the
+/// photo's confidence in it.
 struct Samples {
-    std::vector<Eigen::Matrix<float, ShLight::count, 1>> basis;
-    std::vector<Eigen::Vector3f> colour;
-    std::vector<float> confidence;
+    Eigen::Matrix<float, Eigen::Dynamic, ShLight::count> basis;
+    Eigen::VectorXf luminance, confidence;
 };
 
 Samples gather(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
                const UvRaster& raster, float min_confidence) {
-    Samples s;
+    std::vector<std::size_t> texels;
     const int step = texel_step(raster.size);
     for (int y = step / 2; y < raster.size; y += step)
         for (int x = step / 2; x < raster.size; x += step) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
-            if (!raster.covers(i) || texture.confidence[i] < min_confidence)
-                continue;
-            const Eigen::Vector3f n = texel_normal(raster, fitted.triangles, normals, i);
-            s.basis.push_back(ShLight::basis(n));
-            s.colour.push_back(linear_colour(texture.color.at(x, y)));
-            s.confidence.push_back(texture.confidence[i]);
+            if (raster.covers(i) && texture.confidence[i] >= min_confidence)
+                texels.push_back(i);
         }
+    Samples s;
+    const auto n = static_cast<Eigen::Index>(texels.size());
+    s.basis.resize(n, ShLight::count);
+    s.luminance.resize(n);
+    s.confidence.resize(n);
+    for (Eigen::Index k = 0; k < n; ++k) {
+        const std::size_t i = texels[std::size_t(k)];
+        s.basis.row(k) = ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
+        s.luminance[k] = luminance(linear_colour(&texture.color.pixels[3 * i]));
+        s.confidence[k] = texture.confidence[i];
+    }
     return s;
 }
 
@@ -86,13 +113,12 @@ struct Moments {
     Vector9d atb = Vector9d::Zero();
 };
 
-Moments moments(const Samples& s, const std::vector<float>& w) {
+Moments moments(const Samples& s, const Eigen::VectorXf& w) {
+    const Eigen::Matrix<float, Eigen::Dynamic, ShLight::count> weighted =
+        s.basis.array().colwise() * w.array();
     Moments m;
-    for (std::size_t i = 0; i < s.basis.size(); ++i) {
-        const Vector9d y = s.basis[i].cast<double>();
-        m.ata.noalias() += w[i] * y * y.transpose();
-        m.atb.noalias() += (w[i] * double(luminance(s.colour[i]))) * y;
-    }
+    m.ata = (weighted.transpose() * s.basis).cast<double>();
+    m.atb = (weighted.transpose() * s.luminance).cast<double>();
     return m;
 }
 
@@ -150,14 +176,15 @@ Vector9d physical_light(const Moments& m) {
     return best;
 }
 
-/// The residual's robust scale: 1.4826 x the median absolute luminance residual.
-double robust_scale(std::vector<float> residual) {
-    if (residual.empty())
+/// The residual's robust scale: 1.4826 x the median absolute residual.
+double robust_scale(const Eigen::VectorXf& residual) {
+    std::vector<float> magnitude(residual.data(), residual.data() + residual.size());
+    if (magnitude.empty())
         return 0;
-    for (float& r : residual)
+    for (float& r : magnitude)
         r = std::abs(r);
-    const auto mid = residual.begin() + static_cast<std::ptrdiff_t>(residual.size() / 2);
-    std::nth_element(residual.begin(), mid, residual.end());
+    const auto mid = magnitude.begin() + static_cast<std::ptrdiff_t>(magnitude.size() / 2);
+    std::nth_element(magnitude.begin(), mid, magnitude.end());
     return 1.4826 * *mid;
 }
 
@@ -201,47 +228,39 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
     options.validate();
     check_sizes(texture, normals, fitted, raster);
     const Samples s = gather(texture, normals, fitted, raster, options.min_confidence);
-    const std::size_t n = s.basis.size();
-    if (n < std::size_t(min_samples))
+    const Eigen::Index n = s.basis.rows();
+    if (n < min_samples)
         fail(ErrorKind::input,
              "light: only {} texels are seen well enough to estimate the light (at least {})", n,
              min_samples);
-    std::vector<float> weight = s.confidence, residual(n);
+    Eigen::VectorXf weight = s.confidence;
     Eigen::Matrix<float, ShLight::count, 1> c = physical_light(moments(s, weight)).cast<float>();
+    Eigen::VectorXf residual;
     double scale = 0;
     for (int round = 0; round <= options.iterations; ++round) {
-        for (std::size_t i = 0; i < n; ++i)
-            residual[i] = luminance(s.colour[i]) - c.dot(s.basis[i]);
+        residual = s.luminance - s.basis * c;
         scale = std::max(robust_scale(residual), 1e-4);
         if (round == options.iterations)
             break;
         // Cauchy weights at 2.385 x the scale; shadows the light cannot explain (residual
         // negative) and highlights (positive) fall off alike.
-        const double k = 2.385 * scale;
-        for (std::size_t i = 0; i < n; ++i) {
-            const double r = residual[i] / k;
-            weight[i] = static_cast<float>(s.confidence[i] / (1 + r * r));
-        }
+        const float k = static_cast<float>(1 / (2.385 * scale));
+        weight = s.confidence.array() / (1 + (residual.array() * k).square());
         c = physical_light(moments(s, weight)).cast<float>();
     }
     LightEstimate estimate;
     estimate.samples = static_cast<int>(n);
     estimate.residual = scale;
-    double mean = 0, variance = 0, unexplained = 0;
-    for (std::size_t i = 0; i < n; ++i)
-        mean += luminance(s.colour[i]) / double(n);
-    for (std::size_t i = 0; i < n; ++i) {
-        variance += std::pow(luminance(s.colour[i]) - mean, 2) / double(n);
-        unexplained += double(residual[i]) * residual[i] / double(n);
-    }
+    const double mean = s.luminance.cast<double>().mean();
+    const double variance = (s.luminance.cast<double>().array() - mean).square().mean();
+    const double unexplained = residual.cast<double>().squaredNorm() / double(n);
     estimate.explained = variance > 0 ? std::max(0.0, 1 - unexplained / variance) : 0.0;
     // One shape for the three channels (the luminance's, far less confounded with the albedo's
     // colour pattern than three fits), scaled so that its bright level is 1: the light is grey
     // and the albedo keeps the photo's colour (match_albedo then brings photo B's to photo A's).
-    std::vector<float> shading(n);
-    for (std::size_t i = 0; i < n; ++i)
-        shading[i] = c.dot(s.basis[i]);
-    const float bright = percentile(shading, 0.95);
+    const Eigen::VectorXf shading = s.basis * c;
+    const float bright =
+        percentile(std::vector<float>(shading.data(), shading.data() + shading.size()), 0.95);
     if (!(bright > 1e-6f))
         fail(ErrorKind::input, "light: the photo's face is black");
     for (int ch = 0; ch < 3; ++ch)
@@ -258,18 +277,20 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& 
     albedo.color = Image(raster.size, raster.size);
     albedo.confidence.assign(texture.confidence.size(), 0.0f);
     const float floor = options.shadow_floor;
+    const MatrixX3f vertex = vertex_shading(normals, light, floor);
+    const SrgbTables& srgb = srgb_tables();
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i) || texture.confidence[i] <= 0)
                 continue;
-            const Eigen::Vector3f shading =
-                light.shade(texel_normal(raster, fitted.triangles, normals, i)).cwiseMax(floor);
-            const Eigen::Vector3f a =
-                linear_colour(texture.color.at(x, y)).cwiseQuotient(shading).cwiseProduct(gain);
+            const Eigen::Vector3f shading = texel_shading(raster, fitted.triangles, vertex, i);
+            const Eigen::Vector3f a = linear_colour(texture.color.at(x, y), srgb)
+                                          .cwiseQuotient(shading)
+                                          .cwiseProduct(gain);
             std::uint8_t* out = albedo.color.at(x, y);
             for (int ch = 0; ch < 3; ++ch)
-                out[ch] = linear_to_srgb(a[ch]);
+                out[ch] = srgb.encode(a[ch]);
             // Deep shadow: the albedo is the noise of a dark pixel divided by little.
             const float lit = std::clamp(luminance(shading) / (2 * floor), 0.0f, 1.0f);
             albedo.confidence[i] = texture.confidence[i] * lit * lit * (3 - 2 * lit);
@@ -301,23 +322,33 @@ Eigen::Vector3f match_albedo(const ExtractedTexture& a, const ExtractedTexture& 
             percentile(std::move(ratio[2]), 0.5)};
 }
 
+void scale_albedo(Image& albedo, const Eigen::Vector3f& gain) {
+    std::uint8_t table[3][256];
+    for (int ch = 0; ch < 3; ++ch)
+        for (int v = 0; v < 256; ++v)
+            table[ch][v] = linear_to_srgb(srgb_to_linear(static_cast<std::uint8_t>(v)) * gain[ch]);
+    for (std::size_t i = 0; i + 2 < albedo.pixels.size(); i += 3)
+        for (int ch = 0; ch < 3; ++ch)
+            albedo.pixels[i + ch] = table[ch][albedo.pixels[i + ch]];
+}
+
 Image apply_light(const Image& albedo, const MatrixX3f& normals, const Mesh& fitted,
                   const UvRaster& raster, const ShLight& light, const LightOptions& options) {
     if (albedo.width != raster.size || albedo.height != raster.size || albedo.channels != 3)
         fail(ErrorKind::usage, "light: the albedo is not {0} x {0} RGB", raster.size);
     Image lit = albedo;
+    const MatrixX3f vertex = vertex_shading(normals, light, options.shadow_floor);
+    const SrgbTables& srgb = srgb_tables();
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
-            const Eigen::Vector3f shading =
-                light.shade(texel_normal(raster, fitted.triangles, normals, i))
-                    .cwiseMax(options.shadow_floor);
+            const Eigen::Vector3f shading = texel_shading(raster, fitted.triangles, vertex, i);
             std::uint8_t* c = lit.at(x, y);
-            const Eigen::Vector3f v = linear_colour(c).cwiseProduct(shading);
+            const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(shading);
             for (int ch = 0; ch < 3; ++ch)
-                c[ch] = linear_to_srgb(v[ch]);
+                c[ch] = srgb.encode(v[ch]);
         }
     });
     return lit;

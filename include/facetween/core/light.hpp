@@ -5,7 +5,8 @@
 // 3DMM fits of Zhang and Samaras and of DECA]. Estimated per photo by texture/light.hpp, stored in
 // the scene and report.json, applied by the renderer's relit shading.
 
-#include <array>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -57,9 +58,30 @@ struct ShLight {
     bool is_finite() const noexcept { return coefficients.allFinite(); }
 };
 
-/// sRGB <-> linear, for 8-bit colours. srgb_to_linear(v) for v in 0..255 (a table); linear_to_srgb
-/// rounds a linear value (clamped to [0, 1]) to the nearest 8-bit sRGB code.
-float srgb_to_linear(std::uint8_t value) noexcept;
-std::uint8_t linear_to_srgb(float value) noexcept;
+/// sRGB <-> linear for 8-bit colours, by table (take a reference once for loops over texels).
+struct SrgbTables {
+    static constexpr int encode_steps = 8191;
+    float to_linear[256];
+    /// Indexed by sqrt(linear) x encode_steps: sRGB is close to a power 1/2.4, so its slope in
+    /// sqrt(linear) stays below about 1.45 and every entry is within 0.05 grey levels of the
+    /// exact code's rounding, in 8 KB.
+    std::uint8_t to_srgb[encode_steps + 1];
+
+    float decode(std::uint8_t value) const noexcept { return to_linear[value]; }
+    /// The nearest 8-bit sRGB code of a linear value, clamped to [0, 1] (NaN gives 0).
+    std::uint8_t encode(float value) const noexcept {
+        if (!(value > 0.0f))
+            return 0;
+        return to_srgb[static_cast<int>(std::sqrt(std::min(value, 1.0f)) * encode_steps + 0.5f)];
+    }
+};
+const SrgbTables& srgb_tables() noexcept;
+
+inline float srgb_to_linear(std::uint8_t value) noexcept {
+    return srgb_tables().decode(value);
+}
+inline std::uint8_t linear_to_srgb(float value) noexcept {
+    return srgb_tables().encode(value);
+}
 
 }  // namespace facetween

@@ -79,6 +79,9 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& 
 Eigen::Vector3f match_albedo(const ExtractedTexture& a, const ExtractedTexture& b,
                              const UvRaster& raster, float min_confidence = 0.5f);
 
+/// Multiplies an sRGB albedo's linear colour by `gain` per channel (by table; clamped at 1).
+void scale_albedo(Image& albedo, const Eigen::Vector3f& gain);
+
 /// Puts `light` back on an albedo texture (every face texel): linear albedo x shading, encoded
 /// to sRGB; texels outside the face keep the albedo's colour. The inverse of remove_light where
 /// the photo saw the face.
