@@ -19,6 +19,7 @@ struct MorphArgs {
     std::string identity = "shared";
     std::string easing = "linear";
     std::string views = "front,side";
+    std::string shading;  ///< empty: relit, or photo with --no-light
     pipeline::MorphOptions options;
     bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false,
          no_light = false;
@@ -45,6 +46,11 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.meshes = !args.no_meshes;
     options.fit.refine = !args.no_refine;
     options.light.enabled = !args.no_light;
+    if (args.shading.empty())
+        options.render.shading = args.no_light ? render::Shading::photo : render::Shading::relit;
+    else
+        validate_as_flags([&] { options.render.shading = render::parse_shading(args.shading); },
+                          {{"shading", "--shading"}});
     validate_as_flags([&] { options.validate(); },
                       {{"frames", "--frames"},
                        {"fps", "--fps"},
@@ -52,6 +58,7 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
                        {"texture_size", "--texture-size"},
                        {"texture size", "--texture-size"},
                        {"views", "--views"},
+                       {"shading", "--shading"},
                        {"fit: identity_prior_weight", "--identity-prior"}});
 
     // A bad OUT is refused before the models load (run_morph checks it again, and claims it).
@@ -108,6 +115,10 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
     app.add_flag("--no-meshes", args->no_meshes, "do not write meshes/");
     app.add_flag("--no-refine", args->no_refine,
                  "meshes are pure model instances (no landmark refinement)");
+    app.add_option("--shading", args->shading,
+                   "relit (default: the albedo under each photo's light, turning from A's to "
+                   "B's), studio (the albedo under a neutral studio light) or photo (the photos' "
+                   "textures under the Phong light; the default with --no-light)");
     app.add_flag("--no-light", args->no_light,
                  "fuse the photos' colours as they are (no light estimate, no albedo)");
     add_identity_prior_option(app, args->options.fit.identity_prior_weight);

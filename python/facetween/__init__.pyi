@@ -158,7 +158,8 @@ class Pair:
     def write(self, out: PathLike, *, frames: int = ..., fps: int = ..., size: int = ...,
               views: Sequence[ViewLike] | ViewLike = ..., easing: str = ...,
               ping_pong: bool = ..., sheet_frames: int = ..., video: bool = ..., gif: bool = ...,
-              glb: bool = ..., meshes: bool = ..., force: bool = ...) -> MorphResult: ...
+              glb: bool = ..., meshes: bool = ..., force: bool = ...,
+              shading: str = ...) -> MorphResult: ...
     @property
     def photos(self) -> list[Photo]: ...
     @property

@@ -62,6 +62,7 @@ void read_prepare_options(py::dict& kwargs, pipeline::PrepareOptions& options) {
     take(kwargs, "texture_size", options.texture_size);
     take(kwargs, "identity_prior", options.fit.identity_prior_weight);
     take(kwargs, "refine", options.fit.refine);
+    take(kwargs, "light", options.light.enabled);
 }
 
 void read_write_options(py::dict& kwargs, pipeline::MorphOptions& options) {
@@ -78,6 +79,9 @@ void read_write_options(py::dict& kwargs, pipeline::MorphOptions& options) {
     std::string easing(animate::easing_name(options.easing));
     take(kwargs, "easing", easing);
     options.easing = animate::parse_easing(easing);
+    std::string shading = render::shading_name(options.render.shading);
+    take(kwargs, "shading", shading);
+    options.render.shading = render::parse_shading(shading);
     if (kwargs.contains("views")) {
         py::object views = kwargs["views"];
         PyDict_DelItemString(kwargs.ptr(), "views");

@@ -266,7 +266,10 @@ InternalError when no OpenGL context can be made.)doc")
         .def("write", &write, py::arg("out"), R"doc(
 write(out, *, frames=60, fps=30, size=512, views=("front", "side"), easing="linear",
       ping_pong=False, sheet_frames=11, video=True, gif=True, glb=True, meshes=True,
-      force=False) -> MorphResult
+      force=False, shading="relit") -> MorphResult
+
+shading: "relit" (the albedo under each photo's light), "studio" (the albedo under a neutral
+light) or "photo" (the photos' textures under Phong); see the README, "Light and albedo".
 
 The output folder of `facetween morph` (sheet.png, morph.mp4, morph.gif, morph.glb, meshes/,
 overlays, viewer/, report.json): built beside itself and renamed into place, so a failure or

@@ -219,6 +219,10 @@ void apply_setting(MorphOptions& options, const std::string& column, const std::
         options.fit.identity_prior_weight = parse_number(text);
     else if (column == "outputs")
         select_outputs(options, text);
+    else if (column == "shading")
+        options.render.shading = render::parse_shading(text);
+    else if (column == "light")
+        options.light.enabled = parse_bool(text);
 }
 
 bool valid_name(const std::string& name) {
@@ -279,6 +283,11 @@ std::optional<BatchItem> make_item(const RawRow& row, const fs::path& base,
             }
         }
     }
+    // As on the command line: without the light stage the shading is photo unless the row says.
+    const bool shading_given = std::any_of(item.settings.begin(), item.settings.end(),
+                                           [](const auto& s) { return s.first == "shading"; });
+    if (!item.options.light.enabled && !shading_given)
+        item.options.render.shading = render::Shading::photo;
     for (const auto& [present, column] :
          {std::pair{have_name, "name"}, std::pair{have_a, "a"}, std::pair{have_b, "b"}}) {
         if (!present)

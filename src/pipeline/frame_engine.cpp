@@ -17,6 +17,26 @@ Image downscaled(const Image& image, int size) {
     return out;
 }
 
+namespace {
+
+/// The scene whose textures the frames morph: the albedos for the shadings that light them.
+io::Scene albedo_if(io::Scene scene, render::Shading shading) {
+    if (shading == render::Shading::photo)
+        return scene;
+    if (!scene.has_albedo())
+        fail(ErrorKind::usage,
+             "shading {} needs the albedo textures of the light stage (a job run with --no-light "
+             "has none)",
+             render::shading_name(shading));
+    scene.texture_a = std::move(scene.albedo_a);
+    scene.texture_b = std::move(scene.albedo_b);
+    scene.albedo_a = Image();
+    scene.albedo_b = Image();
+    return scene;
+}
+
+}  // namespace
+
 struct FrameEngine::Impl {
     io::Scene scene;
     MatrixX3i drawn;
@@ -24,8 +44,9 @@ struct FrameEngine::Impl {
     morph::TextureMorph texture_morph;
     std::optional<morph::TextureMorph> playback_morph;
 
-    Impl(io::Scene s, int playback_size, const morph::TextureMorphOptions& options)
-        : scene(std::move(s)),
+    Impl(io::Scene s, int playback_size, const morph::TextureMorphOptions& options,
+         render::Shading shading)
+        : scene(albedo_if(std::move(s), shading)),
           mesh_morph(scene.a, scene.b, scene.triangles),
           texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
                         scene.uv_landmarks_b, options) {
@@ -49,8 +70,9 @@ struct FrameEngine::Impl {
 };
 
 FrameEngine::FrameEngine(io::Scene scene, int playback_texture_size,
-                         const morph::TextureMorphOptions& texture_morph)
-    : impl_(std::make_unique<Impl>(std::move(scene), playback_texture_size, texture_morph)) {}
+                         const morph::TextureMorphOptions& texture_morph, render::Shading shading)
+    : impl_(std::make_unique<Impl>(std::move(scene), playback_texture_size, texture_morph,
+                                   shading)) {}
 
 FrameEngine::~FrameEngine() = default;
 FrameEngine::FrameEngine(FrameEngine&&) noexcept = default;
@@ -79,6 +101,7 @@ void FrameEngine::texture(float t, Image& texture, TextureDetail detail) const {
 }
 
 void FrameEngine::frame(float t, Frame& frame, TextureDetail detail) const {
+    frame.t = t;
     texture(t, frame.texture, detail);
     mesh(t, frame.vertices, frame.normals);
 }
@@ -90,7 +113,13 @@ void FrameEngine::set_topology(render::Renderer& renderer) const {
 void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const render::View& view,
                          Image& out) const {
     renderer.set_texture(frame.texture);
-    renderer.render(frame.vertices, frame.normals, view, impl_->scene.framing, out);
+    const io::Scene& scene = impl_->scene;
+    if (renderer.options().shading == render::Shading::relit) {
+        const render::PhotoLights lights{scene.lights, scene.light_frames, frame.t};
+        renderer.render(frame.vertices, frame.normals, view, scene.framing, out, &lights);
+    } else {
+        renderer.render(frame.vertices, frame.normals, view, scene.framing, out);
+    }
 }
 
 const io::Scene& FrameEngine::scene() const noexcept {

@@ -28,6 +28,9 @@ void MorphOptions::validate() const {
         fail(ErrorKind::usage, "sheet_frames {}: expected 2..21", sheet_frames);
     texture_morph.validate();
     still_render_options().validate();
+    if (render.shading != render::Shading::photo && !light.enabled)
+        fail(ErrorKind::usage, "shading {}: needs the light stage (light.enabled is false)",
+             render::shading_name(render.shading));
 }
 
 render::RenderOptions MorphOptions::still_render_options() const {

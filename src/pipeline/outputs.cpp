@@ -51,7 +51,7 @@ public:
           // The animation's frames pass by at `size` pixels: a texture much larger than the
           // rendered face only costs morph and upload time, so they get one of about that size.
           engine_(pair.scene, animated_ ? options.animation_texture_size() : 0,
-                  options.texture_morph),
+                  options.texture_morph, options.render.shading),
           // The sheet's stills get the multisampled renderer; the animation frames, which pass
           // by and are encoded lossily anyway, a single-sample one without mipmaps when their
           // texture is small (see docs/BENCHMARKS.md).
@@ -74,6 +74,7 @@ public:
     void draw(float t, bool animation) {
         cancel_.check();
         Frame& frame = animation ? animation_frame_ : still_frame_;
+        frame.t = t;
         {
             StageTimer timer(timings_.morph);
             engine_.texture(t, frame.texture,

@@ -21,31 +21,87 @@ layout(location = 2) in vec2 uv;
 uniform mat4 clip_from_model;
 uniform mat4 view_from_model;
 out vec3 view_normal;
+out vec3 model_normal;
 out vec2 texture_uv;
 void main() {
     // view_from_model is a rotation plus a translation, so it also transforms normals.
     view_normal = mat3(view_from_model) * normal;
+    model_normal = normal;
     texture_uv = uv;
     gl_Position = clip_from_model * vec4(position, 1.0);
 }
 )";
 
-// Phong per fragment (paper: Results). The camera is orthographic, so the direction to the eye
+// Per fragment (paper: Results: Phong). The camera is orthographic, so the direction to the eye
 // is +z everywhere in view space. Back faces (inside the open face mesh) are lit as if turned
-// towards the camera.
+// towards the camera. mode 0 (photo): the texture under Phong. mode 1 (relit): the albedo (sRGB
+// texture, decoded) times each photo's SH irradiance at the normal in that photo's camera frame,
+// mixed with t, floored as texture/light.cpp floors it. mode 2 (studio): the albedo under a key
+// light with a wrapped diffuse, a fill, a sky ambient and a Fresnel-weighted soft specular.
 constexpr const char* fragment_shader_source = R"(#version 330 core
 in vec3 view_normal;
+in vec3 model_normal;
 in vec2 texture_uv;
 uniform sampler2D diffuse_texture;
 uniform vec3 light_direction;
 uniform vec4 material;  // ambient, diffuse, specular, shininess
+uniform int mode;
+uniform vec3 sh_a[9];
+uniform vec3 sh_b[9];
+uniform mat3 frame_a;
+uniform mat3 frame_b;
+uniform float light_mix;
+uniform float light_floor;
 out vec4 colour;
+vec3 decode(vec3 c) {
+    return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c));
+}
+vec3 encode(vec3 c) {
+    c = clamp(c, 0.0, 1.0);
+    return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+}
+vec3 irradiance(vec3 sh[9], vec3 n) {
+    return sh[0] * 0.282095 + sh[1] * (0.488603 * n.y) + sh[2] * (0.488603 * n.z) +
+           sh[3] * (0.488603 * n.x) + sh[4] * (1.092548 * n.x * n.y) +
+           sh[5] * (1.092548 * n.y * n.z) + sh[6] * (0.315392 * (3.0 * n.z * n.z - 1.0)) +
+           sh[7] * (1.092548 * n.x * n.z) + sh[8] * (0.546274 * (n.x * n.x - n.y * n.y));
+}
 void main() {
     vec3 n = normalize(view_normal);
-    if (!gl_FrontFacing) n = -n;
+    vec3 m = normalize(model_normal);
+    if (!gl_FrontFacing) {
+        n = -n;
+        m = -m;
+    }
     vec3 base = texture(diffuse_texture, texture_uv).rgb;
-    float lambert = max(dot(n, light_direction), 0.0);
-    vec3 r = reflect(-light_direction, n);
+    if (mode == 1) {
+        vec3 e = mix(max(irradiance(sh_a, frame_a * m), vec3(light_floor)),
+                     max(irradiance(sh_b, frame_b * m), vec3(light_floor)), light_mix);
+        colour = vec4(encode(decode(base) * e), 1.0);
+        return;
+    }
+    vec3 l = normalize(light_direction);
+    if (mode == 2) {
+        vec3 albedo = decode(base);
+        float wrap = 0.35;
+        float key = max(dot(n, l) + wrap, 0.0) / (1.0 + wrap);
+        vec3 fill_direction = normalize(vec3(-l.x, 0.2, 0.8));
+        float fill = max(dot(n, fill_direction), 0.0);
+        float sky = 0.5 + 0.5 * n.y;
+        // Warmer where the key light wraps (light scattered under the skin comes out reddened).
+        vec3 scatter = mix(vec3(1.0, 0.55, 0.45), vec3(1.0), smoothstep(0.0, 0.6, dot(n, l)));
+        vec3 diffuse = albedo * (0.72 * key * mix(scatter, vec3(1.0), 0.6) + 0.16 * fill +
+                                 vec3(0.08 + 0.06 * sky));
+        vec3 h = normalize(l + vec3(0.0, 0.0, 1.0));
+        float fresnel = 0.028 + 0.972 * pow(1.0 - max(n.z, 0.0), 5.0);
+        float specular = fresnel * pow(max(dot(n, h), 0.0), 28.0) * max(dot(n, l), 0.0) * 1.2;
+        // A soft shoulder instead of clipping: highlights roll off.
+        vec3 c = diffuse + vec3(specular);
+        colour = vec4(encode(c / (1.0 + 0.25 * c)), 1.0);
+        return;
+    }
+    float lambert = max(dot(n, l), 0.0);
+    vec3 r = reflect(-l, n);
     float highlight = lambert > 0.0 ? pow(max(r.z, 0.0), material.w) : 0.0;
     colour = vec4(base * (material.x + material.y * lambert) + vec3(material.z * highlight), 1.0);
 }
@@ -133,6 +189,13 @@ FaceDrawer::FaceDrawer() {
     uniform_light_ = glGetUniformLocation(program_, "light_direction");
     uniform_material_ = glGetUniformLocation(program_, "material");
     uniform_texture_ = glGetUniformLocation(program_, "diffuse_texture");
+    uniform_mode_ = glGetUniformLocation(program_, "mode");
+    uniform_sh_[0] = glGetUniformLocation(program_, "sh_a");
+    uniform_sh_[1] = glGetUniformLocation(program_, "sh_b");
+    uniform_frame_[0] = glGetUniformLocation(program_, "frame_a");
+    uniform_frame_[1] = glGetUniformLocation(program_, "frame_b");
+    uniform_mix_ = glGetUniformLocation(program_, "light_mix");
+    uniform_floor_ = glGetUniformLocation(program_, "light_floor");
 
     glGenVertexArrays(1, &vertex_array_);
     glGenBuffers(1, &dynamic_buffer_);
@@ -269,7 +332,9 @@ void FaceDrawer::set_texture(const Image& texture, bool mipmaps) {
 
 void FaceDrawer::draw(const MatrixX3f& vertices, const MatrixX3f& normals,
                       const Eigen::Matrix4f& view_from_model, const Eigen::Matrix4f& clip_from_view,
-                      const RenderOptions& shading, bool flipped_y) {
+                      const RenderOptions& shading, bool flipped_y, const PhotoLights* lights) {
+    if (shading.shading == Shading::relit && !lights)
+        fail(ErrorKind::internal, "draw: relit shading without the photos' lights");
     if (vertices.rows() != vertex_count_ || normals.rows() != vertex_count_) {
         fail(ErrorKind::internal, "draw: {} vertices and {} normals for a topology of {} vertices",
              vertices.rows(), normals.rows(), vertex_count_);
@@ -291,6 +356,19 @@ void FaceDrawer::draw(const MatrixX3f& vertices, const MatrixX3f& normals,
     glUniform4f(uniform_material_, shading.ambient, shading.diffuse, shading.specular,
                 shading.shininess);
     glUniform1i(uniform_texture_, 0);
+    glUniform1i(uniform_mode_, static_cast<int>(shading.shading));
+    if (shading.shading == Shading::relit) {
+        for (int i = 0; i < 2; ++i) {
+            // Rows of 3 floats: the coefficient k of each channel.
+            const Eigen::Matrix<float, 3, ShLight::count> sh =
+                lights->lights[i].coefficients.transpose();
+            glUniform3fv(uniform_sh_[i], ShLight::count, sh.data());
+            const Eigen::Matrix3f frame = lights->frames[i];  // column-major, as GL expects
+            glUniformMatrix3fv(uniform_frame_[i], 1, GL_FALSE, frame.data());
+        }
+        glUniform1f(uniform_mix_, std::clamp(lights->mix, 0.0f, 1.0f));
+        glUniform1f(uniform_floor_, lights->floor);
+    }
     glActiveTexture(GL_TEXTURE0);
     glBindTexture(GL_TEXTURE_2D, texture_);
 

@@ -6,6 +6,25 @@
 
 namespace facetween::render {
 
+const char* shading_name(Shading shading) noexcept {
+    switch (shading) {
+        case Shading::relit:
+            return "relit";
+        case Shading::studio:
+            return "studio";
+        case Shading::photo:
+            break;
+    }
+    return "photo";
+}
+
+Shading parse_shading(const std::string& text) {
+    for (const Shading s : {Shading::photo, Shading::relit, Shading::studio})
+        if (text == shading_name(s))
+            return s;
+    fail(ErrorKind::usage, "shading {}: expected photo, relit or studio", text);
+}
+
 void RenderOptions::validate() const {
     constexpr int max_size = 8192;
     if (width < 1 || width > max_size || height < 1 || height > max_size) {

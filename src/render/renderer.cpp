@@ -106,7 +106,7 @@ void Renderer::set_texture(const Image& texture) {
 }
 
 void Renderer::render(const MatrixX3f& vertices, const MatrixX3f& normals, const View& view,
-                      const Framing& framing, Image& out) {
+                      const Framing& framing, Image& out, const PhotoLights* lights) {
     State& s = *state_;
     const RenderOptions& o = s.options;
     const detail::EglContext::Scope current(s.egl);
@@ -131,7 +131,7 @@ void Renderer::render(const MatrixX3f& vertices, const MatrixX3f& normals, const
 
     // Drawn upside down so that glReadPixels (bottom row first) delivers rows top first.
     s.drawer->draw(vertices, normals, view_from_model(view, framing),
-                   clip_from_view(framing, o.width, o.height, true), o, true);
+                   clip_from_view(framing, o.width, o.height, true), o, true, lights);
 
     if (s.samples > 1) {
         glBindFramebuffer(GL_READ_FRAMEBUFFER, s.msaa_framebuffer);

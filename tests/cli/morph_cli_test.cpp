@@ -102,7 +102,9 @@ TEST(MorphCli, BadOptionValuesAreExit2) {
                                                   {"--texture-size", "100"},
                                                   {"--easing", "bouncy"},
                                                   {"--views", "front,up"},
-                                                  {"--identity", "both"}}) {
+                                                  {"--identity", "both"},
+                                                  {"--shading", "flat"},
+                                                  {"--shading", "relit", "--no-light"}}) {
         std::vector<std::string> args{"morph", "a.jpg", "b.jpg", "-o", "/tmp/never-written"};
         args.insert(args.end(), extra.begin(), extra.end());
         const auto r = run_cli(args);

@@ -19,7 +19,10 @@ def read_obj_vertices(path):
 @pytest.fixture(scope="module")
 def cli_out(cli, london, tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "out"
-    done = run_cli(cli, "morph", *london, "-o", out, "--no-video", "--no-gif", "-q")
+    # Pair.frame's texture is the photo texture: the command line's OBJ textures are that with
+    # --shading photo (with relit or studio they are the albedo).
+    done = run_cli(cli, "morph", *london, "-o", out, "--no-video", "--no-gif", "--shading", "photo",
+                   "-q")
     assert done.returncode == 0, done.stderr
     return out
 
@@ -40,7 +43,7 @@ def test_same_identity_mesh_and_texture(pair, cli_out):
 
 
 def test_write_gives_the_cli_files(pair, cli_out, tmp_path):
-    result = pair.write(tmp_path / "out", video=False, gif=False)
+    result = pair.write(tmp_path / "out", video=False, gif=False, shading="photo")
     assert result.out == tmp_path / "out"
     listed = {str(p.relative_to(cli_out)) for p in cli_out.rglob("*") if p.is_file()}
     written = {str(p.relative_to(result.out)) for p in result.out.rglob("*") if p.is_file()}

@@ -4,10 +4,12 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numbers>
 #include <string>
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "facetween/core/error.hpp"
 #include "facetween/core/normals.hpp"
@@ -127,6 +129,67 @@ TEST(Renderer, SpecularHighlightSitsWhereTheLightReflectsToTheCamera) {
     EXPECT_GT(brightness(frame, 48, 48), 3 * 245);
     const int off = brightness(frame, 48 + 20, 48);
     EXPECT_LT(off, 3 * 0.5 * 255);
+}
+
+/// A flat grey albedo quad under relit shading: an ambient light of level L gives the albedo's
+/// linear colour times L (sRGB in and out), the mix blends photo A's light into B's, and a light
+/// from +x in a photo's frame lights the sphere's +x side.
+TEST(Renderer, RelitShadesTheAlbedoWithEachPhotosLight) {
+    const Mesh quad = test::jittered_grid(2, 2, 0);
+    RenderOptions o = flat_options(64);
+    o.shading = Shading::relit;
+    Renderer renderer(o);
+    renderer.set_topology(quad.triangles, quad.uvs);
+    renderer.set_texture(Image(8, 8, 3, 180));
+    PhotoLights lights;
+    lights.lights = {ShLight::ambient(0.5f), ShLight::ambient(0.25f)};
+    Image frame;
+    const Framing framing{{0, 0, 0}, 2.0f};
+    EXPECT_THROW(renderer.render(quad.vertices, normals_of(quad), front_view, framing, frame),
+                 Error);
+    renderer.render(quad.vertices, normals_of(quad), front_view, framing, frame, &lights);
+    const int half = linear_to_srgb(srgb_to_linear(180) * 0.5f);
+    expect_colour(frame, 32, 32, half, half, half, 2);
+    lights.mix = 1;
+    renderer.render(quad.vertices, normals_of(quad), front_view, framing, frame, &lights);
+    const int quarter = linear_to_srgb(srgb_to_linear(180) * 0.25f);
+    expect_colour(frame, 32, 32, quarter, quarter, quarter, 2);
+
+    const Mesh sphere = test::uv_sphere(1.0f, 32, 64);
+    Renderer round(o);
+    round.set_topology(sphere.triangles, sphere.uvs);
+    round.set_texture(Image(8, 8, 3, 200));
+    PhotoLights side;
+    side.lights[0].coefficients.row(0).setConstant(0.5f / 0.282095f);
+    side.lights[0].coefficients.row(3).setConstant(0.8f / 0.488603f);  // x: from +x
+    // Photo A's camera turned the head 90 degrees: its +x is the model's +z.
+    side.frames[0] = Eigen::AngleAxisf(std::numbers::pi_v<float> / 2, Eigen::Vector3f::UnitY())
+                         .toRotationMatrix();
+    round.render(sphere.vertices, normals_of(sphere), front_view, frame_meshes({&sphere.vertices}),
+                 frame, &side);
+    // Seen from the front (+z), the centre is lit (model +z is photo A's +x); left and right
+    // rims alike.
+    EXPECT_GT(brightness(frame, 32, 32), brightness(frame, 32, 6) + 60);
+    EXPECT_NEAR(brightness(frame, 6, 32), brightness(frame, 57, 32), 12);
+}
+
+TEST(Renderer, StudioShadingLightsTheAlbedoFromTheKeyLight) {
+    const Mesh sphere = test::uv_sphere(1.0f, 32, 64);
+    RenderOptions o = flat_options(96);
+    o.shading = Shading::studio;
+    o.light_direction = {-1.0f, 0.3f, 1.0f};
+    Renderer renderer(o);
+    renderer.set_topology(sphere.triangles, sphere.uvs);
+    renderer.set_texture(Image(8, 8, 3, 190));
+    Image frame;
+    renderer.render(sphere.vertices, normals_of(sphere), front_view,
+                    frame_meshes({&sphere.vertices}), frame);
+    // Brighter towards the key light (-x), never black on the far side (fill and sky).
+    EXPECT_GT(brightness(frame, 48 - 25, 48), brightness(frame, 48 + 25, 48) + 90);
+    EXPECT_GT(brightness(frame, 48 + 30, 48), 3 * 20);
+    EXPECT_EQ(parse_shading("studio"), Shading::studio);
+    EXPECT_STREQ(shading_name(Shading::relit), "relit");
+    EXPECT_THROW(parse_shading("flat"), Error);
 }
 
 TEST(Renderer, SideViewSeesThePlusXHalf) {

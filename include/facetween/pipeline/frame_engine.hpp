@@ -20,6 +20,7 @@ namespace facetween::pipeline {
 struct Frame {
     MatrixX3f vertices, normals;  ///< #V x 3
     Image texture;                ///< the morphed texture (full or playback size)
+    float t = 0;                  ///< where in the morph (set by FrameEngine::frame): relit's mix
 };
 
 /// Which texture morph a frame gets.
@@ -33,9 +34,13 @@ public:
     /// `playback_texture_size`: also a texture morph at this size (texels, square), made from the
     /// textures area-averaged down, for frames that pass by; 0, or not smaller than the scene's
     /// textures, for none. Error(usage) for a scene whose textures, landmarks or topology
-    /// disagree (see morph::TextureMorph, animate::MeshMorph).
+    /// disagree (see morph::TextureMorph, animate::MeshMorph). `shading` other than photo morphs
+    /// the scene's albedos instead of its textures (they become the engine's scene textures;
+    /// Error(usage) when the scene has none), and render() gives the renderer the scene's lights
+    /// at each frame's t for relit shading.
     explicit FrameEngine(io::Scene scene, int playback_texture_size = 0,
-                         const morph::TextureMorphOptions& texture_morph = {});
+                         const morph::TextureMorphOptions& texture_morph = {},
+                         render::Shading shading = render::Shading::photo);
     ~FrameEngine();
     FrameEngine(FrameEngine&&) noexcept;
     FrameEngine& operator=(FrameEngine&&) noexcept;

@@ -44,8 +44,10 @@ struct MorphOptions : PrepareOptions {
     bool scene = true;      ///< write viewer/ (what `facetween view OUT` reads)
     bool force = false;     ///< replace an existing OUT (only one facetween wrote: io/files.hpp)
     morph::TextureMorphOptions texture_morph;
-    /// How the sheet and the still views are rendered; width and height come from `size`.
-    render::RenderOptions render;
+    /// How the sheet and the still views are rendered; width and height come from `size`. The
+    /// job's default shading is relit (the albedo under each photo's light: the photos' look
+    /// without their light applied twice); photo without the light stage.
+    render::RenderOptions render{.shading = render::Shading::relit};
     /// Multisampling of the animation frames (MP4, GIF), 1..16; the sheet uses render.samples.
     int animation_samples = 1;
     exporter::Mp4Options mp4;

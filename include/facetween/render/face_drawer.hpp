@@ -40,11 +40,14 @@ public:
 
     /// Draws vertices and normals (#V x 3 each, model units / unit vectors) into the current
     /// framebuffer and viewport, with the depth test on. The caller clears. `flipped_y` says
-    /// clip_from_view turns the picture upside down (front faces are then clockwise).
-    /// Throws Error(internal) when the row counts do not match the topology.
+    /// clip_from_view turns the picture upside down (front faces are then clockwise). `lights`
+    /// is needed for Shading::relit (the texture is then the albedo; for studio too).
+    /// Throws Error(internal) when the row counts do not match the topology, or for relit
+    /// shading without lights.
     void draw(const MatrixX3f& vertices, const MatrixX3f& normals,
               const Eigen::Matrix4f& view_from_model, const Eigen::Matrix4f& clip_from_view,
-              const RenderOptions& shading, bool flipped_y = false);
+              const RenderOptions& shading, bool flipped_y = false,
+              const PhotoLights* lights = nullptr);
 
     Eigen::Index vertex_count() const noexcept { return vertex_count_; }
 
@@ -61,7 +64,9 @@ private:
     Eigen::Index vertex_count_ = 0;
     Eigen::Index index_count_ = 0;
     int uniform_clip_from_model_ = -1, uniform_view_from_model_ = -1;
-    int uniform_light_ = -1, uniform_material_ = -1, uniform_texture_ = -1;
+    int uniform_light_ = -1, uniform_material_ = -1, uniform_texture_ = -1, uniform_mode_ = -1;
+    int uniform_sh_[2] = {-1, -1}, uniform_frame_[2] = {-1, -1}, uniform_mix_ = -1;
+    int uniform_floor_ = -1;
 };
 
 }  // namespace facetween::render

@@ -39,9 +39,10 @@ public:
     /// Renders vertices and normals (#V x 3, as in set_topology) seen from `view` with the
     /// camera of `framing` into `out`: width x height, RGB, or RGBA when options.transparent,
     /// rows top first. `out` is reshaped only when its size or channels differ (so a reused
-    /// buffer costs no allocation). Throws Error(internal) on mismatched rows or a GL failure.
+    /// buffer costs no allocation). `lights`: the photos' lights, for Shading::relit.
+    /// Throws Error(internal) on mismatched rows, relit shading without lights or a GL failure.
     void render(const MatrixX3f& vertices, const MatrixX3f& normals, const View& view,
-                const Framing& framing, Image& out);
+                const Framing& framing, Image& out, const PhotoLights* lights = nullptr);
 
     const RenderOptions& options() const noexcept;
     /// The GL_RENDERER string of the context ("llvmpipe (LLVM 15.0.6, 256 bits)", a GPU name).
