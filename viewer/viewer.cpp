@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <string>
 
 #ifndef GL_GLEXT_PROTOTYPES
@@ -231,7 +232,9 @@ namespace {
 /// textured or grey, with or without the landmarks, drawn into the window's back buffer.
 class FaceView {
 public:
-    FaceView(const pipeline::FrameEngine& engine, const ViewerOptions& options)
+    /// `albedo`: the engine of the scene's albedos (relit and studio shading), or none.
+    FaceView(const pipeline::FrameEngine& engine, const pipeline::FrameEngine* albedo,
+             const ViewerOptions& options)
         : t(options.t),
           textured(options.textured),
           wireframe(options.wireframe),
@@ -239,6 +242,7 @@ public:
           camera{options.view, 1.0f, Eigen::Vector2f::Zero()},
           shading(options.shading),
           engine_(engine),
+          albedo_(albedo),
           // Still frames get the renderer's multisampling, frames while playing
           // playback_samples (as `morph` renders its animation frames: multisampling costs
           // several times a frame on llvmpipe).
@@ -256,7 +260,7 @@ public:
         const bool changed = update_mesh() | update_texture();
         const double interpolation_ms = changed ? ms_since(start) : 0.0;
 
-        const render::Framing& framing = engine_.framing();
+        const render::Framing& framing = engine().framing();
         render::Framing zoomed = framing;
         zoomed.radius /= camera.zoom;
         Eigen::Matrix4f clip = render::clip_from_view(zoomed, width, height);
@@ -274,7 +278,10 @@ public:
         glClearDepth(1.0);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         glPolygonMode(GL_FRONT_AND_BACK, wireframe ? GL_LINE : GL_FILL);
-        drawer_.draw(frame_.vertices, frame_.normals, view, clip, shading, false);
+        const io::Scene& scene = engine().scene();
+        const render::PhotoLights lights{scene.lights, scene.light_frames, t};
+        drawer_.draw(frame_.vertices, frame_.normals, view, clip, shading, false,
+                     shading.shading == render::Shading::relit ? &lights : nullptr);
         glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
         target.resolve();
         return interpolation_ms;
@@ -282,6 +289,27 @@ public:
 
     /// The framing's radius (model units), for panning.
     float radius() const noexcept { return engine_.framing().radius; }
+    /// Whether relit and studio shading can be shown (the scene has albedos).
+    bool has_albedo() const noexcept { return albedo_ != nullptr; }
+    /// The shading, from the panel's choice; redoes the texture when the textures change.
+    void set_shading(render::Shading mode) {
+        if (mode != render::Shading::photo && !albedo_)
+            return;
+        texture_dirty |=
+            (mode == render::Shading::photo) != (shading.shading == render::Shading::photo);
+        shading.shading = mode;
+    }
+    /// The light of photo and studio shading, from angles in degrees (the panel's sliders and
+    /// shift + drag): azimuth about the vertical, elevation above the horizontal.
+    void set_light(float azimuth, float elevation) {
+        light_azimuth = std::clamp(azimuth, -90.0f, 90.0f);
+        light_elevation = std::clamp(elevation, -90.0f, 90.0f);
+        const float az = light_azimuth * float(std::numbers::pi / 180),
+                    el = light_elevation * float(std::numbers::pi / 180);
+        shading.light_direction = {std::sin(az) * std::cos(el), std::sin(el),
+                                   std::cos(az) * std::cos(el)};
+    }
+    float light_azimuth = 0, light_elevation = 0;
 
     float t;
     bool textured, wireframe, landmarks;
@@ -291,6 +319,10 @@ public:
     render::RenderOptions shading;
 
 private:
+    const pipeline::FrameEngine& engine() const noexcept {
+        return shading.shading != render::Shading::photo && albedo_ ? *albedo_ : engine_;
+    }
+
     bool update_mesh() {
         if (t == mesh_t_)
             return false;
@@ -303,8 +335,8 @@ private:
         const bool dirty = texture_dirty;
         texture_dirty = false;
         const bool use_playback =
-            playing && engine_.texture_size(pipeline::TextureDetail::playback) !=
-                           engine_.texture_size(pipeline::TextureDetail::full);
+            playing && engine().texture_size(pipeline::TextureDetail::playback) !=
+                           engine().texture_size(pipeline::TextureDetail::full);
         if (!textured) {
             if (dirty)
                 drawer_.set_texture(untextured_, false);
@@ -314,11 +346,11 @@ private:
         if (!dirty && t == texture_t_ && use_playback == texture_was_playback_)
             return false;
         Image& texture = use_playback ? playback_texture_ : frame_.texture;
-        engine_.texture(
+        engine().texture(
             t, texture,
             use_playback ? pipeline::TextureDetail::playback : pipeline::TextureDetail::full);
         if (landmarks)
-            paint_landmarks(engine_.scene().uv_landmarks_a, engine_.scene().uv_landmarks_b, t,
+            paint_landmarks(engine().scene().uv_landmarks_a, engine().scene().uv_landmarks_b, t,
                             texture);
         drawer_.set_texture(texture, shading.mipmaps);
         texture_t_ = t;
@@ -327,6 +359,7 @@ private:
     }
 
     const pipeline::FrameEngine& engine_;
+    const pipeline::FrameEngine* albedo_;
     render::FaceDrawer drawer_;
     SceneTarget still_target_, playback_target_;
     const Image untextured_{1, 1, 3, 200};
@@ -356,7 +389,10 @@ public:
         if (io.WantCaptureMouse)
             return save_requested;
         Camera& camera = face.camera;
-        if (io.MouseDown[0]) {  // orbit
+        if (io.MouseDown[0] && io.KeyShift) {  // shift + drag: the light
+            face.set_light(face.light_azimuth + io.MouseDelta.x * 0.5f,
+                           face.light_elevation - io.MouseDelta.y * 0.5f);
+        } else if (io.MouseDown[0]) {  // orbit
             camera.view.yaw_deg =
                 std::clamp(camera.view.yaw_deg - io.MouseDelta.x * 0.4, -180.0, 180.0);
             camera.view.pitch_deg =
@@ -383,7 +419,6 @@ private:
 /// The controls panel.
 struct Controls {
     int easing = 0;
-    float light_azimuth = 0, light_elevation = 0;
 
     void draw(FaceView& face, Playback& playback, double frame_ms, double interpolation_ms,
               const std::string& status) {
@@ -414,16 +449,17 @@ struct Controls {
         face.texture_dirty |= ImGui::Checkbox("landmarks", &face.landmarks);
         ImGui::SameLine();
         face.texture_dirty |= ImGui::Checkbox("texture", &face.textured);
-        bool light_changed =
-            ImGui::SliderFloat("light azimuth", &light_azimuth, -90, 90, "%.0f deg");
-        light_changed |=
-            ImGui::SliderFloat("light elevation", &light_elevation, -90, 90, "%.0f deg");
-        if (light_changed) {
-            const float az = light_azimuth * float(std::numbers::pi / 180),
-                        el = light_elevation * float(std::numbers::pi / 180);
-            face.shading.light_direction = {std::sin(az) * std::cos(el), std::sin(el),
-                                            std::cos(az) * std::cos(el)};
+        if (face.has_albedo()) {
+            int mode = static_cast<int>(face.shading.shading);
+            if (ImGui::Combo("shading", &mode, "photo\0relit\0studio\0"))
+                face.set_shading(static_cast<render::Shading>(mode));
         }
+        float azimuth = face.light_azimuth, elevation = face.light_elevation;
+        bool light_changed = ImGui::SliderFloat("light azimuth", &azimuth, -90, 90, "%.0f deg");
+        light_changed |= ImGui::SliderFloat("light elevation", &elevation, -90, 90, "%.0f deg");
+        if (light_changed)
+            face.set_light(azimuth, elevation);
+        ImGui::Text("shift + drag: light (photo and studio shading; relit has the photos')");
         ImGui::Text("S: screenshot, space: play / pause, Esc: quit");
         if (!status.empty())
             ImGui::TextUnformatted(status.c_str());
@@ -517,15 +553,19 @@ ViewerStats run_session(const Window& window, FaceView& face, const ViewerOption
 
 }  // namespace
 
-ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options) {
+ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options,
+                       const pipeline::FrameEngine* albedo) {
     options.validate();
+    if (options.shading.shading != render::Shading::photo && !albedo)
+        fail(ErrorKind::usage, "--shading {}: the scene has no albedo (made with --no-light)",
+             render::shading_name(options.shading.shading));
     const char* display = std::getenv("DISPLAY");
     if (!display || !*display)
         fail_no_display("DISPLAY is not set");
     const bool screenshot_mode = !options.screenshot.empty();
     GlfwSession glfw;
     Window window(options.width, options.height, !screenshot_mode);
-    FaceView face(engine, options);
+    FaceView face(engine, albedo, options);
     if (!screenshot_mode)
         return run_session(window, face, options);
     int width = 0, height = 0;
@@ -542,8 +582,12 @@ ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions&
 ViewerStats run_viewer(io::Scene scene, const ViewerOptions& options) {
     options.validate();
     // Everything that can refuse the scene comes before the window opens.
+    std::optional<pipeline::FrameEngine> albedo;
+    if (scene.has_albedo())
+        albedo.emplace(scene, options.playback_texture_size, morph::TextureMorphOptions{},
+                       render::Shading::relit);
     const pipeline::FrameEngine engine(std::move(scene), options.playback_texture_size);
-    return run_viewer(engine, options);
+    return run_viewer(engine, options, albedo ? &*albedo : nullptr);
 }
 
 }  // namespace facetween::viewer

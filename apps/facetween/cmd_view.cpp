@@ -25,6 +25,7 @@ struct ViewArgs {
     viewer::ViewerOptions options;
     int samples = 4;
     std::string view = "front";
+    std::string shading;  ///< empty: relit where the scene has albedos, else photo
     bool no_texture = false;
 };
 
@@ -88,6 +89,12 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
     } else {
         scene = io::read_scene(fs::path(args.inputs[0]) / "viewer");
     }
+    if (args.shading.empty())
+        options.shading.shading =
+            scene.has_albedo() ? render::Shading::relit : render::Shading::photo;
+    else
+        validate_as_flags([&] { options.shading.shading = render::parse_shading(args.shading); },
+                          {{"shading", "--shading"}});
     const viewer::ViewerStats stats = viewer::run_viewer(std::move(scene), options);
     if (options.benchmark_seconds > 0) {
         fmt::print(
@@ -124,6 +131,9 @@ std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global) {
     app.add_flag("--wireframe", args->options.wireframe, "start with the wireframe");
     app.add_flag("--landmarks", args->options.landmarks, "start with the landmarks shown");
     app.add_flag("--no-texture", args->no_texture, "start untextured");
+    app.add_option("--shading", args->shading,
+                   "relit, studio or photo, as morph's --shading (default: relit where the "
+                   "scene has albedos, else photo)");
     app.add_option("--playback-samples", args->options.playback_samples,
                    "multisampling while playing, 1..16 (default 1)");
     app.add_option("--playback-texture-size", args->options.playback_texture_size,

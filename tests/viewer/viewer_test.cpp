@@ -16,6 +16,7 @@
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/scene.hpp"
 #include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/render/renderer.hpp"
 #include "test_support.hpp"
 
@@ -98,6 +99,21 @@ Image offscreen_frame(const io::Scene& scene, float t, int size) {
     return frame;
 }
 
+/// The same through the frame engine with relit or studio shading (the albedos, the lights).
+Image offscreen_lit_frame(const io::Scene& scene, float t, int size, render::Shading shading) {
+    const pipeline::FrameEngine engine(scene, 0, {}, shading);
+    render::RenderOptions options;
+    options.width = options.height = size;
+    options.shading = shading;
+    render::Renderer renderer(options);
+    engine.set_topology(renderer);
+    pipeline::Frame frame;
+    engine.frame(t, frame);
+    Image out;
+    engine.render(renderer, frame, render::front_view, out);
+    return out;
+}
+
 TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
     const io::Scene scene = io::read_scene(out() / "viewer");
     EXPECT_EQ(scene.a.rows(), 3448);
@@ -114,21 +130,27 @@ TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
     EXPECT_LT(moved, 0.5f * scene.framing.radius);
 }
 
-TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
-    REQUIRE_XVFB_RUN();
+/// The window's picture against the offscreen renderer's, for each shading.
+void expect_screenshot_matches(const fs::path& out, const char* shading) {
+    SCOPED_TRACE(shading);
     const char* cli = std::getenv("FACETWEEN_CLI");
     ASSERT_NE(cli, nullptr);
     test::TempDir shots;
     const fs::path shot = shots / "shot.png";
     const std::string command = "xvfb-run -a -s '-screen 0 640x480x24' " + quoted(cli) + " view " +
-                                quoted(out()) + " --t 0.5 --size 256x256 --screenshot " +
-                                quoted(shot) + " > " + quoted(shots / "log.txt") + " 2>&1";
+                                quoted(out) + " --t 0.5 --size 256x256 --shading " + shading +
+                                " --screenshot " + quoted(shot) + " > " +
+                                quoted(shots / "log.txt") + " 2>&1";
     ASSERT_EQ(std::system(command.c_str()), 0) << test::read_bytes(shots / "log.txt");
     const Image window = io::load_image(shot);
     ASSERT_EQ(window.width, 256);
     ASSERT_EQ(window.height, 256);
 
-    const Image offscreen = offscreen_frame(io::read_scene(out() / "viewer"), 0.5f, 256);
+    const io::Scene scene = io::read_scene(out / "viewer");
+    const render::Shading mode = render::parse_shading(shading);
+    const Image offscreen = mode == render::Shading::photo
+                                ? offscreen_frame(scene, 0.5f, 256)
+                                : offscreen_lit_frame(scene, 0.5f, 256, mode);
     ASSERT_EQ(offscreen.pixels.size(), window.pixels.size());
     double difference = 0;
     std::size_t face = 0;
@@ -140,12 +162,18 @@ TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
             ++face;
     }
     const double mean = difference / double(window.pixels.size());
-    std::printf("mean absolute difference: %.3f grey levels\n", mean);
+    std::printf("%s: mean absolute difference: %.3f grey levels\n", shading, mean);
     // Both are llvmpipe with 4 samples and the same camera: only rounding and the order of the
     // rows (the offscreen renderer draws upside down) may differ.
     EXPECT_LT(mean, 3.0) << "mean absolute difference in grey levels";
     const double face_fraction = double(face) / double(window.width * window.height);
     EXPECT_GT(face_fraction, 0.2) << "the face should fill a good part of the picture";
+}
+
+TEST_F(ViewerTest, ScreenshotMatchesTheOffscreenRenderer) {
+    REQUIRE_XVFB_RUN();
+    for (const char* shading : {"photo", "relit", "studio"})
+        expect_screenshot_matches(out(), shading);
 }
 
 TEST_F(ViewerTest, ViewOfTwoPhotosRunsInMemoryAndWritesNothing) {

@@ -60,6 +60,9 @@ ViewerStats run_viewer(io::Scene scene, const ViewerOptions& options);
 
 /// The same over an engine already made (its playback texture size is the engine's; options'
 /// playback_texture_size is not used).
-ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options);
+/// `albedo`: an engine of the same scene's albedos (FrameEngine with relit shading) for relit
+/// and studio shading, or none (then options.shading must be photo: Error(usage)).
+ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options,
+                       const pipeline::FrameEngine* albedo = nullptr);
 
 }  // namespace facetween::viewer
