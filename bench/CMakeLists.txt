@@ -26,3 +26,8 @@ if(FACETWEEN_BUILD_TESTS)
   add_test(NAME morph_soak_short
            COMMAND facetween_morph_soak --runs 5 --max-growth-mib 24 --max-heap-growth-mib 2)
 endif()
+
+# The GIF bench runs the encoder before issue 21 beside the new one: that baseline copy
+# (gif_reference.cpp) is built into this program only.
+target_sources(facetween_gif_bench PRIVATE gif_reference.cpp)
+target_link_libraries(facetween_gif_bench PRIVATE GIF::GIF)

@@ -27,6 +27,7 @@ void MorphOptions::validate() const {
     if (sheet_frames < 2 || sheet_frames > 21)
         fail(ErrorKind::usage, "sheet_frames {}: expected 2..21", sheet_frames);
     texture_morph.validate();
+    gif_encoder.validate();
     still_render_options().validate();
 }
 

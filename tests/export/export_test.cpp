@@ -3,7 +3,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -326,6 +328,78 @@ bool has_loop_extension(const GifFileType* gif, int loops) {
     return false;
 }
 
+/// A GIF decoded by giflib as a viewer shows it: every frame composited over the ones before
+/// (each image a rectangle of the screen, its transparent index leaving the pixel as it was;
+/// the encoder's frames all use disposal 1, "do not dispose", which the decoder checks).
+struct DecodedGif {
+    int width = 0, height = 0;
+    std::vector<std::vector<std::uint8_t>> frames;  // RGB, width x height x 3 each
+    std::vector<GifImageDesc> images;
+    std::vector<GraphicsControlBlock> controls;
+    int colour_table_size = 0;
+    bool loops_forever = false;
+};
+
+DecodedGif decode_gif(const fs::path& path) {
+    DecodedGif out;
+    int error = 0;
+    GifFileType* gif = DGifOpenFileName(path.c_str(), &error);
+    if (!gif)
+        throw std::runtime_error(GifErrorString(error));
+    if (DGifSlurp(gif) != GIF_OK) {
+        DGifCloseFile(gif, &error);
+        throw std::runtime_error("DGifSlurp failed");
+    }
+    out.width = gif->SWidth;
+    out.height = gif->SHeight;
+    out.colour_table_size = gif->SColorMap ? gif->SColorMap->ColorCount : 0;
+    out.loops_forever = has_loop_extension(gif, 0);
+    std::vector<std::uint8_t> canvas(static_cast<std::size_t>(out.width) * out.height * 3, 0);
+    for (int f = 0; f < gif->ImageCount; ++f) {
+        const SavedImage& image = gif->SavedImages[f];
+        GraphicsControlBlock control{};
+        control.TransparentColor = NO_TRANSPARENT_COLOR;
+        DGifSavedExtensionToGCB(gif, f, &control);
+        const GifImageDesc& d = image.ImageDesc;
+        const ColorMapObject* map = d.ColorMap ? d.ColorMap : gif->SColorMap;
+        for (int y = 0; y < d.Height; ++y) {
+            for (int x = 0; x < d.Width; ++x) {
+                const int index = image.RasterBits[y * d.Width + x];
+                if (index == control.TransparentColor)
+                    continue;
+                const GifColorType c = map->Colors[index];
+                std::uint8_t* p = &canvas[((d.Top + y) * out.width + d.Left + x) * 3];
+                p[0] = c.Red;
+                p[1] = c.Green;
+                p[2] = c.Blue;
+            }
+        }
+        out.frames.push_back(canvas);
+        out.images.push_back(d);
+        out.controls.push_back(control);
+    }
+    DGifCloseFile(gif, &error);
+    return out;
+}
+
+/// PSNR in dB of `decoded` against `source` (99 when equal).
+double psnr(const std::vector<std::uint8_t>& decoded, const Image& source) {
+    double squared = 0;
+    for (std::size_t i = 0; i < decoded.size(); ++i) {
+        const double e = double(decoded[i]) - source.pixels[i];
+        squared += e * e;
+    }
+    return squared == 0 ? 99.0 : 10 * std::log10(255.0 * 255.0 * decoded.size() / squared);
+}
+
+void write_gif(const fs::path& path, const std::vector<Image>& frames, int fps = 30,
+               const GifOptions& options = {}) {
+    GifWriter writer(path, frames[0].width, frames[0].height, fps, true, options);
+    for (const Image& frame : frames)
+        writer.add(frame);
+    writer.finish();
+}
+
 TEST(Gif, ReadsBackWithFramesLoopSizeAndColours) {
     TempDir dir;
     const fs::path path = dir / "morph.gif";
@@ -334,49 +408,190 @@ TEST(Gif, ReadsBackWithFramesLoopSizeAndColours) {
     for (int k = 0; k < frames; ++k)
         source.push_back(pattern(width, height, k / float(frames - 1)));
     source.push_back(source.back());  // an unchanged frame is kept too
-    {
-        GifWriter writer(path, width, height, 30);
-        for (const Image& frame : source)
-            writer.add(frame);
-        writer.finish();
-    }
-    int error = 0;
-    GifFileType* gif = DGifOpenFileName(path.c_str(), &error);
-    ASSERT_NE(gif, nullptr) << GifErrorString(error);
-    ASSERT_EQ(DGifSlurp(gif), GIF_OK) << GifErrorString(gif->Error);
-    EXPECT_EQ(gif->SWidth, width);
-    EXPECT_EQ(gif->SHeight, height);
-    EXPECT_EQ(gif->ImageCount, frames + 1);
-    EXPECT_TRUE(has_loop_extension(gif, 0));
-    ASSERT_NE(gif->SColorMap, nullptr);
-
-    // Composite the frames (each stores the changed rectangle) and compare with the source.
-    std::vector<std::uint8_t> canvas(static_cast<std::size_t>(width) * height * 3, 0);
+    write_gif(path, source);
+    const DecodedGif gif = decode_gif(path);
+    EXPECT_EQ(gif.width, width);
+    EXPECT_EQ(gif.height, height);
+    ASSERT_EQ(gif.frames.size(), source.size());
+    EXPECT_TRUE(gif.loops_forever);
+    EXPECT_EQ(gif.colour_table_size, 256);
     int total_delay = 0;
-    double worst = 0;
-    for (int f = 0; f < gif->ImageCount; ++f) {
-        const SavedImage& image = gif->SavedImages[f];
-        GraphicsControlBlock control;
-        ASSERT_EQ(DGifSavedExtensionToGCB(gif, f, &control), GIF_OK);
-        total_delay += control.DelayTime;
-        const GifImageDesc& d = image.ImageDesc;
-        const ColorMapObject* map = d.ColorMap ? d.ColorMap : gif->SColorMap;
-        for (int y = 0; y < d.Height; ++y) {
-            for (int x = 0; x < d.Width; ++x) {
-                const GifColorType c = map->Colors[image.RasterBits[y * d.Width + x]];
-                std::uint8_t* p = &canvas[((d.Top + y) * width + d.Left + x) * 3];
-                p[0] = c.Red;
-                p[1] = c.Green;
-                p[2] = c.Blue;
-            }
-        }
-        worst = std::max(
-            worst, mean_abs_difference(canvas.data(), source[f].pixels.data(), canvas.size()));
+    double worst_psnr = 99, worst_difference = 0;
+    for (std::size_t f = 0; f < source.size(); ++f) {
+        total_delay += gif.controls[f].DelayTime;
+        EXPECT_EQ(gif.controls[f].DisposalMode, DISPOSE_DO_NOT);
+        // The first frame is whole and opaque, the others transparent where unchanged.
+        EXPECT_EQ(gif.controls[f].TransparentColor, f == 0 ? NO_TRANSPARENT_COLOR : 255);
+        worst_psnr = std::min(worst_psnr, psnr(gif.frames[f], source[f]));
+        worst_difference = std::max(
+            worst_difference, mean_abs_difference(gif.frames[f].data(), source[f].pixels.data(),
+                                                  gif.frames[f].size()));
     }
-    EXPECT_LT(worst, 6.0);  // 256 colours + dither on a smooth field: a few levels on average
+    EXPECT_EQ(gif.images[0].Width, width);
+    EXPECT_EQ(gif.images[0].Height, height);
+    // 255 colours for a field that spans much of the RGB cube, and an 8 x 8 ordered dither of
+    // 12 levels: a few levels on average.
+    EXPECT_GT(worst_psnr, 32.0);
+    EXPECT_LT(worst_difference, 5.0);
     EXPECT_NEAR(total_delay, (frames + 1) * 100 / 30, 1);
-    int closed = 0;
-    DGifCloseFile(gif, &closed);
+}
+
+TEST(Gif, WithoutDitherTheDecodedFramesAreTheNearestColours) {
+    TempDir dir;
+    std::vector<Image> source;
+    for (int k = 0; k < 8; ++k)
+        source.push_back(pattern(64, 48, k / 7.0f));
+    GifOptions options;
+    options.dither = false;
+    write_gif(dir / "plain.gif", source, 30, options);
+    const DecodedGif gif = decode_gif(dir / "plain.gif");
+    ASSERT_EQ(gif.frames.size(), source.size());
+    for (std::size_t f = 0; f < source.size(); ++f)
+        EXPECT_GT(psnr(gif.frames[f], source[f]), 34.0) << "frame " << f;
+}
+
+TEST(Gif, AnUnchangedFrameIsOneTransparentPixelAndDecodesEqual) {
+    TempDir dir;
+    const Image a = pattern(80, 60, 0.2f);
+    Image b = a;  // a with a square of another picture
+    const Image other = pattern(80, 60, 0.9f);
+    for (int y = 20; y < 40; ++y)
+        for (int x = 30; x < 55; ++x)
+            std::copy_n(other.at(x, y), 3, b.at(x, y));
+    // b twice, then back to a: the third frame changes nothing, the fourth what b changed.
+    write_gif(dir / "same.gif", {a, b, b, a});
+    const DecodedGif gif = decode_gif(dir / "same.gif");
+    ASSERT_EQ(gif.frames.size(), 4u);
+    EXPECT_EQ(gif.frames[2], gif.frames[1]);
+    const GifImageDesc& unchanged = gif.images[2];
+    EXPECT_EQ(unchanged.Width * unchanged.Height, 1);
+    // The same picture maps to the same indices (the dither is keyed to the position), so
+    // coming back to a shows exactly what the first frame showed.
+    EXPECT_EQ(gif.frames[3], gif.frames[0]);
+    // Only the changed rectangle is stored, within the square.
+    const GifImageDesc& square = gif.images[1];
+    EXPECT_GE(square.Left, 30);
+    EXPECT_GE(square.Top, 20);
+    EXPECT_LE(square.Left + square.Width, 55);
+    EXPECT_LE(square.Top + square.Height, 40);
+    EXPECT_GT(square.Width * square.Height, 0);
+    EXPECT_GT(psnr(gif.frames[1], b), 32.0);
+}
+
+TEST(Gif, FrameChangingInOnePixelStoresThatPixel) {
+    TempDir dir;
+    Image a(40, 30, 3, 128), b = a;
+    b.at(17, 11)[0] = 250;  // far enough to reach another palette entry
+    write_gif(dir / "pixel.gif", {a, b});
+    const DecodedGif gif = decode_gif(dir / "pixel.gif");
+    ASSERT_EQ(gif.frames.size(), 2u);
+    const GifImageDesc& d = gif.images[1];
+    EXPECT_EQ(d.Left, 17);
+    EXPECT_EQ(d.Top, 11);
+    EXPECT_EQ(d.Width, 1);
+    EXPECT_EQ(d.Height, 1);
+    EXPECT_EQ(gif.frames[0], std::vector<std::uint8_t>(a.pixels.begin(), a.pixels.end()));
+    EXPECT_EQ(gif.frames[1], std::vector<std::uint8_t>(b.pixels.begin(), b.pixels.end()));
+}
+
+TEST(Gif, PaletteEdgeCases) {
+    TempDir dir;
+    // One colour: a table of 2 entries (the colour and the transparent one), decoded exactly.
+    {
+        const Image grey(33, 17, 3, 77);
+        write_gif(dir / "one.gif", {grey, grey, grey});
+        const DecodedGif gif = decode_gif(dir / "one.gif");
+        ASSERT_EQ(gif.frames.size(), 3u);
+        EXPECT_EQ(gif.colour_table_size, 2);
+        for (const auto& frame : gif.frames)
+            EXPECT_EQ(frame, std::vector<std::uint8_t>(grey.pixels.begin(), grey.pixels.end()));
+    }
+    // 1 x 1 frames, a new colour each.
+    {
+        std::vector<Image> source;
+        for (int k = 0; k < 5; ++k)
+            source.push_back(Image(1, 1, 3, static_cast<std::uint8_t>(40 * k)));
+        write_gif(dir / "tiny.gif", source);
+        const DecodedGif gif = decode_gif(dir / "tiny.gif");
+        ASSERT_EQ(gif.frames.size(), 5u);
+        for (int k = 0; k < 5; ++k)
+            EXPECT_EQ(gif.frames[k], std::vector<std::uint8_t>(3, std::uint8_t(40 * k)));
+    }
+    // Far more than 256 colours (every 6-bit r and g with two b): 255 of them, dithered.
+    {
+        Image many(256, 128, 3);
+        for (int y = 0; y < 128; ++y)
+            for (int x = 0; x < 256; ++x) {
+                std::uint8_t* p = many.at(x, y);
+                p[0] = static_cast<std::uint8_t>(x);
+                p[1] = static_cast<std::uint8_t>(2 * y);
+                p[2] = static_cast<std::uint8_t>((x + y) % 2 ? 40 : 200);
+            }
+        write_gif(dir / "many.gif", {many, pattern(256, 128, 0.5f)});
+        const DecodedGif gif = decode_gif(dir / "many.gif");
+        ASSERT_EQ(gif.frames.size(), 2u);
+        EXPECT_EQ(gif.colour_table_size, 256);
+        EXPECT_GT(psnr(gif.frames[0], many), 24.0);
+        EXPECT_GT(psnr(gif.frames[1], pattern(256, 128, 0.5f)), 30.0);
+    }
+}
+
+TEST(Gif, GreyAndRgbaFramesEncodeAsTheirRgb) {
+    TempDir dir;
+    std::vector<Image> rgb, rgba, grey;
+    for (int k = 0; k < 3; ++k) {
+        rgba.push_back(pattern(50, 40, k / 2.0f, 4));
+        grey.push_back(pattern(50, 40, k / 2.0f, 1));
+        Image r(50, 40, 3), g(50, 40, 3);
+        for (int i = 0; i < 50 * 40; ++i) {
+            std::copy_n(&rgba.back().pixels[4 * i], 3, &r.pixels[3 * i]);
+            std::fill_n(&g.pixels[3 * i], 3, grey.back().pixels[i]);
+        }
+        rgb.push_back(r);
+        rgb.push_back(g);
+    }
+    write_gif(dir / "rgba.gif", rgba);
+    write_gif(dir / "grey.gif", grey);
+    std::vector<Image> rgb_of_rgba, rgb_of_grey;
+    for (int k = 0; k < 3; ++k) {
+        rgb_of_rgba.push_back(rgb[2 * k]);
+        rgb_of_grey.push_back(rgb[2 * k + 1]);
+    }
+    write_gif(dir / "rgb_a.gif", rgb_of_rgba);
+    write_gif(dir / "rgb_g.gif", rgb_of_grey);
+    EXPECT_EQ(decode_gif(dir / "rgba.gif").frames, decode_gif(dir / "rgb_a.gif").frames);
+    EXPECT_EQ(decode_gif(dir / "grey.gif").frames, decode_gif(dir / "rgb_g.gif").frames);
+}
+
+TEST(Gif, FfmpegDecodesEveryFrameWithItsDuration) {
+    REQUIRE_PROGRAM("ffprobe", "FFmpeg's command-line tools read the GIF as a player would");
+    TempDir dir;
+    const fs::path path = dir / "morph.gif";
+    std::vector<Image> source;
+    for (int k = 0; k < 30; ++k)
+        source.push_back(pattern(160, 120, k / 29.0f));
+    write_gif(path, source);
+    const Command probe =
+        run("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
+            "stream=codec_name,nb_read_frames,width,height:format=duration -of json " +
+            quoted(path));
+    ASSERT_EQ(probe.status, 0) << probe.out;
+    const auto json = nlohmann::json::parse(probe.out);
+    const auto& stream = json.at("streams").at(0);
+    EXPECT_EQ(stream.at("codec_name"), "gif");
+    EXPECT_EQ(stream.at("nb_read_frames"), "30");
+    EXPECT_EQ(stream.at("width"), 160);
+    EXPECT_EQ(stream.at("height"), 120);
+    EXPECT_NEAR(std::stod(json.at("format").at("duration").get<std::string>()), 1.0, 0.011);
+    // FFmpeg's decoder composites the frames as giflib's does here.
+    REQUIRE_PROGRAM("ffmpeg", "decodes the frames");
+    const Command raw = run("ffmpeg -v error -i " + quoted(path) + " -f rawvideo -pix_fmt rgb24 -");
+    const DecodedGif gif = decode_gif(path);
+    ASSERT_EQ(raw.out.size(), 30u * 160 * 120 * 3);
+    for (int f = 0; f < 30; ++f)
+        EXPECT_EQ(0, std::memcmp(raw.out.data() + f * 160 * 120 * 3, gif.frames[f].data(),
+                                 gif.frames[f].size()))
+            << "frame " << f;
 }
 
 TEST(Gif, NoLoopExtensionWhenAskedAndErrors) {
@@ -398,6 +613,21 @@ TEST(Gif, NoLoopExtensionWhenAskedAndErrors) {
     GifWriter writer(dir / "x.gif", 16, 16, 10);
     EXPECT_THROW(writer.add(pattern(8, 16, 0)), Error);
     EXPECT_THROW(writer.finish(), Error);  // no frame
+    GifOptions bad;
+    bad.dither_amplitude = -1;
+    EXPECT_THROW(GifWriter(dir / "x.gif", 16, 16, 10, true, bad), Error);
+    bad = {};
+    bad.palette_sample_pixels = 0;
+    EXPECT_THROW(bad.validate(), Error);
+    bad = {};
+    bad.palette_refine_steps = 101;
+    try {
+        bad.validate();
+        FAIL() << "expected Error(usage)";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::usage);
+        EXPECT_NE(std::string(e.what()).find("palette_refine_steps"), std::string::npos);
+    }
     GifWriter unwritable(dir / "missing" / "x.gif", 16, 16, 10);
     unwritable.add(pattern(16, 16, 0));
     try {
