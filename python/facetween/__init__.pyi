@@ -202,4 +202,5 @@ class Pipeline:
               frames: int = ..., fps: int = ..., size: int = ...,
               views: Sequence[ViewLike] | ViewLike = ..., easing: str = ...,
               ping_pong: bool = ..., sheet_frames: int = ..., video: bool = ..., gif: bool = ...,
-              glb: bool = ..., meshes: bool = ..., force: bool = ...) -> MorphResult: ...
+              glb: bool = ..., meshes: bool = ..., force: bool = ..., light: bool = ...,
+              shading: str = ...) -> MorphResult: ...

@@ -69,3 +69,20 @@ def test_morph_in_one_call(london, tmp_path):
     assert "sheet.png" in result.files and result.coverage > 0.5
     with pytest.raises(ft.OutputError):
         ft.morph(*london, tmp_path / "job", frames=4)  # exists, no force
+
+
+def test_morph_light_and_shading(london, tmp_path):
+    small = dict(frames=4, size=128, video=False, gif=False, meshes=False, glb=False,
+                 texture_size=256)
+    ft.morph(*london, tmp_path / "off", light=False, **small)  # shading photo by itself
+    report = json.loads((tmp_path / "off" / "report.json").read_text())
+    assert "light" not in report["inputs"][0]
+    assert not (tmp_path / "off" / "viewer" / "albedo_a.png").exists()
+    ft.morph(*london, tmp_path / "studio", shading="studio", **small)
+    report = json.loads((tmp_path / "studio" / "report.json").read_text())
+    assert len(report["inputs"][0]["light"]["sh"]) == 9
+    assert (tmp_path / "studio" / "viewer" / "albedo_a.png").is_file()
+    with pytest.raises(ft.UsageError):
+        ft.morph(*london, tmp_path / "bad", light=False, shading="relit", **small)
+    with pytest.raises(ft.UsageError):
+        ft.morph(*london, tmp_path / "bad", shading="flat", **small)
