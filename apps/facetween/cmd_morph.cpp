@@ -47,7 +47,7 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.fit.refine = !args.no_refine;
     options.light.enabled = !args.no_light;
     if (args.shading.empty())
-        options.render.shading = args.no_light ? render::Shading::photo : render::Shading::relit;
+        options.render.shading = pipeline::default_shading(options.light.enabled);
     else
         validate_as_flags([&] { options.render.shading = render::parse_shading(args.shading); },
                           {{"shading", "--shading"}});

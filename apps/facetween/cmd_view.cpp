@@ -11,6 +11,7 @@
 #include "facetween/core/error.hpp"
 #include "facetween/io/scene.hpp"
 #include "facetween/model/checksums.hpp"
+#include "facetween/pipeline/morph_job.hpp"
 #include "facetween/pipeline/prepare.hpp"
 #include "facetween/viewer/viewer.hpp"
 #include "signals.hpp"
@@ -90,8 +91,7 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
         scene = io::read_scene(fs::path(args.inputs[0]) / "viewer");
     }
     if (args.shading.empty())
-        options.shading.shading =
-            scene.has_albedo() ? render::Shading::relit : render::Shading::photo;
+        options.shading.shading = pipeline::default_shading(scene.has_albedo());
     else
         validate_as_flags([&] { options.shading.shading = render::parse_shading(args.shading); },
                           {{"shading", "--shading"}});

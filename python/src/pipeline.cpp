@@ -119,8 +119,8 @@ py::object morph(const PipelinePtr& self, const py::object& a, const py::object&
     pipeline::MorphOptions options;
     read_prepare_options(options_left, options);
     // As on the command line: without the light stage the shading is photo unless given.
-    if (!options.light.enabled && !options_left.contains("shading"))
-        options.render.shading = render::Shading::photo;
+    if (!options_left.contains("shading"))
+        options.render.shading = pipeline::default_shading(options.light.enabled);
     read_write_options(options_left, options);
     refuse_unknown(options_left, "morph");
     options.validate();

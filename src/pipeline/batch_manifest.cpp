@@ -286,8 +286,8 @@ std::optional<BatchItem> make_item(const RawRow& row, const fs::path& base,
     // As on the command line: without the light stage the shading is photo unless the row says.
     const bool shading_given = std::any_of(item.settings.begin(), item.settings.end(),
                                            [](const auto& s) { return s.first == "shading"; });
-    if (!item.options.light.enabled && !shading_given)
-        item.options.render.shading = render::Shading::photo;
+    if (!shading_given)
+        item.options.render.shading = default_shading(item.options.light.enabled);
     for (const auto& [present, column] :
          {std::pair{have_name, "name"}, std::pair{have_a, "a"}, std::pair{have_b, "b"}}) {
         if (!present)

@@ -32,15 +32,21 @@ void check_sizes(const ExtractedTexture& texture, const MatrixX3f& normals, cons
         fail(ErrorKind::usage, "light: mesh, normals and UV raster disagree in size");
 }
 
-/// The unit normal of the surface at face texel i: the raster's barycentric blend of the vertex
-/// normals of its triangle.
-Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
-                             const MatrixX3f& normals, std::size_t i) {
+/// The raster's barycentric blend at face texel i of a per-vertex quantity (#V x 3 rows) over
+/// the vertices of the texel's triangle.
+Eigen::Vector3f blend_at_texel(const UvRaster& raster, const MatrixX3i& triangles,
+                               const MatrixX3f& per_vertex, std::size_t i) {
     const int f = raster.triangle[i];
     const float* b = &raster.bary[3 * i];
-    const Eigen::Vector3f n = b[0] * normals.row(triangles(f, 0)).transpose() +
-                              b[1] * normals.row(triangles(f, 1)).transpose() +
-                              b[2] * normals.row(triangles(f, 2)).transpose();
+    return b[0] * per_vertex.row(triangles(f, 0)).transpose() +
+           b[1] * per_vertex.row(triangles(f, 1)).transpose() +
+           b[2] * per_vertex.row(triangles(f, 2)).transpose();
+}
+
+/// The unit normal of the surface at face texel i: the blend of the vertex normals.
+Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
+                             const MatrixX3f& normals, std::size_t i) {
+    const Eigen::Vector3f n = blend_at_texel(raster, triangles, normals, i);
     const float length = n.norm();
     return length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
 }
@@ -53,17 +59,9 @@ MatrixX3f vertex_shading(const MatrixX3f& normals, const ShLight& light, float f
     return shading;
 }
 
-/// The shading at face texel i: the raster's barycentric blend of its triangle's vertex
-/// shadings (second-order SH shading is smooth: interpolating it differs from evaluating it at
-/// the interpolated normal far below a grey level on the model's mesh, and costs 9 products).
-Eigen::Vector3f texel_shading(const UvRaster& raster, const MatrixX3i& triangles,
-                              const MatrixX3f& shading, std::size_t i) {
-    const int f = raster.triangle[i];
-    const float* b = &raster.bary[3 * i];
-    return b[0] * shading.row(triangles(f, 0)).transpose() +
-           b[1] * shading.row(triangles(f, 1)).transpose() +
-           b[2] * shading.row(triangles(f, 2)).transpose();
-}
+// The shading at a face texel is blend_at_texel of the vertex shadings: second-order SH
+// shading is smooth, so interpolating it differs from evaluating it at the interpolated normal
+// far below a grey level on the model's mesh, and costs 9 products.
 
 Eigen::Vector3f linear_colour(const std::uint8_t* c, const SrgbTables& srgb = srgb_tables()) {
     return {srgb.decode(c[0]), srgb.decode(c[1]), srgb.decode(c[2])};
@@ -284,7 +282,7 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& 
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i) || texture.confidence[i] <= 0)
                 continue;
-            const Eigen::Vector3f shading = texel_shading(raster, fitted.triangles, vertex, i);
+            const Eigen::Vector3f shading = blend_at_texel(raster, fitted.triangles, vertex, i);
             const Eigen::Vector3f a = linear_colour(texture.color.at(x, y), srgb)
                                           .cwiseQuotient(shading)
                                           .cwiseProduct(gain);
@@ -344,7 +342,7 @@ Image apply_light(const Image& albedo, const MatrixX3f& normals, const Mesh& fit
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
-            const Eigen::Vector3f shading = texel_shading(raster, fitted.triangles, vertex, i);
+            const Eigen::Vector3f shading = blend_at_texel(raster, fitted.triangles, vertex, i);
             std::uint8_t* c = lit.at(x, y);
             const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(shading);
             for (int ch = 0; ch < 3; ++ch)

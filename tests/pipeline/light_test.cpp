@@ -13,6 +13,7 @@
 #include "facetween/export/sheet.hpp"
 #include "facetween/pipeline/prepare.hpp"
 #include "facetween/texture/light.hpp"
+#include "pipeline_resources.hpp"
 #include "test_support.hpp"
 
 namespace facetween {
@@ -20,8 +21,7 @@ namespace {
 namespace fs = std::filesystem;
 
 pipeline::Resources& resources() {
-    static pipeline::Resources instance(test::model_dir());
-    return instance;
+    return test::pipeline_resources();  // one load for the whole test binary
 }
 
 /// Mean absolute difference (grey levels, all channels) between a and gain x b over the texels

@@ -14,6 +14,7 @@
 #include "facetween/core/error.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/io/obj.hpp"
+#include "pipeline_resources.hpp"
 #include "test_support.hpp"
 
 namespace facetween {
@@ -21,8 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 pipeline::Resources& resources() {
-    static pipeline::Resources instance(test::model_dir());  // detector and model, loaded once
-    return instance;
+    return test::pipeline_resources();  // one load for the whole test binary
 }
 
 fs::path pair_photo(const std::string& name) {

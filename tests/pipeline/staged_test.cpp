@@ -13,6 +13,7 @@
 #include "facetween/pipeline/morph_job.hpp"
 #include "facetween/pipeline/prepare.hpp"
 #include "facetween/render/renderer.hpp"
+#include "pipeline_resources.hpp"
 #include "test_support.hpp"
 
 namespace facetween {
@@ -20,8 +21,7 @@ namespace {
 namespace fs = std::filesystem;
 
 pipeline::Resources& resources() {
-    static pipeline::Resources instance(test::model_dir());
-    return instance;
+    return test::pipeline_resources();  // one load for the whole test binary
 }
 
 std::array<fs::path, 2> london(const char* number) {

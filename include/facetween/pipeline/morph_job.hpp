@@ -26,6 +26,12 @@ namespace facetween::pipeline {
 
 /// The job's options: those of prepare() (identity, fit, texture size, extraction, fusion) and
 /// those of the frames and the files.
+/// The shading a job (or the viewer) takes when none is asked for: relit where there is the
+/// light stage (albedos), photo without it.
+constexpr render::Shading default_shading(bool light_stage) noexcept {
+    return light_stage ? render::Shading::relit : render::Shading::photo;
+}
+
 struct MorphOptions : PrepareOptions {
     int frames = 60;  ///< frames of the MP4 / GIF animation, 2..10000
     int fps = 30;     ///< 1..120
@@ -47,7 +53,7 @@ struct MorphOptions : PrepareOptions {
     /// How the sheet and the still views are rendered; width and height come from `size`. The
     /// job's default shading is relit (the albedo under each photo's light: the photos' look
     /// without their light applied twice); photo without the light stage.
-    render::RenderOptions render{.shading = render::Shading::relit};
+    render::RenderOptions render{.shading = default_shading(true)};
     /// Multisampling of the animation frames (MP4, GIF), 1..16; the sheet uses render.samples.
     int animation_samples = 1;
     exporter::Mp4Options mp4;
