@@ -134,17 +134,19 @@ void BM_Light(benchmark::State& state) {
     const texture::UvRaster raster = texture::build_uv_raster(s.mean, 1024);
     const texture::ExtractedTexture t = texture::extract_texture(s.photo, s.mean, s.camera, raster);
     const MatrixX3f normals = texture::camera_normals(s.mean, s.camera);
-    const texture::LightEstimate e = texture::estimate_light(t, normals, s.mean, raster);
-    const texture::ExtractedTexture albedo =
-        texture::remove_light(t, normals, s.mean, raster, e.light);
+    const texture::LightEstimate e = texture::estimate_light(t, normals, s.mean, s.camera, raster);
+    const MatrixX3f shading = texture::vertex_shading(e, normals);
+    const texture::ExtractedTexture albedo = texture::remove_light(t, shading, s.mean, raster);
     for (auto _ : state) {
-        if (state.range(0) == 0)
-            benchmark::DoNotOptimize(texture::estimate_light(t, normals, s.mean, raster));
-        else if (state.range(0) == 1)
-            benchmark::DoNotOptimize(texture::remove_light(t, normals, s.mean, raster, e.light));
-        else
+        if (state.range(0) == 0) {
+            benchmark::DoNotOptimize(texture::estimate_light(t, normals, s.mean, s.camera, raster));
+        } else if (state.range(0) == 1) {
             benchmark::DoNotOptimize(
-                texture::apply_light(albedo.color, normals, s.mean, raster, e.light));
+                texture::remove_light(t, texture::vertex_shading(e, normals), s.mean, raster));
+        } else {
+            benchmark::DoNotOptimize(texture::apply_light(
+                albedo.color, texture::vertex_shading(e, normals), s.mean, raster));
+        }
     }
 }
 BENCHMARK(BM_Light)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();

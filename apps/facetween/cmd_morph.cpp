@@ -20,6 +20,7 @@ struct MorphArgs {
     std::string easing = "linear";
     std::string views = "front,side";
     std::string shading;  ///< empty: relit, or photo with --no-light
+    std::string transfer = "auto";
     pipeline::MorphOptions options;
     bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false,
          no_light = false;
@@ -46,6 +47,8 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.meshes = !args.no_meshes;
     options.fit.refine = !args.no_refine;
     options.light.enabled = !args.no_light;
+    validate_as_flags([&] { options.light.transfer = texture::parse_transfer(args.transfer); },
+                      {{"transfer", "--transfer"}});
     if (args.shading.empty())
         options.render.shading = pipeline::default_shading(options.light.enabled);
     else
@@ -121,6 +124,10 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
                    "textures under the Phong light; the default with --no-light)");
     app.add_flag("--no-light", args->no_light,
                  "fuse the photos' colours as they are (no light estimate, no albedo)");
+    app.add_option("--transfer", args->transfer,
+                   "the photos' values: auto (default: sRGB unless the pair's light is explained "
+                   "far better by values proportional to light), srgb or linear (machine-vision "
+                   "and scientific cameras)");
     add_identity_prior_option(app, args->options.fit.identity_prior_weight);
     app.add_option("--model", args->model_dir,
                    "folder with the Surrey Face Model files (default: the lookup in README)");

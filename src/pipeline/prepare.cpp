@@ -129,15 +129,37 @@ namespace {
 /// scene.albedo_a / _b, and each photo's own light put back on them for scene.texture_a / _b.
 texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& raster,
                                     const std::vector<int>& symmetry, const CancelToken& cancel) {
-    const texture::LightOptions& options = pair.options.light;
-    std::array<MatrixX3f, 2> normals;
+    texture::LightOptions options = pair.options.light;
+    std::array<MatrixX3f, 2> normals, shading;
     std::array<texture::ExtractedTexture, 2> albedo;
+    // The transfer: as given, or both photos estimated both ways and the better kept.
+    const bool choose = options.transfer == texture::Transfer::automatic;
+    std::array<texture::LightEstimate, 2> linear;
     for_both([&](int i) {
         PhotoResult& p = pair.photos[i];
         normals[i] = texture::camera_normals(p.fit.mesh, p.fit.camera);
-        p.light = texture::estimate_light(p.extracted, normals[i], p.fit.mesh, raster, options);
-        albedo[i] = texture::remove_light(p.extracted, normals[i], p.fit.mesh, raster,
-                                          p.light.light, options);
+        texture::LightOptions as = options;
+        as.transfer = choose ? texture::Transfer::srgb : options.transfer;
+        p.light =
+            texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera, raster, as);
+        if (choose) {
+            as.transfer = texture::Transfer::linear;
+            linear[i] = texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera,
+                                                raster, as);
+        }
+        return 0;
+    });
+    if (choose) {
+        options.transfer = texture::choose_transfer(pair.photos[0].light, pair.photos[1].light,
+                                                    linear[0], linear[1]);
+        if (options.transfer == texture::Transfer::linear)
+            for (int i = 0; i < 2; ++i)
+                pair.photos[i].light = std::move(linear[i]);
+    }
+    for_both([&](int i) {
+        PhotoResult& p = pair.photos[i];
+        shading[i] = texture::vertex_shading(p.light, normals[i], options);
+        albedo[i] = texture::remove_light(p.extracted, shading[i], p.fit.mesh, raster, options);
         return 0;
     });
     cancel.check();
@@ -145,8 +167,11 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
     b.albedo_gain = texture::match_albedo(albedo[0], albedo[1], raster);
     if (!b.albedo_gain.isOnes()) {
         texture::scale_albedo(albedo[1].color, b.albedo_gain);
-        for (int c = 0; c < 3; ++c)
+        for (int c = 0; c < 3; ++c) {
             b.light.light.coefficients.col(c) /= b.albedo_gain[c];
+            b.light.direct.coefficients.col(c) /= b.albedo_gain[c];
+            shading[1].col(c) /= b.albedo_gain[c];
+        }
     }
     texture::FusedTextures fused = texture::fuse_textures(
         albedo[0], albedo[1], raster, symmetry, pair.photos[0].fit.mesh, pair.options.fuse);
@@ -156,8 +181,8 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
     scene.albedo_b = std::move(fused.b);
     auto lit = for_both([&](int i) {
         const PhotoResult& p = pair.photos[i];
-        return texture::apply_light(i == 0 ? scene.albedo_a : scene.albedo_b, normals[i],
-                                    p.fit.mesh, raster, p.light.light, options);
+        return texture::apply_light(i == 0 ? scene.albedo_a : scene.albedo_b, shading[i],
+                                    p.fit.mesh, raster, options);
     });
     scene.texture_a = std::move(lit[0]);
     scene.texture_b = std::move(lit[1]);

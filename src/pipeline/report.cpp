@@ -40,6 +40,8 @@ nlohmann::json light_json(const PhotoResult& p) {
             {"explained", p.light.explained},
             {"residual", p.light.residual},
             {"samples", p.light.samples},
+            {"transfer", texture::transfer_name(p.light.transfer)},
+            {"shadowed", p.light.shadowed},
             {"albedo_gain", {p.albedo_gain.x(), p.albedo_gain.y(), p.albedo_gain.z()}}};
 }
 

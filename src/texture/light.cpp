@@ -2,12 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
 #include "facetween/core/error.hpp"
 #include "facetween/core/normals.hpp"
+#include "raster_util.hpp"
 
 namespace facetween::texture {
 namespace {
@@ -43,6 +47,16 @@ Eigen::Vector3f blend_at_texel(const UvRaster& raster, const MatrixX3i& triangle
            b[2] * per_vertex.row(triangles(f, 2)).transpose();
 }
 
+/// The same blend of a per-vertex scalar.
+float blend_at_texel(const UvRaster& raster, const MatrixX3i& triangles,
+                     const std::vector<float>& per_vertex, std::size_t i) {
+    const int f = raster.triangle[i];
+    const float* b = &raster.bary[3 * i];
+    return b[0] * per_vertex[std::size_t(triangles(f, 0))] +
+           b[1] * per_vertex[std::size_t(triangles(f, 1))] +
+           b[2] * per_vertex[std::size_t(triangles(f, 2))];
+}
+
 /// The unit normal of the surface at face texel i: the blend of the vertex normals.
 Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
                              const MatrixX3f& normals, std::size_t i) {
@@ -51,17 +65,24 @@ Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
     return length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
 }
 
-/// Each vertex's shading under `light` (#V x 3, linear), clamped below at `floor`.
-MatrixX3f vertex_shading(const MatrixX3f& normals, const ShLight& light, float floor) {
-    MatrixX3f shading(normals.rows(), 3);
-    for (Eigen::Index v = 0; v < normals.rows(); ++v)
-        shading.row(v) = light.shade(normals.row(v).transpose()).cwiseMax(floor).transpose();
-    return shading;
-}
-
 // The shading at a face texel is blend_at_texel of the vertex shadings: second-order SH
 // shading is smooth, so interpolating it differs from evaluating it at the interpolated normal
 // far below a grey level on the model's mesh, and costs 9 products.
+
+/// A photo's value in linear light under `transfer` (automatic reads as sRGB).
+inline float photo_decode(std::uint8_t v, Transfer transfer, const SrgbTables& srgb) {
+    return transfer == Transfer::linear ? v * (1.0f / 255) : srgb.decode(v);
+}
+inline std::uint8_t photo_encode(float v, Transfer transfer, const SrgbTables& srgb) {
+    return transfer == Transfer::linear
+               ? static_cast<std::uint8_t>(std::clamp(v * 255 + 0.5f, 0.0f, 255.0f))
+               : srgb.encode(v);
+}
+Eigen::Vector3f photo_linear(const std::uint8_t* c, Transfer transfer,
+                             const SrgbTables& srgb = srgb_tables()) {
+    return {photo_decode(c[0], transfer, srgb), photo_decode(c[1], transfer, srgb),
+            photo_decode(c[2], transfer, srgb)};
+}
 
 Eigen::Vector3f linear_colour(const std::uint8_t* c, const SrgbTables& srgb = srgb_tables()) {
     return {srgb.decode(c[0]), srgb.decode(c[1]), srgb.decode(c[2])};
@@ -76,10 +97,11 @@ float luminance(const Eigen::Vector3f& c) {
 struct Samples {
     Eigen::Matrix<float, Eigen::Dynamic, ShLight::count> basis;
     Eigen::VectorXf luminance, confidence;
+    std::vector<std::size_t> texels;
 };
 
 Samples gather(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
-               const UvRaster& raster, float min_confidence) {
+               const UvRaster& raster, float min_confidence, Transfer transfer) {
     std::vector<std::size_t> texels;
     const int step = texel_step(raster.size);
     for (int y = step / 2; y < raster.size; y += step)
@@ -90,13 +112,14 @@ Samples gather(const ExtractedTexture& texture, const MatrixX3f& normals, const 
         }
     Samples s;
     const auto n = static_cast<Eigen::Index>(texels.size());
+    s.texels = texels;
     s.basis.resize(n, ShLight::count);
     s.luminance.resize(n);
     s.confidence.resize(n);
     for (Eigen::Index k = 0; k < n; ++k) {
         const std::size_t i = texels[std::size_t(k)];
         s.basis.row(k) = ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
-        s.luminance[k] = luminance(linear_colour(&texture.color.pixels[3 * i]));
+        s.luminance[k] = luminance(photo_linear(&texture.color.pixels[3 * i], transfer));
         s.confidence[k] = texture.confidence[i];
     }
     return s;
@@ -137,12 +160,42 @@ Vector9d directional(const Eigen::Vector3f& d) {
 /// a 2 x 2 least-squares problem on the moments, so the search is cheap). A fit of nine free
 /// coefficients to half a sphere of normals can explain a fall-off towards the silhouette with
 /// a negative ambient; this one cannot, and the final fit is held near it.
-Vector9d physical_light(const Moments& m) {
+struct PhysicalLight {
+    Vector9d ambient = Vector9d::Zero(), direct = Vector9d::Zero();  // their sum is the light
+    Eigen::Vector3f direction = Eigen::Vector3f::UnitZ();
+    Vector9d sum() const { return ambient + direct; }
+};
+
+/// The SH coefficients of a uniform light of shading 1.
+Vector9d unit_ambient() {
     Vector9d ambient = Vector9d::Zero();
-    ambient[0] = 1 / 0.282095;  // shading 1 everywhere
+    ambient[0] = 1 / 0.282095;
+    return ambient;
+}
+
+/// The least-squares a, b >= 0 of a x + b y for the 2 x 2 normal equations (gaa, gab, gbb;
+/// ha, hb).
+std::pair<double, double> nonnegative_pair(double gaa, double gab, double gbb, double ha,
+                                           double hb) {
+    const double det = gaa * gbb - gab * gab;
+    double a = det > 0 ? (gbb * ha - gab * hb) / det : 0,
+           b = det > 0 ? (gaa * hb - gab * ha) / det : 0;
+    if (a < 0) {
+        a = 0;
+        b = gbb > 0 ? std::max(0.0, hb / gbb) : 0;
+    } else if (b < 0) {
+        b = 0;
+        a = gaa > 0 ? std::max(0.0, ha / gaa) : 0;
+    }
+    return {a, b};
+}
+
+PhysicalLight physical_light(const Moments& m) {
+    const Vector9d ambient = unit_ambient();
     const double gaa = ambient.dot(m.ata * ambient), ha = ambient.dot(m.atb);
-    Vector9d best = ambient * std::max(0.0, ha / gaa);
-    double best_cost = best.dot(m.ata * best) - 2 * best.dot(m.atb);
+    PhysicalLight best;
+    best.ambient = ambient * std::max(0.0, ha / gaa);
+    double best_cost = best.ambient.dot(m.ata * best.ambient) - 2 * best.ambient.dot(m.atb);
     constexpr int directions = 2048;
     const double golden = 3.14159265358979323846 * (3 - std::sqrt(5.0));
     for (int i = 0; i < directions; ++i) {
@@ -153,22 +206,14 @@ Vector9d physical_light(const Moments& m) {
                                 float(z));
         const Vector9d w = directional(d);
         const Vector9d mw = m.ata * w;
-        const double gab = ambient.dot(mw), gbb = w.dot(mw), hb = w.dot(m.atb);
-        const double det = gaa * gbb - gab * gab;
-        double a = det > 0 ? (gbb * ha - gab * hb) / det : 0,
-               b = det > 0 ? (gaa * hb - gab * ha) / det : 0;
-        if (a < 0) {
-            a = 0;
-            b = std::max(0.0, hb / gbb);
-        } else if (b < 0) {
-            b = 0;
-            a = std::max(0.0, ha / gaa);
-        }
+        const auto [a, b] = nonnegative_pair(gaa, ambient.dot(mw), w.dot(mw), ha, w.dot(m.atb));
         const Vector9d c = a * ambient + b * w;
         const double cost = c.dot(m.ata * c) - 2 * c.dot(m.atb);
         if (cost < best_cost) {
             best_cost = cost;
-            best = c;
+            best.ambient = a * ambient;
+            best.direct = b * w;
+            best.direction = d;
         }
     }
     return best;
@@ -203,7 +248,59 @@ void for_rows(int size, Body&& body) {
     });
 }
 
+/// A robust fit: solve(weights) gives a light, shade(light) its shading at every sample; the
+/// weights start at the confidences and are reweighted `iterations` times (Cauchy weights at
+/// 2.385 x the residual's robust scale: shadows the light cannot explain and highlights fall
+/// off alike).
+struct Fit {
+    PhysicalLight light;
+    Eigen::VectorXf residual;
+    double scale = 0;
+};
+
+template <typename Solve, typename Shade>
+Fit reweighted(const Samples& s, int iterations, Solve&& solve, Shade&& shade) {
+    Fit fit;
+    Eigen::VectorXf weight = s.confidence;
+    fit.light = solve(weight);
+    for (int round = 0; round <= iterations; ++round) {
+        fit.residual = s.luminance - shade(fit.light);
+        fit.scale = std::max(robust_scale(fit.residual), 1e-4);
+        if (round == iterations)
+            break;
+        const float k = static_cast<float>(1 / (2.385 * fit.scale));
+        weight = s.confidence.array() / (1 + (fit.residual.array() * k).square());
+        fit.light = solve(weight);
+    }
+    return fit;
+}
+
 }  // namespace
+
+const char* transfer_name(Transfer transfer) noexcept {
+    switch (transfer) {
+        case Transfer::srgb:
+            return "srgb";
+        case Transfer::linear:
+            return "linear";
+        default:
+            return "auto";
+    }
+}
+
+Transfer parse_transfer(const std::string& name) {
+    for (const Transfer t : {Transfer::automatic, Transfer::srgb, Transfer::linear})
+        if (name == transfer_name(t))
+            return t;
+    fail(ErrorKind::usage, "transfer '{}': expected auto, srgb or linear", name);
+}
+
+Transfer choose_transfer(const LightEstimate& srgb_a, const LightEstimate& srgb_b,
+                         const LightEstimate& linear_a, const LightEstimate& linear_b) noexcept {
+    const double gain =
+        linear_a.explained + linear_b.explained - srgb_a.explained - srgb_b.explained;
+    return gain > linear_transfer_margin ? Transfer::linear : Transfer::srgb;
+}
 
 void LightOptions::validate() const {
     if (!(min_confidence >= 0.05f && min_confidence <= 1.0f))
@@ -220,77 +317,174 @@ MatrixX3f camera_normals(const Mesh& fitted, const ScaledOrthoCamera& camera) {
     return (normals * camera.rotation.transpose()).rowwise().normalized();
 }
 
+std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera& camera,
+                                    const Eigen::Vector3f& direction) {
+    const Eigen::Index n = fitted.vertices.rows();
+    const Eigen::Vector3f d = direction.normalized();
+    const Eigen::Vector3f u =
+        d.cross(std::abs(d.x()) < 0.9f ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitY())
+            .normalized();
+    const Eigen::Vector3f w = d.cross(u);
+    // The light's frame: (u, w) across the beam, depth along it (larger = nearer the light).
+    Eigen::Matrix3f light_from_model;
+    light_from_model.row(0) = u.transpose() * camera.rotation;
+    light_from_model.row(1) = w.transpose() * camera.rotation;
+    light_from_model.row(2) = d.transpose() * camera.rotation;
+    const MatrixX3f q = fitted.vertices * light_from_model.transpose();
+    if (n == 0 || !q.allFinite())
+        return std::vector<float>(static_cast<std::size_t>(n), 1.0f);
+    constexpr int cells = 256, margin = 2;
+    const Eigen::Vector2f lo = q.leftCols<2>().colwise().minCoeff().transpose();
+    const Eigen::Vector2f hi = q.leftCols<2>().colwise().maxCoeff().transpose();
+    const float cell = std::max({hi.x() - lo.x(), hi.y() - lo.y(), 1e-6f}) / (cells - 2 * margin);
+    const auto grid = [&](Eigen::Index v) {
+        return Eigen::Vector2f((q(v, 0) - lo.x()) / cell + margin,
+                               (q(v, 1) - lo.y()) / cell + margin);
+    };
+    std::vector<float> depth(std::size_t(cells) * cells, -std::numeric_limits<float>::infinity());
+    for (Eigen::Index f = 0; f < fitted.triangles.rows(); ++f) {
+        const int i0 = fitted.triangles(f, 0), i1 = fitted.triangles(f, 1),
+                  i2 = fitted.triangles(f, 2);
+        const float z0 = q(i0, 2), z1 = q(i1, 2), z2 = q(i2, 2);
+        detail::scan_triangle(grid(i0), grid(i1), grid(i2), 0, 0, cells - 1, cells - 1,
+                              [&](int x, int y, float b0, float b1, float b2) {
+                                  float& z = depth[std::size_t(y) * cells + x];
+                                  z = std::max(z, b0 * z0 + b1 * z1 + b2 * z2);
+                              });
+    }
+    const MatrixX3f normals = camera_normals(fitted, camera);
+    std::vector<float> visibility(static_cast<std::size_t>(n));
+    for (Eigen::Index v = 0; v < n; ++v) {
+        // A surface's own depth changes by up to tan(angle to the light) per cell: the bias
+        // grows with it, so a lit slope does not shadow itself.
+        const float cosine = std::max(0.2f, normals.row(v).dot(d));
+        const float bias = cell * (1.5f + 2.0f * std::sqrt(1 - cosine * cosine) / cosine);
+        const Eigen::Vector2f g = grid(v);
+        const int cx = static_cast<int>(std::lround(g.x())),
+                  cy = static_cast<int>(std::lround(g.y()));
+        int lit = 0;
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int x = std::clamp(cx + dx, 0, cells - 1),
+                          y = std::clamp(cy + dy, 0, cells - 1);
+                lit += q(v, 2) + bias >= depth[std::size_t(y) * cells + x];
+            }
+        visibility[static_cast<std::size_t>(v)] = lit / 9.0f;
+    }
+    return visibility;
+}
+
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                             const Mesh& fitted, const UvRaster& raster,
-                             const LightOptions& options) {
+                             const Mesh& fitted, const ScaledOrthoCamera& camera,
+                             const UvRaster& raster, const LightOptions& options) {
     options.validate();
     check_sizes(texture, normals, fitted, raster);
-    const Samples s = gather(texture, normals, fitted, raster, options.min_confidence);
+    const Samples s =
+        gather(texture, normals, fitted, raster, options.min_confidence, options.transfer);
     const Eigen::Index n = s.basis.rows();
     if (n < min_samples)
         fail(ErrorKind::input,
              "light: only {} texels are seen well enough to estimate the light (at least {})", n,
              min_samples);
-    Eigen::VectorXf weight = s.confidence;
-    Eigen::Matrix<float, ShLight::count, 1> c = physical_light(moments(s, weight)).cast<float>();
-    Eigen::VectorXf residual;
-    double scale = 0;
-    for (int round = 0; round <= options.iterations; ++round) {
-        residual = s.luminance - s.basis * c;
-        scale = std::max(robust_scale(residual), 1e-4);
-        if (round == options.iterations)
-            break;
-        // Cauchy weights at 2.385 x the scale; shadows the light cannot explain (residual
-        // negative) and highlights (positive) fall off alike.
-        const float k = static_cast<float>(1 / (2.385 * scale));
-        weight = s.confidence.array() / (1 + (residual.array() * k).square());
-        c = physical_light(moments(s, weight)).cast<float>();
-    }
+    // 1. Direction and strengths with every surface facing the light lit.
+    Fit fit = reweighted(
+        s, options.iterations,
+        [&](const Eigen::VectorXf& weight) { return physical_light(moments(s, weight)); },
+        [&](const PhysicalLight& light) -> Eigen::VectorXf {
+            return s.basis * light.sum().cast<float>();
+        });
+    // 2. The strengths again with the shadows the face casts under that light.
     LightEstimate estimate;
+    Eigen::VectorXf sample_visibility;
+    if (options.cast_shadows && fit.light.direct.squaredNorm() > 0) {
+        estimate.visibility = light_visibility(fitted, camera, fit.light.direction);
+        sample_visibility.resize(n);
+        for (Eigen::Index k = 0; k < n; ++k)
+            sample_visibility[k] = blend_at_texel(raster, fitted.triangles, estimate.visibility,
+                                                  s.texels[std::size_t(k)]);
+        estimate.shadowed = (sample_visibility.array() < 0.5f).cast<double>().mean();
+        const Vector9d unit_direct = directional(fit.light.direction);
+        const Eigen::VectorXf direct =
+            sample_visibility.cwiseProduct(s.basis * unit_direct.cast<float>());
+        const Eigen::Vector3f direction = fit.light.direction;
+        fit = reweighted(
+            s, options.iterations,
+            [&](const Eigen::VectorXf& weight) {
+                const Eigen::VectorXd wd = weight.cast<double>(), y = direct.cast<double>(),
+                                      l = s.luminance.cast<double>();
+                const auto [a, b] = nonnegative_pair(wd.sum(), wd.dot(y), wd.dot(y.cwiseProduct(y)),
+                                                     wd.dot(l), wd.dot(y.cwiseProduct(l)));
+                PhysicalLight light;
+                light.ambient = a * unit_ambient();
+                light.direct = b * unit_direct;
+                light.direction = direction;
+                return light;
+            },
+            [&](const PhysicalLight& light) -> Eigen::VectorXf {
+                return Eigen::VectorXf::Constant(n, float(light.ambient[0] * 0.282095)) +
+                       direct * float(light.direct.norm() / unit_direct.norm());
+            });
+    }
+    estimate.transfer = options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
     estimate.samples = static_cast<int>(n);
-    estimate.residual = scale;
+    estimate.residual = fit.scale;
     const double mean = s.luminance.cast<double>().mean();
     const double variance = (s.luminance.cast<double>().array() - mean).square().mean();
-    const double unexplained = residual.cast<double>().squaredNorm() / double(n);
+    const double unexplained = fit.residual.cast<double>().squaredNorm() / double(n);
     estimate.explained = variance > 0 ? std::max(0.0, 1 - unexplained / variance) : 0.0;
     // One shape for the three channels (the luminance's, far less confounded with the albedo's
     // colour pattern than three fits), scaled so that its bright level is 1: the light is grey
     // and the albedo keeps the photo's colour (match_albedo then brings photo B's to photo A's).
-    const Eigen::VectorXf shading = s.basis * c;
+    const Eigen::VectorXf shading = s.luminance - fit.residual;
     const float bright =
         percentile(std::vector<float>(shading.data(), shading.data() + shading.size()), 0.95);
     if (!(bright > 1e-6f))
         fail(ErrorKind::input, "light: the photo's face is black");
-    for (int ch = 0; ch < 3; ++ch)
-        estimate.light.coefficients.col(ch) = c / bright;
+    for (int ch = 0; ch < 3; ++ch) {
+        estimate.light.coefficients.col(ch) = (fit.light.sum() / bright).cast<float>();
+        estimate.direct.coefficients.col(ch) = (fit.light.direct / bright).cast<float>();
+    }
     return estimate;
 }
 
-ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                              const Mesh& fitted, const UvRaster& raster, const ShLight& light,
+MatrixX3f vertex_shading(const LightEstimate& estimate, const MatrixX3f& normals,
+                         const LightOptions& options) {
+    const bool shadows = estimate.visibility.size() == std::size_t(normals.rows());
+    MatrixX3f shading(normals.rows(), 3);
+    for (Eigen::Index v = 0; v < normals.rows(); ++v) {
+        const Eigen::Vector3f n = normals.row(v).transpose();
+        Eigen::Vector3f c = estimate.light.shade(n);
+        if (shadows)
+            c -= (1 - estimate.visibility[std::size_t(v)]) * estimate.direct.shade(n);
+        shading.row(v) = c.cwiseMax(options.shadow_floor).transpose();
+    }
+    return shading;
+}
+
+ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& shading,
+                              const Mesh& fitted, const UvRaster& raster,
                               const LightOptions& options, const Eigen::Vector3f& gain) {
     options.validate();
-    check_sizes(texture, normals, fitted, raster);
+    check_sizes(texture, shading, fitted, raster);
     ExtractedTexture albedo;
     albedo.color = Image(raster.size, raster.size);
     albedo.confidence.assign(texture.confidence.size(), 0.0f);
     const float floor = options.shadow_floor;
-    const MatrixX3f vertex = vertex_shading(normals, light, floor);
     const SrgbTables& srgb = srgb_tables();
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i) || texture.confidence[i] <= 0)
                 continue;
-            const Eigen::Vector3f shading = blend_at_texel(raster, fitted.triangles, vertex, i);
-            const Eigen::Vector3f a = linear_colour(texture.color.at(x, y), srgb)
-                                          .cwiseQuotient(shading)
+            const Eigen::Vector3f texel = blend_at_texel(raster, fitted.triangles, shading, i);
+            const Eigen::Vector3f a = photo_linear(texture.color.at(x, y), options.transfer, srgb)
+                                          .cwiseQuotient(texel)
                                           .cwiseProduct(gain);
             std::uint8_t* out = albedo.color.at(x, y);
             for (int ch = 0; ch < 3; ++ch)
                 out[ch] = srgb.encode(a[ch]);
             // Deep shadow: the albedo is the noise of a dark pixel divided by little.
-            const float lit = std::clamp(luminance(shading) / (2 * floor), 0.0f, 1.0f);
+            const float lit = std::clamp(luminance(texel) / (2 * floor), 0.0f, 1.0f);
             albedo.confidence[i] = texture.confidence[i] * lit * lit * (3 - 2 * lit);
         }
     });
@@ -330,23 +524,26 @@ void scale_albedo(Image& albedo, const Eigen::Vector3f& gain) {
             albedo.pixels[i + ch] = table[ch][albedo.pixels[i + ch]];
 }
 
-Image apply_light(const Image& albedo, const MatrixX3f& normals, const Mesh& fitted,
-                  const UvRaster& raster, const ShLight& light, const LightOptions& options) {
+Image apply_light(const Image& albedo, const MatrixX3f& shading, const Mesh& fitted,
+                  const UvRaster& raster, const LightOptions& options) {
     if (albedo.width != raster.size || albedo.height != raster.size || albedo.channels != 3)
         fail(ErrorKind::usage, "light: the albedo is not {0} x {0} RGB", raster.size);
+    if (shading.rows() != fitted.vertices.rows() ||
+        fitted.triangles.rows() != raster.triangle_count ||
+        fitted.vertices.rows() != raster.vertex_count)
+        fail(ErrorKind::usage, "light: mesh, shading and UV raster disagree in size");
     Image lit = albedo;
-    const MatrixX3f vertex = vertex_shading(normals, light, options.shadow_floor);
     const SrgbTables& srgb = srgb_tables();
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
-            const Eigen::Vector3f shading = blend_at_texel(raster, fitted.triangles, vertex, i);
+            const Eigen::Vector3f texel = blend_at_texel(raster, fitted.triangles, shading, i);
             std::uint8_t* c = lit.at(x, y);
-            const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(shading);
+            const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(texel);
             for (int ch = 0; ch < 3; ++ch)
-                c[ch] = srgb.encode(v[ch]);
+                c[ch] = photo_encode(v[ch], options.transfer, srgb);
         }
     });
     return lit;

@@ -4,6 +4,7 @@
 // With FACETWEEN_LIGHT_MONTAGE_DIR set, each subject's raw textures and albedos are written
 // there side by side for looking at.
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 
@@ -66,8 +67,11 @@ TEST_P(YaleLight, AlbedosOfOneFaceUnderTwoLightsAgree) {
     for (int i = 0; i < 2; ++i) {
         const pipeline::PhotoResult& p = pair.photos[i];
         const MatrixX3f normals = texture::camera_normals(p.fit.mesh, p.fit.camera);
-        albedo[i] = texture::remove_light(p.extracted, normals, p.fit.mesh, raster, p.light.light,
-                                          options.light);
+        texture::LightOptions light = options.light;
+        light.transfer = p.light.transfer;  // the one the pipeline chose for the pair
+        albedo[i] =
+            texture::remove_light(p.extracted, texture::vertex_shading(p.light, normals, light),
+                                  p.fit.mesh, raster, light);
         EXPECT_GT(p.light.explained, 0.5) << p.name;
     }
     // "leftlight" is lit from the image's left (-x in the camera frame), "rightlight" from its
@@ -75,6 +79,14 @@ TEST_P(YaleLight, AlbedosOfOneFaceUnderTwoLightsAgree) {
     EXPECT_LT(pair.photos[0].light.light.direction().x(), -0.2f);
     EXPECT_GT(pair.photos[1].light.light.direction().x(), 0.2f);
 
+    // The photos are values proportional to the light (a machine-vision camera): the pair's
+    // transfer is found linear, and the albedos are compared in the photos' own scale (their
+    // sRGB storage would compress the differences of the dark end).
+    ASSERT_EQ(pair.photos[0].light.transfer, texture::Transfer::linear);
+    ASSERT_EQ(pair.photos[1].light.transfer, texture::Transfer::linear);
+    for (texture::ExtractedTexture& a : albedo)
+        for (std::uint8_t& c : a.color.pixels)
+            c = static_cast<std::uint8_t>(std::lround(255 * srgb_to_linear(c)));
     int texels = 0;
     const double raw = difference_after_gain(pair.photos[0].extracted.color,
                                              pair.photos[1].extracted.color, pair, texels);
@@ -87,9 +99,10 @@ TEST_P(YaleLight, AlbedosOfOneFaceUnderTwoLightsAgree) {
                  pair.photos[1].light.light.direction().x(), pair.photos[0].light.explained,
                  pair.photos[1].light.explained);
     ASSERT_GT(texels, 50000);
-    // Measured 0.549 (s01) and 0.556 (s14) with the sRGB transfer; the light issue's target is
-    // 0.35 (what is still missing: shadows cast by the nose, the photos' transfer curve).
-    EXPECT_LE(delit, 0.65 * raw);
+    // Measured 0.393 (s01) and 0.560 (s14; glasses: their frames' shadows and the lenses'
+    // reflections are not modelled); 0.530 / 0.546 read as sRGB, 0.550 / 0.557 without the cast
+    // shadows. The light issue's target is 0.35.
+    EXPECT_LE(delit, 0.62 * raw);
 
     if (const char* out = std::getenv("FACETWEEN_LIGHT_MONTAGE_DIR")) {
         fs::create_directories(out);
@@ -119,6 +132,7 @@ TEST(LightStage, OffFusesThePhotosAsTheyAre) {
     ASSERT_TRUE(on.scene.has_albedo());
     EXPECT_EQ(on.scene.albedo_a.width, 256);
     EXPECT_TRUE(on.photos[0].albedo_gain.isOnes());
+    EXPECT_EQ(on.photos[0].light.transfer, texture::Transfer::srgb);  // a phone's JPEG
     EXPECT_GT(on.photos[1].albedo_gain.minCoeff(), 0.5f);
     EXPECT_LT(on.photos[1].albedo_gain.maxCoeff(), 2.0f);
     // Where photo A sees well, its photo texture is what it showed, light or no light stage.

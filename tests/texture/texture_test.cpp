@@ -209,7 +209,8 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
         const ExtractedTexture t = extract_texture(photograph(camera, false, 400, 400, &truth),
                                                    mesh, camera, raster, extract);
         const MatrixX3f normals = camera_normals(mesh, camera);
-        const LightEstimate e = estimate_light(t, normals, mesh, raster);
+        const LightEstimate e = estimate_light(t, normals, mesh, camera, raster);
+        const MatrixX3f shading = vertex_shading(e, normals);
         EXPECT_GT(e.samples, 2000);
         // The shading over the normals the photo sees, up to one scale (the split of brightness
         // between light and albedo is free): relative RMS error.
@@ -228,7 +229,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
         std::fprintf(stderr, "yaw %.0f: shading error %.4f, direction %.2f degrees\n", yaw,
                      shading_error, angle_degrees(e.light.direction(), truth.direction()));
         EXPECT_LT(angle_degrees(e.light.direction(), truth.direction()), 10.0);
-        const ExtractedTexture albedo = remove_light(t, normals, mesh, raster, e.light);
+        const ExtractedTexture albedo = remove_light(t, shading, mesh, raster);
         // One gain per channel (the split of brightness between light and albedo is free).
         ExtractedTexture reference;
         reference.color = Image(texture_size, texture_size);
@@ -244,7 +245,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
                 reference.confidence[i] = 1;
             }
         const Eigen::Vector3f gain = match_albedo(reference, albedo, raster, 0.4f);
-        const ExtractedTexture matched = remove_light(t, normals, mesh, raster, e.light, {}, gain);
+        const ExtractedTexture matched = remove_light(t, shading, mesh, raster, {}, gain);
         double error = 0;
         int compared = 0;
         for (std::size_t i = 0; i < matched.confidence.size(); ++i) {
@@ -259,7 +260,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
         EXPECT_LT(error / compared, 4.0) << "grey levels";
         std::fprintf(stderr, "yaw %.0f: albedo error %.2f grey levels\n", yaw, error / compared);
         // The inverse: the albedo under the light it was taken in is the photo's texture.
-        const Image relit = apply_light(albedo.color, normals, mesh, raster, e.light);
+        const Image relit = apply_light(albedo.color, shading, mesh, raster);
         double back = 0;
         int n = 0;
         for (std::size_t i = 0; i < albedo.confidence.size(); ++i)
@@ -277,13 +278,13 @@ TEST(Light, RefusesTooFewSamplesAndBadOptions) {
     unseen.color = Image(texture_size, texture_size);
     unseen.confidence.assign(std::size_t(texture_size) * texture_size, 0.0f);
     const MatrixX3f normals = camera_normals(mesh, camera_with_yaw(0));
-    EXPECT_THROW(estimate_light(unseen, normals, mesh, raster), Error);
+    EXPECT_THROW(estimate_light(unseen, normals, mesh, camera_with_yaw(0), raster), Error);
     LightOptions bad;
     bad.iterations = 50;
     EXPECT_THROW(bad.validate(), Error);
     ExtractedTexture small = unseen;
     small.color = Image(8, 8);
-    EXPECT_THROW(estimate_light(small, normals, mesh, raster), Error);
+    EXPECT_THROW(estimate_light(small, normals, mesh, camera_with_yaw(0), raster), Error);
 }
 
 TEST(UvRaster, CoversTheUvDiskWithConsistentBarycentrics) {

@@ -6,6 +6,7 @@
 // fills for the other matches it; each photo's own light is then put back on the fused albedo for
 // the "photo" shading.
 
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -18,6 +19,17 @@
 #include "facetween/texture/uv_raster.hpp"
 
 namespace facetween::texture {
+
+/// How a photo's 8-bit values relate to the light that made them.
+enum class Transfer {
+    automatic,  ///< sRGB unless the pair is far better explained as linear (choose_transfer)
+    srgb,       ///< the sRGB curve: phones, webcams and almost every camera and image file
+    linear,     ///< values proportional to the light: machine-vision and scientific cameras (the
+                ///< Yale face database's)
+};
+const char* transfer_name(Transfer transfer) noexcept;  ///< "auto", "srgb", "linear"
+/// Throws Error(usage) for another name.
+Transfer parse_transfer(const std::string& name);
 
 struct LightOptions {
     /// Off: no light is estimated, the textures are fused as the photos show them (as before
@@ -34,6 +46,13 @@ struct LightOptions {
     /// out (0.01..1), and a photo's samples count less in the fusion where its shading is below
     /// twice this (deep shadow: the other photo or the mirror know the albedo better).
     float shadow_floor = 0.12f;
+    /// The shadows the face casts on itself under the distant light (the nose's on the cheek),
+    /// from a depth map of the fitted mesh seen from the light: off, the light reaches every
+    /// surface that faces it.
+    bool cast_shadows = true;
+    /// The photos' transfer curve (estimate_light, remove_light and apply_light read automatic
+    /// as srgb; the pipeline resolves it per pair with choose_transfer).
+    Transfer transfer = Transfer::automatic;
     /// Throws Error(usage) for a value out of range.
     void validate() const;
 };
@@ -44,7 +63,16 @@ struct LightEstimate {
     /// 95th percentile of the shading over the samples) is 1 in each channel: the albedo is the
     /// photo's colour where the face is brightly lit, shadows lifted to it.
     ShLight light;
-    int samples = 0;       ///< texels that took part
+    /// The distant light's part of `light` (`light` less the ambient); zero when the light has
+    /// no direction.
+    ShLight direct;
+    /// Per vertex of the fitted mesh, the fraction of the distant light that reaches it: 1 lit,
+    /// 0 in the shadow another part of the face casts (LightOptions::cast_shadows); empty when
+    /// every vertex is lit.
+    std::vector<float> visibility;
+    double shadowed = 0;  ///< fraction of the samples in a cast shadow (visibility below 0.5)
+    Transfer transfer = Transfer::srgb;  ///< the transfer the photo was read with
+    int samples = 0;                     ///< texels that took part
     double residual = 0;   ///< robust RMS of the fit's luminance residual, linear units
     double explained = 0;  ///< 1 - residual variance / luminance variance over the samples
 };
@@ -53,23 +81,47 @@ struct LightEstimate {
 /// `camera` (x right, y up, z towards the camera), the frame the light is estimated in.
 MatrixX3f camera_normals(const Mesh& fitted, const ScaledOrthoCamera& camera);
 
+/// Per vertex of `fitted`, the fraction of a distant light from `direction` (unit, the frame
+/// of `camera`) that reaches it, from a depth map of the mesh seen from the light (256 cells
+/// across the face, 3 x 3 cells averaged, so shadow edges are soft over about a millimetre): 0
+/// where another part of the face is between the vertex and the light, 1 where nothing is.
+std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera& camera,
+                                    const Eigen::Vector3f& direction);
+
 /// Estimates the light of one photo from its extracted texture and the fitted mesh's camera
 /// normals (camera_normals): an ambient plus one distant light (direction searched, both
 /// strengths >= 0), in second-order spherical harmonics, fitted to the linear luminance of the
-/// well-seen texels under a constant albedo, robustly (see LightOptions). The light is grey (one
-/// shape for the three channels); the albedo keeps the photo's colour. Throws Error(usage) for bad
-/// options or sizes that disagree with `raster`; Error(input) when fewer than 500 texels are seen
-/// well enough.
+/// well-seen texels under a constant albedo, robustly (see LightOptions); then, with
+/// cast_shadows, the two strengths fitted again with the shadows the face casts under that
+/// light. The light is grey (one shape for the three channels); the albedo keeps the photo's
+/// colour. Throws Error(usage) for bad options or sizes that disagree with `raster`;
+/// Error(input) when fewer than 500 texels are seen well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                             const Mesh& fitted, const UvRaster& raster,
-                             const LightOptions& options = {});
+                             const Mesh& fitted, const ScaledOrthoCamera& camera,
+                             const UvRaster& raster, const LightOptions& options = {});
 
-/// The albedo of one photo's texture: its linear colour divided by the light's shading at each
-/// texel (clamped below at shadow_floor), sRGB-encoded; the confidence is the texture's, less
-/// where the shading is below twice the floor. Texels the photo does not see stay black with
-/// confidence 0. `gain` (per channel) multiplies the albedo (see match_albedo).
-ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                              const Mesh& fitted, const UvRaster& raster, const ShLight& light,
+/// The transfer of a pair of photos under Transfer::automatic, from the estimates of both photos
+/// read as sRGB and read as linear: linear when the light model explains the two photos'
+/// luminance better by more than linear_transfer_margin (the sum of LightEstimate::explained);
+/// sRGB otherwise. Measured on the shared photos: the Yale lighting pairs gain 0.12-0.17 as linear,
+/// every phone, webcam and web photo loses (0.01-0.30).
+inline constexpr double linear_transfer_margin = 0.06;
+Transfer choose_transfer(const LightEstimate& srgb_a, const LightEstimate& srgb_b,
+                         const LightEstimate& linear_a, const LightEstimate& linear_b) noexcept;
+
+/// Each vertex's linear RGB shading (#V x 3) under the estimate: the ambient plus the distant
+/// light times its visibility, clamped below at options.shadow_floor.
+MatrixX3f vertex_shading(const LightEstimate& estimate, const MatrixX3f& normals,
+                         const LightOptions& options = {});
+
+/// The albedo of one photo's texture: its linear colour divided by the shading at each texel
+/// (the vertex shadings of vertex_shading blended; the photo read with options.transfer),
+/// sRGB-encoded; the confidence is the
+/// texture's, less where the shading is below twice options.shadow_floor. Texels the photo does
+/// not see stay black with confidence 0. `gain` (per channel) multiplies the albedo (see
+/// match_albedo).
+ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& shading,
+                              const Mesh& fitted, const UvRaster& raster,
                               const LightOptions& options = {},
                               const Eigen::Vector3f& gain = Eigen::Vector3f::Ones());
 
@@ -82,10 +134,10 @@ Eigen::Vector3f match_albedo(const ExtractedTexture& a, const ExtractedTexture& 
 /// Multiplies an sRGB albedo's linear colour by `gain` per channel (by table; clamped at 1).
 void scale_albedo(Image& albedo, const Eigen::Vector3f& gain);
 
-/// Puts `light` back on an albedo texture (every face texel): linear albedo x shading, encoded
-/// to sRGB; texels outside the face keep the albedo's colour. The inverse of remove_light where
-/// the photo saw the face.
-Image apply_light(const Image& albedo, const MatrixX3f& normals, const Mesh& fitted,
-                  const UvRaster& raster, const ShLight& light, const LightOptions& options = {});
+/// Puts a light back on an albedo texture (every face texel): linear albedo x the blended
+/// vertex shading (vertex_shading), encoded with options.transfer; texels outside the face keep the
+/// albedo's colour. The inverse of remove_light where the photo saw the face.
+Image apply_light(const Image& albedo, const MatrixX3f& shading, const Mesh& fitted,
+                  const UvRaster& raster, const LightOptions& options = {});
 
 }  // namespace facetween::texture
