@@ -271,6 +271,48 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
     }
 }
 
+/// A square of ground with a pyramid standing on it, lit from +x at 45 degrees: the ground
+/// behind the pyramid (its shadow, reaching one height beyond the apex) is dark, the ground beside and in
+/// front of it and the pyramid's lit face are lit; a convex hemisphere casts no shadow on itself.
+TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
+    Mesh ground;
+    constexpr int n = 41;  // n x n vertices over [-2, 2]^2, the middle ones raised to a pyramid
+    ground.vertices.resize(n * n, 3);
+    for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+            const float px = -2 + 4.0f * x / (n - 1), py = -2 + 4.0f * y / (n - 1);
+            const float height = std::max(0.0f, 0.5f - std::max(std::abs(px), std::abs(py)));
+            ground.vertices.row(y * n + x) << px, py, 2 * height;  // 1 unit tall at the centre
+        }
+    ground.triangles.resize(2 * (n - 1) * (n - 1), 3);
+    for (int y = 0, f = 0; y + 1 < n; ++y)
+        for (int x = 0; x + 1 < n; ++x) {
+            const int i = y * n + x;
+            ground.triangles.row(f++) << i, i + 1, i + n;
+            ground.triangles.row(f++) << i + 1, i + n + 1, i + n;
+        }
+    const Eigen::Vector3f light = Eigen::Vector3f(1, 0, 1).normalized();
+    const std::vector<float> v = light_visibility(ground, ScaledOrthoCamera{}, light);
+    const auto at = [&](float px, float py) {
+        const int x = int(std::lround((px + 2) * (n - 1) / 4)),
+                  y = int(std::lround((py + 2) * (n - 1) / 4));
+        return v[std::size_t(y * n + x)];
+    };
+    EXPECT_LT(at(-0.8f, 0), 0.5f) << "the shadow behind the pyramid";
+    EXPECT_LT(at(-0.9f, 0), 0.5f);
+    EXPECT_GT(at(-1.3f, 0), 0.5f) << "beyond the shadow's end (the apex's, at -1)";
+    EXPECT_GT(at(-0.8f, 1.2f), 0.5f) << "beside it";
+    EXPECT_GT(at(1.2f, 0), 0.5f) << "in front of it";
+    EXPECT_GT(at(0.3f, 0), 0.5f) << "its lit face";
+
+    const Mesh dome = hemisphere();
+    const std::vector<float> lit = light_visibility(
+        dome, ScaledOrthoCamera{}, Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized());
+    for (Eigen::Index i = 0; i < dome.vertices.rows(); ++i)
+        if (dome.vertices.row(i).dot(Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized()) > 0.3f)
+            ASSERT_GT(lit[std::size_t(i)], 0.99f) << "vertex " << i;
+}
+
 TEST(Light, RefusesTooFewSamplesAndBadOptions) {
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
