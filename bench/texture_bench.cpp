@@ -136,13 +136,14 @@ void BM_Light(benchmark::State& state) {
     const MatrixX3f normals = texture::camera_normals(s.mean, s.camera);
     const texture::LightEstimate e = texture::estimate_light(t, normals, s.mean, s.camera, raster);
     const MatrixX3f shading = texture::vertex_shading(e, normals);
-    const texture::ExtractedTexture albedo = texture::remove_light(t, shading, s.mean, raster);
+    const texture::ExtractedTexture albedo =
+        texture::remove_light(t, shading, e.visibility, s.mean, raster);
     for (auto _ : state) {
         if (state.range(0) == 0) {
             benchmark::DoNotOptimize(texture::estimate_light(t, normals, s.mean, s.camera, raster));
         } else if (state.range(0) == 1) {
-            benchmark::DoNotOptimize(
-                texture::remove_light(t, texture::vertex_shading(e, normals), s.mean, raster));
+            benchmark::DoNotOptimize(texture::remove_light(t, texture::vertex_shading(e, normals),
+                                                           e.visibility, s.mean, raster));
         } else {
             benchmark::DoNotOptimize(texture::apply_light(
                 albedo.color, texture::vertex_shading(e, normals), s.mean, raster));

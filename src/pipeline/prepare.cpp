@@ -159,7 +159,8 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
     for_both([&](int i) {
         PhotoResult& p = pair.photos[i];
         shading[i] = texture::vertex_shading(p.light, normals[i], options);
-        albedo[i] = texture::remove_light(p.extracted, shading[i], p.fit.mesh, raster, options);
+        albedo[i] = texture::remove_light(p.extracted, shading[i], p.light.visibility, p.fit.mesh,
+                                          raster, options);
         return 0;
     });
     cancel.check();

@@ -462,8 +462,13 @@ MatrixX3f vertex_shading(const LightEstimate& estimate, const MatrixX3f& normals
 }
 
 ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& shading,
-                              const Mesh& fitted, const UvRaster& raster,
-                              const LightOptions& options, const Eigen::Vector3f& gain) {
+                              const std::vector<float>& visibility, const Mesh& fitted,
+                              const UvRaster& raster, const LightOptions& options,
+                              const Eigen::Vector3f& gain) {
+    const bool shadows = !visibility.empty();
+    if (shadows && visibility.size() != std::size_t(fitted.vertices.rows()))
+        fail(ErrorKind::usage, "light: {} visibilities for {} vertices", visibility.size(),
+             fitted.vertices.rows());
     options.validate();
     check_sizes(texture, shading, fitted, raster);
     ExtractedTexture albedo;
@@ -485,7 +490,12 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& 
                 out[ch] = srgb.encode(a[ch]);
             // Deep shadow: the albedo is the noise of a dark pixel divided by little.
             const float lit = std::clamp(luminance(texel) / (2 * floor), 0.0f, 1.0f);
-            albedo.confidence[i] = texture.confidence[i] * lit * lit * (3 - 2 * lit);
+            float trust = lit * lit * (3 - 2 * lit);
+            // A cast shadow's edge on the model is not exactly the photo's: inside and along
+            // it the other photo or the mirror know the albedo better.
+            if (shadows)
+                trust *= 0.2f + 0.8f * blend_at_texel(raster, fitted.triangles, visibility, i);
+            albedo.confidence[i] = texture.confidence[i] * trust;
         }
     });
     return albedo;

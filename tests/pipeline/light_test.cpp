@@ -71,7 +71,7 @@ TEST_P(YaleLight, AlbedosOfOneFaceUnderTwoLightsAgree) {
         light.transfer = p.light.transfer;  // the one the pipeline chose for the pair
         albedo[i] =
             texture::remove_light(p.extracted, texture::vertex_shading(p.light, normals, light),
-                                  p.fit.mesh, raster, light);
+                                  p.light.visibility, p.fit.mesh, raster, light);
         EXPECT_GT(p.light.explained, 0.5) << p.name;
     }
     // "leftlight" is lit from the image's left (-x in the camera frame), "rightlight" from its

@@ -229,7 +229,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
         std::fprintf(stderr, "yaw %.0f: shading error %.4f, direction %.2f degrees\n", yaw,
                      shading_error, angle_degrees(e.light.direction(), truth.direction()));
         EXPECT_LT(angle_degrees(e.light.direction(), truth.direction()), 10.0);
-        const ExtractedTexture albedo = remove_light(t, shading, mesh, raster);
+        const ExtractedTexture albedo = remove_light(t, shading, e.visibility, mesh, raster);
         // One gain per channel (the split of brightness between light and albedo is free).
         ExtractedTexture reference;
         reference.color = Image(texture_size, texture_size);
@@ -245,7 +245,8 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
                 reference.confidence[i] = 1;
             }
         const Eigen::Vector3f gain = match_albedo(reference, albedo, raster, 0.4f);
-        const ExtractedTexture matched = remove_light(t, shading, mesh, raster, {}, gain);
+        const ExtractedTexture matched =
+            remove_light(t, shading, e.visibility, mesh, raster, {}, gain);
         double error = 0;
         int compared = 0;
         for (std::size_t i = 0; i < matched.confidence.size(); ++i) {
@@ -272,8 +273,9 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
 }
 
 /// A square of ground with a pyramid standing on it, lit from +x at 45 degrees: the ground
-/// behind the pyramid (its shadow, reaching one height beyond the apex) is dark, the ground beside and in
-/// front of it and the pyramid's lit face are lit; a convex hemisphere casts no shadow on itself.
+/// behind the pyramid (its shadow, reaching one height beyond the apex) is dark, the ground beside
+/// and in front of it and the pyramid's lit face are lit; a convex hemisphere casts no shadow on
+/// itself.
 TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
     Mesh ground;
     constexpr int n = 41;  // n x n vertices over [-2, 2]^2, the middle ones raised to a pyramid

@@ -117,12 +117,13 @@ MatrixX3f vertex_shading(const LightEstimate& estimate, const MatrixX3f& normals
 /// The albedo of one photo's texture: its linear colour divided by the shading at each texel
 /// (the vertex shadings of vertex_shading blended; the photo read with options.transfer),
 /// sRGB-encoded; the confidence is the
-/// texture's, less where the shading is below twice options.shadow_floor. Texels the photo does
-/// not see stay black with confidence 0. `gain` (per channel) multiplies the albedo (see
+/// texture's, less where the shading is below twice options.shadow_floor and in the cast shadows
+/// of `visibility` (LightEstimate::visibility; empty: none), down to a fifth. Texels the photo
+/// does not see stay black with confidence 0. `gain` (per channel) multiplies the albedo (see
 /// match_albedo).
 ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& shading,
-                              const Mesh& fitted, const UvRaster& raster,
-                              const LightOptions& options = {},
+                              const std::vector<float>& visibility, const Mesh& fitted,
+                              const UvRaster& raster, const LightOptions& options = {},
                               const Eigen::Vector3f& gain = Eigen::Vector3f::Ones());
 
 /// The per-channel gain that brings albedo `b` to the exposure and white balance of albedo `a`
