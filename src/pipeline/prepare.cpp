@@ -222,7 +222,18 @@ void make_textures(Resources& resources, PairResult& pair, const CancelToken& ca
         scene.texture_a = std::move(fused.a);
         scene.texture_b = std::move(fused.b);
     }
-    pair.texture = {fused.coverage_a, fused.coverage_b, fused.inpainted_a, fused.inpainted_b};
+    pair.texture = {fused.coverage_a, fused.coverage_b, fused.inpainted_a, fused.inpainted_b, {}};
+    {
+        const std::vector<float>& ca = pair.photos[0].extracted.confidence;
+        const std::vector<float>& cb = pair.photos[1].extracted.confidence;
+        std::vector<float> seen(ca.size());
+        for (std::size_t i = 0; i < seen.size(); ++i)
+            seen[i] = std::max(ca[i], cb[i]);
+        auto fill = for_both([&](int i) {
+            return texture::measure_fill(i == 0 ? scene.texture_a : scene.texture_b, seen, raster);
+        });
+        pair.texture.fill = {fill[0], fill[1]};
+    }
     for (int i = 0; i < 2; ++i) {
         PhotoResult& p = pair.photos[i];
         p.uv_landmarks = texture::landmarks_in_uv(p.landmarks, p.fit.mesh, p.fit.camera);

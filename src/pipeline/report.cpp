@@ -91,9 +91,14 @@ std::string make_report(const PairResult& pair, const MorphOptions& options,
     report["fit"] = {{"identity_prior_weight", fit_options.identity_prior_weight},
                      {"refine", fit_options.refine}};
     const TextureFigures& t = pair.texture;
-    report["texture"] = {{"size", pair.options.texture_size}, {"coverage", t.coverage()},
-                         {"coverage_a", t.coverage_a},        {"coverage_b", t.coverage_b},
-                         {"inpainted_a", t.inpainted_a},      {"inpainted_b", t.inpainted_b}};
+    report["texture"] = {{"size", pair.options.texture_size},
+                         {"coverage", t.coverage()},
+                         {"coverage_a", t.coverage_a},
+                         {"coverage_b", t.coverage_b},
+                         {"inpainted_a", t.inpainted_a},
+                         {"inpainted_b", t.inpainted_b},
+                         {"fill_streak_ratio", {t.fill[0].streak_ratio, t.fill[1].streak_ratio}},
+                         {"fill_detail_ratio", {t.fill[0].detail_ratio, t.fill[1].detail_ratio}}};
     report["animation"] = {
         {"frames", options.frames},       {"fps", options.fps},
         {"size", options.size},           {"easing", animate::easing_name(options.easing)},

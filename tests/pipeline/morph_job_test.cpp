@@ -96,9 +96,15 @@ void check_outputs(const fs::path& out, const pipeline::MorphOptions& options) {
     EXPECT_EQ(report["identity"].size(), 63u);
     EXPECT_EQ(report["model"]["vertices"], 3448);
     // The share of the face's UV area sampled from a photo (the rest mirrored or inpainted),
-    // samples in the photo's deep shadow counting less (0.715 without the light stage, 0.679
-    // with it).
-    EXPECT_GE(report["texture"]["coverage"].get<double>(), 0.65);
+    // samples in the photo's deep or cast shadow counting less (0.715 without the light stage,
+    // 0.679 with it before cast shadows, 0.610 with them: the light comes from the upper left
+    // at 75 degrees from the camera and shadows 30 % of the samples).
+    EXPECT_GE(report["texture"]["coverage"].get<double>(), 0.58);
+    // The filled region's figures are there and finite (texture/quality.hpp).
+    for (const char* key : {"fill_streak_ratio", "fill_detail_ratio"}) {
+        ASSERT_EQ(report["texture"][key].size(), 2u) << key;
+        EXPECT_GT(report["texture"][key][0].get<double>(), 0.0) << key;
+    }
     for (const char* key :
          {"load", "detect", "landmarks", "fit", "texture", "morph", "render", "encode", "total"}) {
         EXPECT_GE(report["timings_ms"][key].get<double>(), 0.0) << key;

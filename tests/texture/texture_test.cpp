@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 #include <numbers>
+#include <random>
 
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
@@ -14,6 +15,7 @@
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
 #include "facetween/texture/light.hpp"
+#include "facetween/texture/quality.hpp"
 #include "facetween/texture/uv_raster.hpp"
 
 namespace facetween::texture {
@@ -310,9 +312,12 @@ TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
     const Mesh dome = hemisphere();
     const std::vector<float> lit = light_visibility(
         dome, ScaledOrthoCamera{}, Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized());
-    for (Eigen::Index i = 0; i < dome.vertices.rows(); ++i)
-        if (dome.vertices.row(i).dot(Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized()) > 0.3f)
+    const Eigen::Vector3f towards = Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized();
+    for (Eigen::Index i = 0; i < dome.vertices.rows(); ++i) {
+        if (dome.vertices.row(i).dot(towards) > 0.3f) {
             ASSERT_GT(lit[std::size_t(i)], 0.99f) << "vertex " << i;
+        }
+    }
 }
 
 TEST(Light, RefusesTooFewSamplesAndBadOptions) {
@@ -329,6 +334,49 @@ TEST(Light, RefusesTooFewSamplesAndBadOptions) {
     ExtractedTexture small = unseen;
     small.color = Image(8, 8);
     EXPECT_THROW(estimate_light(small, normals, mesh, camera_with_yaw(0), raster), Error);
+}
+
+/// The fill measure on a texture whose right half no photo saw: skin-like noise there as on the
+/// left reads as neither streaked nor smoothed; the same noise stretched into rows (what a photo
+/// seen edge-on gives) is streaked; a smooth fill has no detail.
+TEST(FillQuality, TellsStreaksAndSmearFromSkin) {
+    const Mesh mesh = hemisphere(48, 96);
+    const int size = 512;
+    const UvRaster raster = build_uv_raster(mesh, size);
+    std::vector<float> seen(std::size_t(size) * size);
+    for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x)
+            seen[std::size_t(y) * size + x] = x < size / 2 ? 1.0f : 0.0f;
+    std::mt19937 random(7);
+    std::uniform_int_distribution<int> grain(-12, 12);
+    std::vector<int> noise(std::size_t(size) * size);
+    std::vector<int> rows(static_cast<std::size_t>(size));
+    for (int& v : noise)
+        v = grain(random);
+    for (int& v : rows)
+        v = grain(random);
+    const auto texture = [&](int kind) {  // 0 skin everywhere, 1 streaks, 2 smooth on the right
+        Image image(size, size, 3, 0);
+        for (int y = 0; y < size; ++y)
+            for (int x = 0; x < size; ++x) {
+                const int right = x >= size / 2;
+                const int v = !right || kind == 0 ? noise[std::size_t(y) * size + x]
+                              : kind == 1         ? rows[std::size_t(y)]
+                                                  : 0;
+                std::fill_n(image.at(x, y), 3, static_cast<std::uint8_t>(150 + v));
+            }
+        return image;
+    };
+    const FillQuality skin = measure_fill(texture(0), seen, raster);
+    const FillQuality streaks = measure_fill(texture(1), seen, raster);
+    const FillQuality smooth = measure_fill(texture(2), seen, raster);
+    EXPECT_GT(skin.filled_tiles, 20);
+    EXPECT_GT(skin.seen_tiles, 20);
+    EXPECT_LT(skin.streak_ratio, 1.3);
+    EXPECT_NEAR(skin.detail_ratio, 1.0, 0.2);
+    EXPECT_GT(streaks.streak_ratio, 5.0);
+    EXPECT_LT(smooth.detail_ratio, 0.05);
+    EXPECT_THROW(measure_fill(Image(8, 8, 3, 0), seen, raster), Error);
 }
 
 TEST(UvRaster, CoversTheUvDiskWithConsistentBarycentrics) {

@@ -20,6 +20,7 @@
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
 #include "facetween/texture/light.hpp"
+#include "facetween/texture/quality.hpp"
 
 namespace facetween::pipeline {
 
@@ -75,6 +76,9 @@ struct PhotoResult {
 /// The texture figures of the fusion.
 struct TextureFigures {
     double coverage_a = 0, coverage_b = 0, inpainted_a = 0, inpainted_b = 0;
+    /// How the part of each texture no photo saw at half confidence or more looks (streaks, fine
+    /// detail against the seen skin: texture/quality.hpp).
+    std::array<texture::FillQuality, 2> fill;
     double coverage() const noexcept { return 0.5 * (coverage_a + coverage_b); }
 };
 
