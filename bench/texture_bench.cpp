@@ -127,26 +127,25 @@ BENCHMARK(BM_TextureMorphFrame)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-/// The light stage of one photo: its light estimated (Arg 0), or divided out (1, the albedo),
-/// or put back on an albedo (2).
+/// The light stage of one photo: its light estimated (Arg 0, as sRGB and as linear: the
+/// automatic transfer), or its shading map made and divided out (1, the albedo), or put back on
+/// an albedo (2).
 void BM_Light(benchmark::State& state) {
     const Scene& s = scene();
     const texture::UvRaster raster = texture::build_uv_raster(s.mean, 1024);
     const texture::ExtractedTexture t = texture::extract_texture(s.photo, s.mean, s.camera, raster);
     const MatrixX3f normals = texture::camera_normals(s.mean, s.camera);
     const texture::LightEstimate e = texture::estimate_light(t, normals, s.mean, s.camera, raster);
-    const MatrixX3f shading = texture::vertex_shading(e, normals);
-    const texture::ExtractedTexture albedo =
-        texture::remove_light(t, shading, e.visibility, s.mean, raster);
+    const texture::ShadingMap shading = texture::shading_map(e, normals, s.mean, raster);
+    const texture::ExtractedTexture albedo = texture::remove_light(t, shading, raster);
     for (auto _ : state) {
         if (state.range(0) == 0) {
             benchmark::DoNotOptimize(texture::estimate_light(t, normals, s.mean, s.camera, raster));
         } else if (state.range(0) == 1) {
-            benchmark::DoNotOptimize(texture::remove_light(t, texture::vertex_shading(e, normals),
-                                                           e.visibility, s.mean, raster));
+            benchmark::DoNotOptimize(
+                texture::remove_light(t, texture::shading_map(e, normals, s.mean, raster), raster));
         } else {
-            benchmark::DoNotOptimize(texture::apply_light(
-                albedo.color, texture::vertex_shading(e, normals), s.mean, raster));
+            benchmark::DoNotOptimize(texture::apply_light(albedo.color, shading, raster));
         }
     }
 }

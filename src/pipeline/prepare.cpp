@@ -130,37 +130,29 @@ namespace {
 texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& raster,
                                     const std::vector<int>& symmetry, const CancelToken& cancel) {
     texture::LightOptions options = pair.options.light;
-    std::array<MatrixX3f, 2> normals, shading;
+    std::array<MatrixX3f, 2> normals;
+    std::array<texture::ShadingMap, 2> shading;
     std::array<texture::ExtractedTexture, 2> albedo;
-    // The transfer: as given, or both photos estimated both ways and the better kept.
-    const bool choose = options.transfer == texture::Transfer::automatic;
-    std::array<texture::LightEstimate, 2> linear;
-    for_both([&](int i) {
+    // The transfer: as given, or chosen for the pair from both photos' fits read both ways.
+    const auto estimate = [&](int i) {
         PhotoResult& p = pair.photos[i];
-        normals[i] = texture::camera_normals(p.fit.mesh, p.fit.camera);
-        texture::LightOptions as = options;
-        as.transfer = choose ? texture::Transfer::srgb : options.transfer;
-        p.light =
-            texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera, raster, as);
-        if (choose) {
-            as.transfer = texture::Transfer::linear;
-            linear[i] = texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera,
-                                                raster, as);
-        }
+        p.light = texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera, raster,
+                                          options);
         return 0;
+    };
+    for_both([&](int i) {
+        normals[i] = texture::camera_normals(pair.photos[i].fit.mesh, pair.photos[i].fit.camera);
+        return estimate(i);
     });
-    if (choose) {
-        options.transfer = texture::choose_transfer(pair.photos[0].light, pair.photos[1].light,
-                                                    linear[0], linear[1]);
+    if (options.transfer == texture::Transfer::automatic) {
+        options.transfer = texture::choose_transfer(pair.photos[0].light, pair.photos[1].light);
         if (options.transfer == texture::Transfer::linear)
-            for (int i = 0; i < 2; ++i)
-                pair.photos[i].light = std::move(linear[i]);
+            for_both(estimate);
     }
     for_both([&](int i) {
         PhotoResult& p = pair.photos[i];
-        shading[i] = texture::vertex_shading(p.light, normals[i], options);
-        albedo[i] = texture::remove_light(p.extracted, shading[i], p.light.visibility, p.fit.mesh,
-                                          raster, options);
+        shading[i] = texture::shading_map(p.light, normals[i], p.fit.mesh, raster, options);
+        albedo[i] = texture::remove_light(p.extracted, shading[i], raster, options);
         return 0;
     });
     cancel.check();
@@ -171,7 +163,6 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
         for (int c = 0; c < 3; ++c) {
             b.light.light.coefficients.col(c) /= b.albedo_gain[c];
             b.light.direct.coefficients.col(c) /= b.albedo_gain[c];
-            shading[1].col(c) /= b.albedo_gain[c];
         }
     }
     texture::FusedTextures fused = texture::fuse_textures(
@@ -182,8 +173,8 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
     scene.albedo_b = std::move(fused.b);
     auto lit = for_both([&](int i) {
         const PhotoResult& p = pair.photos[i];
-        return texture::apply_light(i == 0 ? scene.albedo_a : scene.albedo_b, shading[i],
-                                    p.fit.mesh, raster, options);
+        return texture::apply_light(i == 0 ? scene.albedo_a : scene.albedo_b, shading[i], raster,
+                                    options, p.albedo_gain.cwiseInverse());
     });
     scene.texture_a = std::move(lit[0]);
     scene.texture_b = std::move(lit[1]);

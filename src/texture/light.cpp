@@ -17,10 +17,10 @@ namespace facetween::texture {
 namespace {
 
 constexpr int min_samples = 500;
-/// The estimate samples every texel_step-th texel in x and y: about 40 000 samples at 1024 x
-/// 1024, plenty for nine coefficients, and a few milliseconds.
+/// The estimate samples every texel_step-th texel in x and y: about 25 000 samples at 1024 x
+/// 1024, plenty for a light of three parameters, and a few milliseconds.
 int texel_step(int size) {
-    return std::max(1, size / 256);
+    return std::max(1, size / 200);
 }
 
 void check_sizes(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
@@ -100,6 +100,14 @@ struct Samples {
     std::vector<std::size_t> texels;
 };
 
+/// The samples' linear luminance, the photo read with `transfer`.
+void read_luminance(Samples& s, const ExtractedTexture& texture, Transfer transfer) {
+    s.luminance.resize(static_cast<Eigen::Index>(s.texels.size()));
+    for (std::size_t k = 0; k < s.texels.size(); ++k)
+        s.luminance[Eigen::Index(k)] =
+            luminance(photo_linear(&texture.color.pixels[3 * s.texels[k]], transfer));
+}
+
 Samples gather(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
                const UvRaster& raster, float min_confidence, Transfer transfer) {
     std::vector<std::size_t> texels;
@@ -119,9 +127,9 @@ Samples gather(const ExtractedTexture& texture, const MatrixX3f& normals, const 
     for (Eigen::Index k = 0; k < n; ++k) {
         const std::size_t i = texels[std::size_t(k)];
         s.basis.row(k) = ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
-        s.luminance[k] = luminance(photo_linear(&texture.color.pixels[3 * i], transfer));
         s.confidence[k] = texture.confidence[i];
     }
+    read_luminance(s, texture, transfer);
     return s;
 }
 
@@ -221,11 +229,14 @@ PhysicalLight physical_light(const Moments& m) {
 
 /// The residual's robust scale: 1.4826 x the median absolute residual.
 double robust_scale(const Eigen::VectorXf& residual) {
-    std::vector<float> magnitude(residual.data(), residual.data() + residual.size());
+    // Of at most 8192 evenly spread residuals: the scale, not the fit, and a fifth of the work.
+    const Eigen::Index stride = std::max<Eigen::Index>(1, residual.size() / 8192);
+    std::vector<float> magnitude;
+    magnitude.reserve(static_cast<std::size_t>(residual.size() / stride + 1));
+    for (Eigen::Index k = 0; k < residual.size(); k += stride)
+        magnitude.push_back(std::abs(residual[k]));
     if (magnitude.empty())
         return 0;
-    for (float& r : magnitude)
-        r = std::abs(r);
     const auto mid = magnitude.begin() + static_cast<std::ptrdiff_t>(magnitude.size() / 2);
     std::nth_element(magnitude.begin(), mid, magnitude.end());
     return 1.4826 * *mid;
@@ -295,10 +306,10 @@ Transfer parse_transfer(const std::string& name) {
     fail(ErrorKind::usage, "transfer '{}': expected auto, srgb or linear", name);
 }
 
-Transfer choose_transfer(const LightEstimate& srgb_a, const LightEstimate& srgb_b,
-                         const LightEstimate& linear_a, const LightEstimate& linear_b) noexcept {
-    const double gain =
-        linear_a.explained + linear_b.explained - srgb_a.explained - srgb_b.explained;
+Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept {
+    if (a.explained_linear < 0 || b.explained_linear < 0)
+        return Transfer::srgb;
+    const double gain = a.explained_linear + b.explained_linear - a.explained - b.explained;
     return gain > linear_transfer_margin ? Transfer::linear : Transfer::srgb;
 }
 
@@ -374,18 +385,12 @@ std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera&
     return visibility;
 }
 
-LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                             const Mesh& fitted, const ScaledOrthoCamera& camera,
-                             const UvRaster& raster, const LightOptions& options) {
-    options.validate();
-    check_sizes(texture, normals, fitted, raster);
-    const Samples s =
-        gather(texture, normals, fitted, raster, options.min_confidence, options.transfer);
+namespace {
+
+/// estimate_light's fit to gathered samples (their luminance read with `transfer`).
+LightEstimate fit_light(const Samples& s, const Mesh& fitted, const ScaledOrthoCamera& camera,
+                        const UvRaster& raster, const LightOptions& options, Transfer transfer) {
     const Eigen::Index n = s.basis.rows();
-    if (n < min_samples)
-        fail(ErrorKind::input,
-             "light: only {} texels are seen well enough to estimate the light (at least {})", n,
-             min_samples);
     // 1. Direction and strengths with every surface facing the light lit.
     Fit fit = reweighted(
         s, options.iterations,
@@ -425,7 +430,7 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
                        direct * float(light.direct.norm() / unit_direct.norm());
             });
     }
-    estimate.transfer = options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
+    estimate.transfer = transfer;
     estimate.samples = static_cast<int>(n);
     estimate.residual = fit.scale;
     const double mean = s.luminance.cast<double>().mean();
@@ -447,54 +452,108 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
     return estimate;
 }
 
-MatrixX3f vertex_shading(const LightEstimate& estimate, const MatrixX3f& normals,
-                         const LightOptions& options) {
-    const bool shadows = estimate.visibility.size() == std::size_t(normals.rows());
-    MatrixX3f shading(normals.rows(), 3);
-    for (Eigen::Index v = 0; v < normals.rows(); ++v) {
-        const Eigen::Vector3f n = normals.row(v).transpose();
-        Eigen::Vector3f c = estimate.light.shade(n);
-        if (shadows)
-            c -= (1 - estimate.visibility[std::size_t(v)]) * estimate.direct.shade(n);
-        shading.row(v) = c.cwiseMax(options.shadow_floor).transpose();
+}  // namespace
+
+LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
+                             const Mesh& fitted, const ScaledOrthoCamera& camera,
+                             const UvRaster& raster, const LightOptions& options) {
+    options.validate();
+    check_sizes(texture, normals, fitted, raster);
+    const Transfer transfer =
+        options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
+    Samples s = gather(texture, normals, fitted, raster, options.min_confidence, transfer);
+    const auto n = static_cast<Eigen::Index>(s.texels.size());
+    if (n < min_samples)
+        fail(ErrorKind::input,
+             "light: only {} texels are seen well enough to estimate the light (at least {})", n,
+             min_samples);
+    LightEstimate estimate = fit_light(s, fitted, camera, raster, options, transfer);
+    if (options.transfer == Transfer::automatic) {
+        read_luminance(s, texture, Transfer::linear);
+        estimate.explained_linear =
+            fit_light(s, fitted, camera, raster, options, Transfer::linear).explained;
     }
-    return shading;
+    return estimate;
 }
 
-ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& shading,
-                              const std::vector<float>& visibility, const Mesh& fitted,
+ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, const Mesh& fitted,
+                       const UvRaster& raster, const LightOptions& options) {
+    options.validate();
+    if (normals.rows() != fitted.vertices.rows() ||
+        fitted.triangles.rows() != raster.triangle_count ||
+        fitted.vertices.rows() != raster.vertex_count)
+        fail(ErrorKind::usage, "light: mesh, normals and UV raster disagree in size");
+    const bool shadows = !estimate.visibility.empty();
+    if (shadows && estimate.visibility.size() != std::size_t(fitted.vertices.rows()))
+        fail(ErrorKind::usage, "light: {} visibilities for {} vertices", estimate.visibility.size(),
+             fitted.vertices.rows());
+    // The lights' luminance (estimate_light's are grey): the ambient is band 0 alone.
+    const Eigen::Vector3f weights(0.2126f, 0.7152f, 0.0722f);
+    const Eigen::Matrix<float, ShLight::count, 1> direct = estimate.direct.coefficients * weights;
+    const float ambient = 0.282095f * (estimate.light.coefficients * weights - direct)[0];
+    const Eigen::Matrix<float, ShLight::count, 1> all = estimate.light.coefficients * weights;
+    const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
+    ShadingMap map;
+    map.shading.assign(texels, 0.0f);
+    if (shadows)
+        map.visibility.assign(texels, 1.0f);
+    const float floor = options.shadow_floor;
+    for_rows(raster.size, [&](int y) {
+        for (int x = 0; x < raster.size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
+            if (!raster.covers(i))
+                continue;
+            // Second-order SH at the texel's own normal: smooth across the triangles.
+            const Eigen::Matrix<float, ShLight::count, 1> basis =
+                ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
+            float shading = all.dot(basis);
+            if (shadows) {
+                const float v = blend_at_texel(raster, fitted.triangles, estimate.visibility, i);
+                map.visibility[i] = v;
+                shading = ambient + v * direct.dot(basis);
+            }
+            map.shading[i] = std::max(shading, floor);
+        }
+    });
+    return map;
+}
+
+ExtractedTexture remove_light(const ExtractedTexture& texture, const ShadingMap& map,
                               const UvRaster& raster, const LightOptions& options,
                               const Eigen::Vector3f& gain) {
-    const bool shadows = !visibility.empty();
-    if (shadows && visibility.size() != std::size_t(fitted.vertices.rows()))
-        fail(ErrorKind::usage, "light: {} visibilities for {} vertices", visibility.size(),
-             fitted.vertices.rows());
     options.validate();
-    check_sizes(texture, shading, fitted, raster);
+    const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
+    if (texture.color.width != raster.size || texture.color.height != raster.size ||
+        texture.color.channels != 3 || texture.confidence.size() != texels ||
+        map.shading.size() != texels)
+        fail(ErrorKind::usage,
+             "light: the texture or its shading map is not {0} x {0} RGB with a confidence",
+             raster.size);
     ExtractedTexture albedo;
     albedo.color = Image(raster.size, raster.size);
-    albedo.confidence.assign(texture.confidence.size(), 0.0f);
+    albedo.confidence.assign(texels, 0.0f);
     const float floor = options.shadow_floor;
+    const bool shadows = map.visibility.size() == texels;
     const SrgbTables& srgb = srgb_tables();
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i) || texture.confidence[i] <= 0)
                 continue;
-            const Eigen::Vector3f texel = blend_at_texel(raster, fitted.triangles, shading, i);
-            const Eigen::Vector3f a = photo_linear(texture.color.at(x, y), options.transfer, srgb)
-                                          .cwiseQuotient(texel)
-                                          .cwiseProduct(gain);
+            const float shading = map.shading[i];
+            const Eigen::Vector3f a =
+                photo_linear(texture.color.at(x, y), options.transfer, srgb).cwiseProduct(gain) /
+                shading;
             std::uint8_t* out = albedo.color.at(x, y);
             for (int ch = 0; ch < 3; ++ch)
                 out[ch] = srgb.encode(a[ch]);
             // Deep shadow: the albedo is the noise of a dark pixel divided by little.
-            const float lit = std::clamp(luminance(texel) / (2 * floor), 0.0f, 1.0f);
+            const float lit = std::clamp(shading / (2 * floor), 0.0f, 1.0f);
             float trust = lit * lit * (3 - 2 * lit);
             // A cast shadow's edge on the model is not exactly the photo's: inside and along
             // it the other photo or the mirror know the albedo better.
             if (shadows)
-                trust *= 0.2f + 0.8f * blend_at_texel(raster, fitted.triangles, visibility, i);
+                trust *= 0.2f + 0.8f * map.visibility[i];
             albedo.confidence[i] = texture.confidence[i] * trust;
         }
     });
@@ -534,14 +593,13 @@ void scale_albedo(Image& albedo, const Eigen::Vector3f& gain) {
             albedo.pixels[i + ch] = table[ch][albedo.pixels[i + ch]];
 }
 
-Image apply_light(const Image& albedo, const MatrixX3f& shading, const Mesh& fitted,
-                  const UvRaster& raster, const LightOptions& options) {
-    if (albedo.width != raster.size || albedo.height != raster.size || albedo.channels != 3)
-        fail(ErrorKind::usage, "light: the albedo is not {0} x {0} RGB", raster.size);
-    if (shading.rows() != fitted.vertices.rows() ||
-        fitted.triangles.rows() != raster.triangle_count ||
-        fitted.vertices.rows() != raster.vertex_count)
-        fail(ErrorKind::usage, "light: mesh, shading and UV raster disagree in size");
+Image apply_light(const Image& albedo, const ShadingMap& map, const UvRaster& raster,
+                  const LightOptions& options, const Eigen::Vector3f& scale) {
+    const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
+    if (albedo.width != raster.size || albedo.height != raster.size || albedo.channels != 3 ||
+        map.shading.size() != texels)
+        fail(ErrorKind::usage, "light: the albedo or its shading map is not {0} x {0} RGB",
+             raster.size);
     Image lit = albedo;
     const SrgbTables& srgb = srgb_tables();
     for_rows(raster.size, [&](int y) {
@@ -549,9 +607,8 @@ Image apply_light(const Image& albedo, const MatrixX3f& shading, const Mesh& fit
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
-            const Eigen::Vector3f texel = blend_at_texel(raster, fitted.triangles, shading, i);
             std::uint8_t* c = lit.at(x, y);
-            const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(texel);
+            const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(scale) * map.shading[i];
             for (int ch = 0; ch < 3; ++ch)
                 c[ch] = photo_encode(v[ch], options.transfer, srgb);
         }

@@ -42,6 +42,15 @@ FillQuality measure_fill(const Image& texture, const std::vector<float>& seen,
     cv::Sobel(detail, gx, CV_32F, 1, 0, 3);
     cv::Sobel(detail, gy, CV_32F, 0, 1, 3);
 
+    // Texels near the face's UV border see the colour step to what lies outside it through the
+    // blur and the gradients: they are left out.
+    cv::Mat inside(size, size, CV_8U);
+    for (std::size_t i = 0; i < texels; ++i)
+        inside.data[i] = raster.covers(i) ? 255 : 0;
+    const int margin = static_cast<int>(std::ceil(3 * sigma)) + 1;
+    cv::erode(
+        inside, inside,
+        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin + 1, 2 * margin + 1)));
     const int tile = std::max(8, 32 * size / 1024);
     FillQuality q;
     double across = 0, along = 0;
@@ -53,7 +62,7 @@ FillQuality measure_fill(const Image& texture, const std::vector<float>& seen,
             for (int y = ty; y < ty + tile; ++y)
                 for (int x = tx; x < tx + tile; ++x) {
                     const std::size_t i = static_cast<std::size_t>(y) * size + x;
-                    if (!raster.covers(i))
+                    if (inside.data[i] == 0)
                         continue;
                     ++face;
                     const double h = detail.ptr<float>()[i];

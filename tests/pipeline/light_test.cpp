@@ -69,9 +69,9 @@ TEST_P(YaleLight, AlbedosOfOneFaceUnderTwoLightsAgree) {
         const MatrixX3f normals = texture::camera_normals(p.fit.mesh, p.fit.camera);
         texture::LightOptions light = options.light;
         light.transfer = p.light.transfer;  // the one the pipeline chose for the pair
-        albedo[i] =
-            texture::remove_light(p.extracted, texture::vertex_shading(p.light, normals, light),
-                                  p.light.visibility, p.fit.mesh, raster, light);
+        albedo[i] = texture::remove_light(
+            p.extracted, texture::shading_map(p.light, normals, p.fit.mesh, raster, light), raster,
+            light);
         EXPECT_GT(p.light.explained, 0.5) << p.name;
     }
     // "leftlight" is lit from the image's left (-x in the camera frame), "rightlight" from its

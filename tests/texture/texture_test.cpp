@@ -212,7 +212,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
                                                    mesh, camera, raster, extract);
         const MatrixX3f normals = camera_normals(mesh, camera);
         const LightEstimate e = estimate_light(t, normals, mesh, camera, raster);
-        const MatrixX3f shading = vertex_shading(e, normals);
+        const ShadingMap shading = shading_map(e, normals, mesh, raster);
         EXPECT_GT(e.samples, 2000);
         // The shading over the normals the photo sees, up to one scale (the split of brightness
         // between light and albedo is free): relative RMS error.
@@ -231,7 +231,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
         std::fprintf(stderr, "yaw %.0f: shading error %.4f, direction %.2f degrees\n", yaw,
                      shading_error, angle_degrees(e.light.direction(), truth.direction()));
         EXPECT_LT(angle_degrees(e.light.direction(), truth.direction()), 10.0);
-        const ExtractedTexture albedo = remove_light(t, shading, e.visibility, mesh, raster);
+        const ExtractedTexture albedo = remove_light(t, shading, raster);
         // One gain per channel (the split of brightness between light and albedo is free).
         ExtractedTexture reference;
         reference.color = Image(texture_size, texture_size);
@@ -247,8 +247,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
                 reference.confidence[i] = 1;
             }
         const Eigen::Vector3f gain = match_albedo(reference, albedo, raster, 0.4f);
-        const ExtractedTexture matched =
-            remove_light(t, shading, e.visibility, mesh, raster, {}, gain);
+        const ExtractedTexture matched = remove_light(t, shading, raster, {}, gain);
         double error = 0;
         int compared = 0;
         for (std::size_t i = 0; i < matched.confidence.size(); ++i) {
@@ -263,7 +262,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
         EXPECT_LT(error / compared, 4.0) << "grey levels";
         std::fprintf(stderr, "yaw %.0f: albedo error %.2f grey levels\n", yaw, error / compared);
         // The inverse: the albedo under the light it was taken in is the photo's texture.
-        const Image relit = apply_light(albedo.color, shading, mesh, raster);
+        const Image relit = apply_light(albedo.color, shading, raster);
         double back = 0;
         int n = 0;
         for (std::size_t i = 0; i < albedo.confidence.size(); ++i)

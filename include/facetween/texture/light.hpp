@@ -75,6 +75,9 @@ struct LightEstimate {
     int samples = 0;                     ///< texels that took part
     double residual = 0;   ///< robust RMS of the fit's luminance residual, linear units
     double explained = 0;  ///< 1 - residual variance / luminance variance over the samples
+    /// Under Transfer::automatic, `explained` of the same fit with the photo read as linear
+    /// (choose_transfer compares them); -1 otherwise.
+    double explained_linear = -1;
 };
 
 /// Unit vertex normals of `fitted` (#V x 3, model space) turned into the camera frame of
@@ -94,35 +97,44 @@ std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera&
 /// well-seen texels under a constant albedo, robustly (see LightOptions); then, with
 /// cast_shadows, the two strengths fitted again with the shadows the face casts under that
 /// light. The light is grey (one shape for the three channels); the albedo keeps the photo's
-/// colour. Throws Error(usage) for bad options or sizes that disagree with `raster`;
-/// Error(input) when fewer than 500 texels are seen well enough.
+/// colour. Under Transfer::automatic the photo is read as sRGB, and the same fit read as linear
+/// gives explained_linear. Throws Error(usage) for bad options or sizes that disagree with
+/// `raster`; Error(input) when fewer than 500 texels are seen well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
                              const Mesh& fitted, const ScaledOrthoCamera& camera,
                              const UvRaster& raster, const LightOptions& options = {});
 
-/// The transfer of a pair of photos under Transfer::automatic, from the estimates of both photos
-/// read as sRGB and read as linear: linear when the light model explains the two photos'
-/// luminance better by more than linear_transfer_margin (the sum of LightEstimate::explained);
-/// sRGB otherwise. Measured on the shared photos: the Yale lighting pairs gain 0.12-0.17 as linear,
+/// The transfer of a pair of photos estimated under Transfer::automatic: linear when the light
+/// model explains the two photos' luminance better read as linear than as sRGB by more than
+/// linear_transfer_margin (the sum of explained_linear less the sum of explained); sRGB
+/// otherwise. Measured on the shared photos: the Yale lighting pairs gain 0.12-0.17 as linear,
 /// every phone, webcam and web photo loses (0.01-0.30).
 inline constexpr double linear_transfer_margin = 0.06;
-Transfer choose_transfer(const LightEstimate& srgb_a, const LightEstimate& srgb_b,
-                         const LightEstimate& linear_a, const LightEstimate& linear_b) noexcept;
+Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept;
 
-/// Each vertex's linear RGB shading (#V x 3) under the estimate: the ambient plus the distant
-/// light times its visibility, clamped below at options.shadow_floor.
-MatrixX3f vertex_shading(const LightEstimate& estimate, const MatrixX3f& normals,
-                         const LightOptions& options = {});
+/// One photo's shading at every texel of the UV raster.
+struct ShadingMap {
+    /// Per texel (size x size, row-major), the light's luminance shading (estimate_light's lights
+    /// are grey) at the texel's normal, cast shadows included, clamped below at
+    /// LightOptions::shadow_floor; 0 outside the face.
+    std::vector<float> shading;
+    /// Per texel, the distant light's visibility (LightEstimate::visibility blended); empty when
+    /// the estimate has none.
+    std::vector<float> visibility;
+};
 
-/// The albedo of one photo's texture: its linear colour divided by the shading at each texel
-/// (the vertex shadings of vertex_shading blended; the photo read with options.transfer),
-/// sRGB-encoded; the confidence is the
-/// texture's, less where the shading is below twice options.shadow_floor and in the cast shadows
-/// of `visibility` (LightEstimate::visibility; empty: none), down to a fifth. Texels the photo
-/// does not see stay black with confidence 0. `gain` (per channel) multiplies the albedo (see
-/// match_albedo).
-ExtractedTexture remove_light(const ExtractedTexture& texture, const MatrixX3f& shading,
-                              const std::vector<float>& visibility, const Mesh& fitted,
+/// The shading map of `estimate` (second-order SH at each texel's normal, the blend of the
+/// camera-frame vertex `normals`; the ambient plus the distant light times its visibility).
+/// Throws Error(usage) for sizes that disagree.
+ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, const Mesh& fitted,
+                       const UvRaster& raster, const LightOptions& options = {});
+
+/// The albedo of one photo's texture: its linear colour (read with options.transfer) divided by
+/// the map's shading, sRGB-encoded; the confidence is the texture's, less where the shading is
+/// below twice options.shadow_floor and in the map's cast shadows, down to a fifth. Texels the
+/// photo does not see stay black with confidence 0. `gain` (per channel) multiplies the albedo
+/// (see match_albedo).
+ExtractedTexture remove_light(const ExtractedTexture& texture, const ShadingMap& map,
                               const UvRaster& raster, const LightOptions& options = {},
                               const Eigen::Vector3f& gain = Eigen::Vector3f::Ones());
 
@@ -135,10 +147,12 @@ Eigen::Vector3f match_albedo(const ExtractedTexture& a, const ExtractedTexture& 
 /// Multiplies an sRGB albedo's linear colour by `gain` per channel (by table; clamped at 1).
 void scale_albedo(Image& albedo, const Eigen::Vector3f& gain);
 
-/// Puts a light back on an albedo texture (every face texel): linear albedo x the blended
-/// vertex shading (vertex_shading), encoded with options.transfer; texels outside the face keep the
-/// albedo's colour. The inverse of remove_light where the photo saw the face.
-Image apply_light(const Image& albedo, const MatrixX3f& shading, const Mesh& fitted,
-                  const UvRaster& raster, const LightOptions& options = {});
+/// Puts a light back on an albedo texture (every face texel): linear albedo x `scale` (per
+/// channel) x the map's shading, encoded with options.transfer; texels outside the face keep the
+/// albedo's colour. The inverse of remove_light where the photo saw the face (with `scale` the
+/// inverse of its gain).
+Image apply_light(const Image& albedo, const ShadingMap& map, const UvRaster& raster,
+                  const LightOptions& options = {},
+                  const Eigen::Vector3f& scale = Eigen::Vector3f::Ones());
 
 }  // namespace facetween::texture

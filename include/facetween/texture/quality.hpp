@@ -25,7 +25,9 @@ struct FillQuality {
 /// Measures `texture` (size x size RGB, the raster's) over two regions given per texel by
 /// `seen` (the best confidence any photo had there, 0..1): filled where it is below 0.5, seen
 /// skin where it is 0.7 or more; a tile counts for a region when at least half its face texels
-/// are in it. Zeros where a region has no tile. Throws Error(usage) for sizes that disagree.
+/// are in it. Face texels within 3 blur radii of the face's UV border are left out (the step to
+/// what lies outside the face would count as detail). Zeros where a region has no tile. Throws
+/// Error(usage) for sizes that disagree.
 FillQuality measure_fill(const Image& texture, const std::vector<float>& seen,
                          const UvRaster& raster);
 
