@@ -221,7 +221,11 @@ void make_textures(Resources& resources, PairResult& pair, const CancelToken& ca
         for (std::size_t i = 0; i < seen.size(); ++i)
             seen[i] = std::max(ca[i], cb[i]);
         auto fill = for_both([&](int i) {
-            return texture::measure_fill(i == 0 ? scene.texture_a : scene.texture_b, seen, raster);
+            // The albedo where there is one: the detail itself, not darkened by the photo's light.
+            const bool albedo = scene.has_albedo();
+            return texture::measure_fill(i == 0 ? (albedo ? scene.albedo_a : scene.texture_a)
+                                                : (albedo ? scene.albedo_b : scene.texture_b),
+                                         seen, raster);
         });
         pair.texture.fill = {fill[0], fill[1]};
     }

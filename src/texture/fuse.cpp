@@ -12,6 +12,7 @@
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/cv_image.hpp"
+#include "skin_detail.hpp"
 
 namespace facetween::texture {
 namespace {
@@ -360,6 +361,15 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
     for (float w : weight)
         photo_weight += w;
 
+    // How much of each texel's detail a photo really saw: none at grazing angles (confidence
+    // 0.3 and below: stretched samples, streaks), all from 0.6 up.
+    std::vector<float> seen(texels, 0.0f), trust(texels, 1.0f);
+    for (std::size_t i = 0; i < texels; ++i) {
+        const float c = std::clamp((std::max(own.confidence[i], other.confidence[i]) - 0.3f) / 0.3f,
+                                   0.0f, 1.0f);
+        seen[i] = c * c * (3 - 2 * c);
+    }
+
     // 2. The left/right mirrored texel for what neither photo saw well.
     std::vector<float> mirrored(texels * 3, 0.0f), weight2(texels, 0.0f);
     for (std::size_t i = 0; i < texels; ++i) {
@@ -369,6 +379,7 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         const float w1 = weight[i];
         float rgb[3] = {premultiplied[3 * i], premultiplied[3 * i + 1], premultiplied[3 * i + 2]};
         float w = w1;
+        trust[i] = seen[i];
         if (w1 < 1.0f) {
             Eigen::Vector2f uv = Eigen::Vector2f::Zero();
             for (int k = 0; k < 3; ++k)
@@ -382,6 +393,10 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
                 for (int c = 0; c < 3; ++c)
                     rgb[c] += share * m_rgb[c] / m_w;
                 w += share;
+                const int mx = std::clamp(static_cast<int>(uv.x() * size), 0, size - 1),
+                          my = std::clamp(static_cast<int>(uv.y() * size), 0, size - 1);
+                trust[i] = std::min(
+                    1.0f, trust[i] + share * seen[static_cast<std::size_t>(my) * size + mx]);
             }
         }
         if (w > 0)
@@ -407,6 +422,10 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         result.color = pull_push_fill(mirrored, weight2, raster, options);
     else
         result.color = telea_fill(mirrored, weight2, raster, options);
+    // 4. Skin detail where no photo saw any: from the skin they did see, the same in both
+    //    textures' places (one seed), so the morph does not cross-fade two patterns.
+    if (options.skin_detail)
+        detail::synthesise_skin_detail(result.color, trust, raster, 0x5eedu);
     if (!options.fill_outside)
         for (std::size_t i = 0; i < texels; ++i)
             if (raster.triangle[i] < 0)

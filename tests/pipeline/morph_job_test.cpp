@@ -100,10 +100,12 @@ void check_outputs(const fs::path& out, const pipeline::MorphOptions& options) {
     // 0.679 with it before cast shadows, 0.610 with them: the light comes from the upper left
     // at 75 degrees from the camera and shadows 30 % of the samples).
     EXPECT_GE(report["texture"]["coverage"].get<double>(), 0.58);
-    // The filled region's figures are there and finite (texture/quality.hpp).
-    for (const char* key : {"fill_streak_ratio", "fill_detail_ratio"}) {
-        ASSERT_EQ(report["texture"][key].size(), 2u) << key;
-        EXPECT_GT(report["texture"][key][0].get<double>(), 0.0) << key;
+    // What no photo saw well has skin detail, not streaks or smear (texture/quality.hpp):
+    // measured 1.83 / 1.68 and 0.87 / 0.81 with the skin detail; 4.78 and 0.08-0.10 without.
+    for (int i = 0; i < 2; ++i) {
+        EXPECT_LE(report["texture"]["fill_streak_ratio"][i].get<double>(), 2.0) << i;
+        EXPECT_GE(report["texture"]["fill_detail_ratio"][i].get<double>(), 0.5) << i;
+        EXPECT_LE(report["texture"]["fill_detail_ratio"][i].get<double>(), 2.0) << i;
     }
     for (const char* key :
          {"load", "detect", "landmarks", "fit", "texture", "morph", "render", "encode", "total"}) {

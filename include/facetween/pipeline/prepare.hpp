@@ -77,7 +77,7 @@ struct PhotoResult {
 struct TextureFigures {
     double coverage_a = 0, coverage_b = 0, inpainted_a = 0, inpainted_b = 0;
     /// How the part of each texture no photo saw at half confidence or more looks (streaks, fine
-    /// detail against the seen skin: texture/quality.hpp).
+    /// detail against the seen skin: texture/quality.hpp); of the albedos with the light stage.
     std::array<texture::FillQuality, 2> fill;
     double coverage() const noexcept { return 0.5 * (coverage_a + coverage_b); }
 };

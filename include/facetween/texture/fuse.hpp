@@ -45,6 +45,10 @@ struct FuseOptions {
     /// colours; telea: the nearest face colour), so that filtering at the UV border never picks
     /// up black.
     bool fill_outside = true;
+    /// Where no photo saw a texel's detail (photo confidence below 0.6, and no mirrored sample
+    /// seen better), its fine detail is synthesised from patches of the skin the photos saw
+    /// (the low frequencies stay the fill's): no smear, no streaks of stretched samples.
+    bool skin_detail = true;
 
     /// Throws Error(usage) for a value out of range.
     void validate() const;

@@ -1,0 +1,135 @@
+#include "skin_detail.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace facetween::texture::detail {
+namespace {
+
+struct Patch {
+    int x = 0, y = 0;  // top-left texel
+};
+
+/// The well-seen skin patches of side `side` on a grid of step side / 2: trust 1 and inside the
+/// face throughout, their mean fine-detail energy within [0.5, 2] x the median's.
+std::vector<Patch> skin_patches(const cv::Mat& high, const std::vector<float>& trust,
+                                const UvRaster& raster, int side) {
+    const int size = raster.size;
+    std::vector<Patch> patches;
+    std::vector<double> energy;
+    for (int y = 0; y + side <= size; y += side / 2)
+        for (int x = 0; x + side <= size; x += side / 2) {
+            bool seen = true;
+            double e = 0;
+            for (int v = y; v < y + side && seen; ++v)
+                for (int u = x; u < x + side; ++u) {
+                    const std::size_t i = static_cast<std::size_t>(v) * size + u;
+                    if (!raster.covers(i) || trust[i] < 1.0f) {
+                        seen = false;
+                        break;
+                    }
+                    const cv::Vec3f h = high.at<cv::Vec3f>(v, u);
+                    e += h.dot(h);
+                }
+            if (seen) {
+                patches.push_back({x, y});
+                energy.push_back(e);
+            }
+        }
+    if (patches.empty())
+        return patches;
+    std::vector<double> sorted = energy;
+    std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2),
+                     sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    std::vector<Patch> skin;
+    for (std::size_t k = 0; k < patches.size(); ++k)
+        if (energy[k] >= 0.5 * median && energy[k] <= 2 * median)
+            skin.push_back(patches[k]);
+    return skin;
+}
+
+}  // namespace
+
+void synthesise_skin_detail(Image& color, const std::vector<float>& trust, const UvRaster& raster,
+                            std::uint32_t seed) {
+    const int size = raster.size;
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    cv::Mat image(size, size, CV_8UC3, color.pixels.data());
+    cv::Mat colour, low;
+    image.convertTo(colour, CV_32FC3);
+    cv::GaussianBlur(colour, low, cv::Size(), 3.0 * size / 1024);
+    const cv::Mat high = colour - low;
+
+    const int side = std::max(8, 32 * size / 1024) & ~1;
+    const std::vector<Patch> skin = skin_patches(high, trust, raster, side);
+    if (skin.size() < 4)
+        return;
+
+    // The synthesised detail: Hann-windowed patches at half-patch steps over every patch that
+    // holds a texel of low trust; sum of w x detail and of w^2.
+    cv::Mat detail(size, size, CV_32FC3, cv::Scalar::all(0));
+    std::vector<float> weight2(texels, 0.0f);
+    std::vector<float> window(static_cast<std::size_t>(side));
+    for (int k = 0; k < side; ++k)
+        window[std::size_t(k)] = float(std::pow(std::sin(std::numbers::pi * (k + 0.5) / side), 2));
+    std::mt19937 random(seed);
+    std::uniform_int_distribution<std::size_t> pick(0, skin.size() - 1);
+    for (int y = -side / 2; y < size; y += side / 2)
+        for (int x = -side / 2; x < size; x += side / 2) {
+            bool needed = false;
+            for (int v = std::max(0, y); v < std::min(size, y + side) && !needed; ++v)
+                for (int u = std::max(0, x); u < std::min(size, x + side); ++u) {
+                    const std::size_t i = static_cast<std::size_t>(v) * size + u;
+                    if (raster.covers(i) && trust[i] < 1.0f) {
+                        needed = true;
+                        break;
+                    }
+                }
+            if (!needed)
+                continue;
+            // The nearest in UV of eight random skin patches: cheek detail for the cheek.
+            Patch best = skin[pick(random)];
+            double best_distance = std::hypot(best.x - x, best.y - y);
+            for (int n = 1; n < 8; ++n) {
+                const Patch& p = skin[pick(random)];
+                const double d = std::hypot(p.x - x, p.y - y);
+                if (d < best_distance)
+                    best = p, best_distance = d;
+            }
+            for (int dv = 0; dv < side; ++dv) {
+                const int v = y + dv;
+                if (v < 0 || v >= size)
+                    continue;
+                for (int du = 0; du < side; ++du) {
+                    const int u = x + du;
+                    if (u < 0 || u >= size)
+                        continue;
+                    const float w = window[std::size_t(dv)] * window[std::size_t(du)];
+                    detail.at<cv::Vec3f>(v, u) += w * high.at<cv::Vec3f>(best.y + dv, best.x + du);
+                    weight2[static_cast<std::size_t>(v) * size + u] += w * w;
+                }
+            }
+        }
+
+    for (int v = 0; v < size; ++v)
+        for (int u = 0; u < size; ++u) {
+            const std::size_t i = static_cast<std::size_t>(v) * size + u;
+            const float t = trust[i];
+            if (!raster.covers(i) || t >= 1.0f || weight2[i] <= 1e-6f)
+                continue;
+            const cv::Vec3f made = low.at<cv::Vec3f>(v, u) +
+                                   detail.at<cv::Vec3f>(v, u) * (1.0f / std::sqrt(weight2[i]));
+            const cv::Vec3f mixed = t * colour.at<cv::Vec3f>(v, u) + (1 - t) * made;
+            std::uint8_t* out = color.pixels.data() + 3 * i;
+            for (int c = 0; c < 3; ++c)
+                out[c] = static_cast<std::uint8_t>(std::clamp(mixed[c] + 0.5f, 0.0f, 255.0f));
+        }
+}
+
+}  // namespace facetween::texture::detail
