@@ -541,9 +541,14 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const ShadingMap&
             if (!raster.covers(i) || texture.confidence[i] <= 0)
                 continue;
             const float shading = map.shading[i];
-            const Eigen::Vector3f a =
+            Eigen::Vector3f a =
                 photo_linear(texture.color.at(x, y), options.transfer, srgb).cwiseProduct(gain) /
                 shading;
+            // Past white, all three channels scaled alike: a lifted bright skin keeps its hue
+            // (clipping each channel would turn it grey-green).
+            const float peak = a.maxCoeff();
+            if (peak > 1.0f)
+                a /= peak;
             std::uint8_t* out = albedo.color.at(x, y);
             for (int ch = 0; ch < 3; ++ch)
                 out[ch] = srgb.encode(a[ch]);
