@@ -102,23 +102,29 @@ void pull(const Level& fine, Level& coarse) {
         }
 }
 
-/// The colour of `coarse` (already complete: weight 1 everywhere) at fine texel (x, y) of a
-/// level twice its size, bilinearly (texel centres: fine x maps to coarse (x + 0.5) / 2 - 0.5).
-inline void upsample(const Level& coarse, int x, int y, float rgb[3]) {
-    const float cx = std::clamp((x + 0.5f) * 0.5f - 0.5f, 0.0f, coarse.n - 1.0f);
-    const float cy = std::clamp((y + 0.5f) * 0.5f - 0.5f, 0.0f, coarse.n - 1.0f);
-    const int x0 = std::min(static_cast<int>(cx), std::max(0, coarse.n - 2));
-    const int y0 = std::min(static_cast<int>(cy), std::max(0, coarse.n - 2));
-    const int x1 = std::min(x0 + 1, coarse.n - 1), y1 = std::min(y0 + 1, coarse.n - 1);
+/// The colour of a complete `level` (weight 1 everywhere) at texel (x, y) of a raster 2^octaves
+/// times its size, bilinearly (texel centres: x maps to (x + 0.5) / 2^octaves - 0.5).
+inline void sample_level(const Level& level, int octaves, int x, int y, float rgb[3]) {
+    const float scale = 1.0f / static_cast<float>(1 << octaves);
+    const float cx = std::clamp((x + 0.5f) * scale - 0.5f, 0.0f, level.n - 1.0f);
+    const float cy = std::clamp((y + 0.5f) * scale - 0.5f, 0.0f, level.n - 1.0f);
+    const int x0 = std::min(static_cast<int>(cx), std::max(0, level.n - 2));
+    const int y0 = std::min(static_cast<int>(cy), std::max(0, level.n - 2));
+    const int x1 = std::min(x0 + 1, level.n - 1), y1 = std::min(y0 + 1, level.n - 1);
     const float fx = cx - x0, fy = cy - y0;
     const float k[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
     const std::size_t at[4] = {
-        static_cast<std::size_t>(y0) * coarse.n + x0, static_cast<std::size_t>(y0) * coarse.n + x1,
-        static_cast<std::size_t>(y1) * coarse.n + x0, static_cast<std::size_t>(y1) * coarse.n + x1};
+        static_cast<std::size_t>(y0) * level.n + x0, static_cast<std::size_t>(y0) * level.n + x1,
+        static_cast<std::size_t>(y1) * level.n + x0, static_cast<std::size_t>(y1) * level.n + x1};
     rgb[0] = rgb[1] = rgb[2] = 0;
     for (int n = 0; n < 4; ++n)
         for (int c = 0; c < 3; ++c)
-            rgb[c] += k[n] * coarse.rgbw[4 * at[n] + c];
+            rgb[c] += k[n] * level.rgbw[4 * at[n] + c];
+}
+
+/// The colour of `coarse` (complete) at fine texel (x, y) of a level twice its size.
+inline void upsample(const Level& coarse, int x, int y, float rgb[3]) {
+    sample_level(coarse, 1, x, y, rgb);
 }
 
 /// Push: completes `fine` from the complete coarser level: colour = w c + (1 - w) up(coarse).
@@ -277,6 +283,49 @@ Image telea_fill(const std::vector<float>& mirrored, const std::vector<float>& w
     return result;
 }
 
+/// Seamless blending of the other photo into this one (a membrane, the smooth part of Poisson
+/// cloning: Farbman et al. 2009): where both photos see a texel well their colour difference,
+/// robustly (a difference of more than 48 grey levels, an expression's, does not count), filled
+/// smoothly over the whole texture by the pull-push pyramid and read at its 1/16 scale (16
+/// texels at 1024). Added to the other photo's samples, it makes them agree with this photo's
+/// where the two meet, so there is no seam where one takes over from the other. Empty when the
+/// photos share fewer than 1000 texels.
+std::vector<float> membrane_offset(const ExtractedTexture& own, const ExtractedTexture& other,
+                                   const UvRaster& raster) {
+    const int size = raster.size;
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
+    std::vector<float> difference(texels * 3, 0.0f), keep(texels, 0.0f);
+    std::size_t shared = 0;
+    for (std::size_t i = 0; i < texels; ++i) {
+        if (raster.triangle[i] < 0 || own.confidence[i] < 0.5f || other.confidence[i] < 0.5f)
+            continue;
+        float d[3], largest = 0;
+        for (int c = 0; c < 3; ++c) {
+            d[c] = float(own.color.pixels[3 * i + c]) - float(other.color.pixels[3 * i + c]);
+            largest = std::max(largest, std::abs(d[c]));
+        }
+        if (largest > 48.0f)
+            continue;
+        std::copy_n(d, 3, &difference[3 * i]);
+        keep[i] = 1.0f;
+        ++shared;
+    }
+    if (shared < 1000)
+        return {};
+    const std::vector<Level> levels = pull_push_pyramid(difference, keep, size);
+    const int octaves = std::clamp(static_cast<int>(std::lround(std::log2(size / 64.0))), 1,
+                                   static_cast<int>(levels.size()));
+    const Level& smooth = levels[static_cast<std::size_t>(octaves - 1)];
+    std::vector<float> offset(texels * 3, 0.0f);
+    for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * size + x;
+            if (raster.triangle[i] >= 0)
+                sample_level(smooth, octaves, x, y, &offset[3 * i]);
+        }
+    return offset;
+}
+
 /// The photo samples of one texture: premultiplied RGB and weight per texel.
 struct PhotoSamples {
     std::vector<float> premultiplied;  // texels * 3
@@ -295,6 +344,8 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
     PhotoSamples s;
     s.premultiplied.assign(texels * 3, 0.0f);
     s.weight.assign(texels, 0.0f);
+    const std::vector<float> offset =
+        options.seamless ? membrane_offset(own, other, raster) : std::vector<float>();
     bool weak = false;
     for (std::size_t i = 0; i < texels; ++i) {
         if (raster.triangle[i] < 0)
@@ -306,8 +357,11 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
             continue;
         const std::uint8_t* a = own.color.pixels.data() + 3 * i;
         const std::uint8_t* b = other.color.pixels.data() + 3 * i;
-        for (int c = 0; c < 3; ++c)
-            s.premultiplied[3 * i + c] = w_own * a[c] + w_other * b[c];
+        for (int c = 0; c < 3; ++c) {
+            const float shifted =
+                offset.empty() ? float(b[c]) : std::clamp(b[c] + offset[3 * i + c], 0.0f, 255.0f);
+            s.premultiplied[3 * i + c] = w_own * a[c] + w_other * shifted;
+        }
         s.weight[i] = w;
         weak = weak || w < 1.0f;
     }

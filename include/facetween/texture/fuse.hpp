@@ -49,6 +49,10 @@ struct FuseOptions {
     /// seen better), its fine detail is synthesised from patches of the skin the photos saw
     /// (the low frequencies stay the fill's): no smear, no streaks of stretched samples.
     bool skin_detail = true;
+    /// The other photo's samples are shifted by the smooth difference between the photos where
+    /// both see well (a membrane, the smooth part of Poisson blending), so where it takes over
+    /// from this photo there is no seam of exposure, white balance or shading.
+    bool seamless = true;
 
     /// Throws Error(usage) for a value out of range.
     void validate() const;
