@@ -283,36 +283,33 @@ Image telea_fill(const std::vector<float>& mirrored, const std::vector<float>& w
     return result;
 }
 
-/// Seamless blending of the other photo into this one (a membrane, the smooth part of Poisson
-/// cloning: Farbman et al. 2009): where both photos see a texel well their colour difference,
-/// robustly (a difference of more than 48 grey levels, an expression's, does not count), filled
-/// smoothly over the whole texture by the pull-push pyramid and read at its 1/16 scale (16
-/// texels at 1024). Added to the other photo's samples, it makes them agree with this photo's
-/// where the two meet, so there is no seam where one takes over from the other. Empty when the
-/// photos share fewer than 1000 texels.
-std::vector<float> membrane_offset(const ExtractedTexture& own, const ExtractedTexture& other,
-                                   const UvRaster& raster) {
+/// Seamless blending of a second source of colour into a first (the other photo into this one,
+/// the mirrored side into the photos'): a membrane, the smooth part of Poisson cloning (Farbman
+/// et al. 2009). `difference(i, d)` gives the first's colour less the second's at face texel i
+/// where both are well seen (false elsewhere); differences of more than 48 grey levels (an
+/// expression's, not the light's) do not count. They are filled smoothly over the whole texture
+/// by the pull-push pyramid and read at its 1/16 scale (16 texels at 1024). Added to the second
+/// source, the offset makes it agree with the first where the two meet, so there is no seam
+/// where one takes over. Empty when fewer than 1000 texels give a difference.
+template <typename Difference>
+std::vector<float> membrane(const UvRaster& raster, Difference&& difference) {
     const int size = raster.size;
     const std::size_t texels = static_cast<std::size_t>(size) * size;
-    std::vector<float> difference(texels * 3, 0.0f), keep(texels, 0.0f);
+    std::vector<float> differences(texels * 3, 0.0f), keep(texels, 0.0f);
     std::size_t shared = 0;
     for (std::size_t i = 0; i < texels; ++i) {
-        if (raster.triangle[i] < 0 || own.confidence[i] < 0.5f || other.confidence[i] < 0.5f)
+        float d[3];
+        if (raster.triangle[i] < 0 || !difference(i, d))
             continue;
-        float d[3], largest = 0;
-        for (int c = 0; c < 3; ++c) {
-            d[c] = float(own.color.pixels[3 * i + c]) - float(other.color.pixels[3 * i + c]);
-            largest = std::max(largest, std::abs(d[c]));
-        }
-        if (largest > 48.0f)
+        if (std::max({std::abs(d[0]), std::abs(d[1]), std::abs(d[2])}) > 48.0f)
             continue;
-        std::copy_n(d, 3, &difference[3 * i]);
+        std::copy_n(d, 3, &differences[3 * i]);
         keep[i] = 1.0f;
         ++shared;
     }
     if (shared < 1000)
         return {};
-    const std::vector<Level> levels = pull_push_pyramid(difference, keep, size);
+    const std::vector<Level> levels = pull_push_pyramid(differences, keep, size);
     const int octaves = std::clamp(static_cast<int>(std::lround(std::log2(size / 64.0))), 1,
                                    static_cast<int>(levels.size()));
     const Level& smooth = levels[static_cast<std::size_t>(octaves - 1)];
@@ -344,8 +341,15 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
     PhotoSamples s;
     s.premultiplied.assign(texels * 3, 0.0f);
     s.weight.assign(texels, 0.0f);
-    const std::vector<float> offset =
-        options.seamless ? membrane_offset(own, other, raster) : std::vector<float>();
+    std::vector<float> offset;
+    if (options.seamless)
+        offset = membrane(raster, [&](std::size_t i, float d[3]) {
+            if (own.confidence[i] < 0.5f || other.confidence[i] < 0.5f)
+                return false;
+            for (int c = 0; c < 3; ++c)
+                d[c] = float(own.color.pixels[3 * i + c]) - float(other.color.pixels[3 * i + c]);
+            return true;
+        });
     bool weak = false;
     for (std::size_t i = 0; i < texels; ++i) {
         if (raster.triangle[i] < 0)
@@ -424,34 +428,57 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         seen[i] = c * c * (3 - 2 * c);
     }
 
-    // 2. The left/right mirrored texel for what neither photo saw well.
-    std::vector<float> mirrored(texels * 3, 0.0f), weight2(texels, 0.0f);
+    // 2. The left/right mirrored texel for what neither photo saw well: its sample (colour and
+    //    weight) at every face texel, shifted seamlessly to the photos' colour where both are
+    //    known, then blended in where the photos are weak.
+    std::vector<float> mirror_colour(texels * 3, 0.0f), mirror_weight(texels, 0.0f);
+    std::vector<std::int32_t> mirror_texel(texels, -1);
     for (std::size_t i = 0; i < texels; ++i) {
         const std::int32_t f = raster.triangle[i];
         if (f < 0)
+            continue;
+        Eigen::Vector2f uv = Eigen::Vector2f::Zero();
+        for (int k = 0; k < 3; ++k)
+            uv += raster.bary[3 * i + k] * mesh.uvs.row(symmetry[mesh.triangles(f, k)]).transpose();
+        float m_rgb[3], m_w;
+        sample_weighted(premultiplied, weight, size, uv.x() * size - 0.5f, uv.y() * size - 0.5f,
+                        m_rgb, m_w);
+        if (m_w <= 1e-4f)
+            continue;
+        for (int c = 0; c < 3; ++c)
+            mirror_colour[3 * i + c] = m_rgb[c] / m_w;
+        mirror_weight[i] = m_w;
+        const int mx = std::clamp(static_cast<int>(uv.x() * size), 0, size - 1),
+                  my = std::clamp(static_cast<int>(uv.y() * size), 0, size - 1);
+        mirror_texel[i] = my * size + mx;
+    }
+    std::vector<float> mirror_offset;
+    if (options.seamless)
+        mirror_offset = membrane(raster, [&](std::size_t i, float d[3]) {
+            if (weight[i] < 1.0f || mirror_weight[i] < 1.0f)
+                return false;
+            for (int c = 0; c < 3; ++c)
+                d[c] = premultiplied[3 * i + c] / weight[i] - mirror_colour[3 * i + c];
+            return true;
+        });
+    std::vector<float> mirrored(texels * 3, 0.0f), weight2(texels, 0.0f);
+    for (std::size_t i = 0; i < texels; ++i) {
+        if (raster.triangle[i] < 0)
             continue;
         const float w1 = weight[i];
         float rgb[3] = {premultiplied[3 * i], premultiplied[3 * i + 1], premultiplied[3 * i + 2]};
         float w = w1;
         trust[i] = seen[i];
-        if (w1 < 1.0f) {
-            Eigen::Vector2f uv = Eigen::Vector2f::Zero();
-            for (int k = 0; k < 3; ++k)
-                uv += raster.bary[3 * i + k] *
-                      mesh.uvs.row(symmetry[mesh.triangles(f, k)]).transpose();
-            float m_rgb[3], m_w;
-            sample_weighted(premultiplied, weight, size, uv.x() * size - 0.5f, uv.y() * size - 0.5f,
-                            m_rgb, m_w);
-            if (m_w > 1e-4f) {
-                const float share = (1.0f - w1) * std::min(1.0f, m_w);
-                for (int c = 0; c < 3; ++c)
-                    rgb[c] += share * m_rgb[c] / m_w;
-                w += share;
-                const int mx = std::clamp(static_cast<int>(uv.x() * size), 0, size - 1),
-                          my = std::clamp(static_cast<int>(uv.y() * size), 0, size - 1);
-                trust[i] = std::min(
-                    1.0f, trust[i] + share * seen[static_cast<std::size_t>(my) * size + mx]);
-            }
+        const float m_w = mirror_weight[i];
+        if (w1 < 1.0f && m_w > 0) {
+            const float share = (1.0f - w1) * std::min(1.0f, m_w);
+            for (int c = 0; c < 3; ++c)
+                rgb[c] += share *
+                          std::clamp(mirror_colour[3 * i + c] +
+                                         (mirror_offset.empty() ? 0.0f : mirror_offset[3 * i + c]),
+                                     0.0f, 255.0f);
+            w += share;
+            trust[i] = std::min(1.0f, trust[i] + share * seen[std::size_t(mirror_texel[i])]);
         }
         if (w > 0)
             for (int c = 0; c < 3; ++c)

@@ -498,19 +498,42 @@ ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, 
     if (shadows)
         map.visibility.assign(texels, 1.0f);
     const float floor = options.shadow_floor;
+    // The SH shading of a unit normal as a quadratic in it: the basis constants folded into the
+    // coefficients of the lit part (the distant light alone with shadows, all of it without).
+    const Eigen::Matrix<float, ShLight::count, 1> c = shadows ? direct : all;
+    const float k0 = shadows ? ambient : 0.282095f * c[0], ky = 0.488603f * c[1],
+                kz = 0.488603f * c[2], kx = 0.488603f * c[3], kxy = 1.092548f * c[4],
+                kyz = 1.092548f * c[5], kzz = 0.315392f * c[6], kxz = 1.092548f * c[7],
+                kd = 0.546274f * c[8];
+    const float lit0 = shadows ? 0.282095f * c[0] : 0.0f;
+    const float* const n = normals.data();  // row-major, 3 floats per vertex
+    static_assert(MatrixX3i::IsRowMajor && MatrixX3f::IsRowMajor);
+    const int* const tris = fitted.triangles.data();  // row-major, 3 vertices per triangle
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
-            if (!raster.covers(i))
+            const std::int32_t f = raster.triangle[i];
+            if (f < 0)
                 continue;
-            // Second-order SH at the texel's own normal: smooth across the triangles.
-            const Eigen::Matrix<float, ShLight::count, 1> basis =
-                ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
-            float shading = all.dot(basis);
+            const float* b = &raster.bary[3 * i];
+            float m[3] = {0, 0, 0};
+            for (int k = 0; k < 3; ++k) {
+                const int v = tris[3 * f + k];
+                for (int j = 0; j < 3; ++j)
+                    m[j] += b[k] * n[3 * v + j];
+            }
+            const float length2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+            const float inv = length2 > 1e-24f ? 1.0f / std::sqrt(length2) : 0.0f;
+            const float nx = m[0] * inv, ny = m[1] * inv, nz = length2 > 1e-24f ? m[2] * inv : 1;
+            const float lit = lit0 + ky * ny + kz * nz + kx * nx + kxy * nx * ny + kyz * ny * nz +
+                              kzz * (3 * nz * nz - 1) + kxz * nx * nz + kd * (nx * nx - ny * ny);
+            float shading = (shadows ? 0.0f : k0) + lit;
             if (shadows) {
-                const float v = blend_at_texel(raster, fitted.triangles, estimate.visibility, i);
+                const float* vis = estimate.visibility.data();
+                const float v = b[0] * vis[tris[3 * f]] + b[1] * vis[tris[3 * f + 1]] +
+                                b[2] * vis[tris[3 * f + 2]];
                 map.visibility[i] = v;
-                shading = ambient + v * direct.dot(basis);
+                shading = k0 + v * lit;
             }
             map.shading[i] = std::max(shading, floor);
         }

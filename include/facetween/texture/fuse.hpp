@@ -50,8 +50,9 @@ struct FuseOptions {
     /// (the low frequencies stay the fill's): no smear, no streaks of stretched samples.
     bool skin_detail = true;
     /// The other photo's samples are shifted by the smooth difference between the photos where
-    /// both see well (a membrane, the smooth part of Poisson blending), so where it takes over
-    /// from this photo there is no seam of exposure, white balance or shading.
+    /// both see well, and the mirrored samples by theirs from the photos' (a membrane, the smooth
+    /// part of Poisson blending), so where one source takes over from another there is no seam
+    /// of exposure, white balance or shading.
     bool seamless = true;
 
     /// Throws Error(usage) for a value out of range.
