@@ -88,12 +88,22 @@ void BM_FuseTextures(benchmark::State& state) {
         state.range(0) == 1 ? texture::HoleFill::telea : texture::HoleFill::pull_push;
     if (state.range(0) == 2)
         options.outlier_difference = 0;
+    options.skin_detail = state.range(0) != 3 && state.range(0) != 4;
+    options.seamless = state.range(0) != 4;
     for (auto _ : state)
         benchmark::DoNotOptimize(texture::fuse_textures(a, b, raster, symmetry, s.mean, options));
 }
 // Argument: 0 = pull-push hole filling (default), 1 = Telea inpainting, 2 = pull-push without
-// the outlier test (FuseOptions::outlier_difference = 0).
-BENCHMARK(BM_FuseTextures)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+// the outlier test (FuseOptions::outlier_difference = 0), 3 = without the skin detail, 4 =
+// without the skin detail and the seamless joins (the fusion before either).
+BENCHMARK(BM_FuseTextures)
+    ->Arg(0)
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(3)
+    ->Arg(4)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_TextureMorphFrame(benchmark::State& state) {
     const Scene& s = scene();

@@ -293,32 +293,43 @@ Image telea_fill(const std::vector<float>& mirrored, const std::vector<float>& w
 /// where one takes over. Empty when fewer than 1000 texels give a difference.
 template <typename Difference>
 std::vector<float> membrane(const UvRaster& raster, Difference&& difference) {
-    const int size = raster.size;
-    const std::size_t texels = static_cast<std::size_t>(size) * size;
-    std::vector<float> differences(texels * 3, 0.0f), keep(texels, 0.0f);
+    // The differences on a grid of one texel in `stride` each way (256 x 256 at any size from
+    // 256 up): the membrane is smooth at 16 x that scale, so one sample per cell is plenty.
+    const int size = raster.size, stride = std::max(1, size / 256);
+    const int n = (size + stride - 1) / stride;
+    const std::size_t cells = static_cast<std::size_t>(n) * n;
+    std::vector<float> differences(cells * 3, 0.0f), keep(cells, 0.0f);
     std::size_t shared = 0;
-    for (std::size_t i = 0; i < texels; ++i) {
-        float d[3];
-        if (raster.triangle[i] < 0 || !difference(i, d))
-            continue;
-        if (std::max({std::abs(d[0]), std::abs(d[1]), std::abs(d[2])}) > 48.0f)
-            continue;
-        std::copy_n(d, 3, &differences[3 * i]);
-        keep[i] = 1.0f;
-        ++shared;
-    }
-    if (shared < 1000)
+    for (int cy = 0; cy < n; ++cy)
+        for (int cx = 0; cx < n; ++cx) {
+            const int x = std::min(size - 1, cx * stride + stride / 2),
+                      y = std::min(size - 1, cy * stride + stride / 2);
+            const std::size_t i = static_cast<std::size_t>(y) * size + x;
+            float d[3];
+            if (raster.triangle[i] < 0 || !difference(i, d) ||
+                std::max({std::abs(d[0]), std::abs(d[1]), std::abs(d[2])}) > 48.0f)
+                continue;
+            const std::size_t c = static_cast<std::size_t>(cy) * n + cx;
+            std::copy_n(d, 3, &differences[3 * c]);
+            keep[c] = 1.0f;
+            ++shared;
+        }
+    if (shared * stride * stride < 1000)
         return {};
-    const std::vector<Level> levels = pull_push_pyramid(differences, keep, size);
-    const int octaves = std::clamp(static_cast<int>(std::lround(std::log2(size / 64.0))), 1,
-                                   static_cast<int>(levels.size()));
-    const Level& smooth = levels[static_cast<std::size_t>(octaves - 1)];
+    const std::vector<Level> levels = pull_push_pyramid(differences, keep, n);
+    // The level whose texel spans 16 texels at 1024 (size / 64): 2^octaves texels of the raster.
+    const int octaves = std::max(1, static_cast<int>(std::lround(std::log2(size / 64.0))));
+    const int index = std::clamp(octaves - static_cast<int>(std::lround(std::log2(stride))) - 1, 0,
+                                 static_cast<int>(levels.size()) - 1);
+    const Level& smooth = levels[static_cast<std::size_t>(index)];
+    const int level_octaves = index + 1 + static_cast<int>(std::lround(std::log2(stride)));
+    const std::size_t texels = static_cast<std::size_t>(size) * size;
     std::vector<float> offset(texels * 3, 0.0f);
     for (int y = 0; y < size; ++y)
         for (int x = 0; x < size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * size + x;
             if (raster.triangle[i] >= 0)
-                sample_level(smooth, octaves, x, y, &offset[3 * i]);
+                sample_level(smooth, level_octaves, x, y, &offset[3 * i]);
         }
     return offset;
 }
@@ -431,34 +442,34 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
     // 2. The left/right mirrored texel for what neither photo saw well: its sample (colour and
     //    weight) at every face texel, shifted seamlessly to the photos' colour where both are
     //    known, then blended in where the photos are weak.
-    std::vector<float> mirror_colour(texels * 3, 0.0f), mirror_weight(texels, 0.0f);
-    std::vector<std::int32_t> mirror_texel(texels, -1);
-    for (std::size_t i = 0; i < texels; ++i) {
+    // The mirrored sample at face texel i: colour and weight; the mirrored texel.
+    const auto mirror_sample = [&](std::size_t i, float rgb[3], float& w) {
         const std::int32_t f = raster.triangle[i];
-        if (f < 0)
-            continue;
         Eigen::Vector2f uv = Eigen::Vector2f::Zero();
         for (int k = 0; k < 3; ++k)
             uv += raster.bary[3 * i + k] * mesh.uvs.row(symmetry[mesh.triangles(f, k)]).transpose();
-        float m_rgb[3], m_w;
         sample_weighted(premultiplied, weight, size, uv.x() * size - 0.5f, uv.y() * size - 0.5f,
-                        m_rgb, m_w);
-        if (m_w <= 1e-4f)
-            continue;
-        for (int c = 0; c < 3; ++c)
-            mirror_colour[3 * i + c] = m_rgb[c] / m_w;
-        mirror_weight[i] = m_w;
+                        rgb, w);
+        if (w > 1e-4f)
+            for (int c = 0; c < 3; ++c)
+                rgb[c] /= w;
+        else
+            w = 0;
         const int mx = std::clamp(static_cast<int>(uv.x() * size), 0, size - 1),
                   my = std::clamp(static_cast<int>(uv.y() * size), 0, size - 1);
-        mirror_texel[i] = my * size + mx;
-    }
+        return static_cast<std::size_t>(my) * size + mx;
+    };
     std::vector<float> mirror_offset;
     if (options.seamless)
         mirror_offset = membrane(raster, [&](std::size_t i, float d[3]) {
-            if (weight[i] < 1.0f || mirror_weight[i] < 1.0f)
+            if (weight[i] < 1.0f)
+                return false;
+            float m_rgb[3], m_w;
+            mirror_sample(i, m_rgb, m_w);
+            if (m_w < 1.0f)
                 return false;
             for (int c = 0; c < 3; ++c)
-                d[c] = premultiplied[3 * i + c] / weight[i] - mirror_colour[3 * i + c];
+                d[c] = premultiplied[3 * i + c] / weight[i] - m_rgb[c];
             return true;
         });
     std::vector<float> mirrored(texels * 3, 0.0f), weight2(texels, 0.0f);
@@ -469,16 +480,19 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         float rgb[3] = {premultiplied[3 * i], premultiplied[3 * i + 1], premultiplied[3 * i + 2]};
         float w = w1;
         trust[i] = seen[i];
-        const float m_w = mirror_weight[i];
-        if (w1 < 1.0f && m_w > 0) {
-            const float share = (1.0f - w1) * std::min(1.0f, m_w);
-            for (int c = 0; c < 3; ++c)
-                rgb[c] += share *
-                          std::clamp(mirror_colour[3 * i + c] +
-                                         (mirror_offset.empty() ? 0.0f : mirror_offset[3 * i + c]),
-                                     0.0f, 255.0f);
-            w += share;
-            trust[i] = std::min(1.0f, trust[i] + share * seen[std::size_t(mirror_texel[i])]);
+        if (w1 < 1.0f) {
+            float m_rgb[3], m_w;
+            const std::size_t j = mirror_sample(i, m_rgb, m_w);
+            if (m_w > 0) {
+                const float share = (1.0f - w1) * std::min(1.0f, m_w);
+                for (int c = 0; c < 3; ++c)
+                    rgb[c] += share * std::clamp(m_rgb[c] + (mirror_offset.empty()
+                                                                 ? 0.0f
+                                                                 : mirror_offset[3 * i + c]),
+                                                 0.0f, 255.0f);
+                w += share;
+                trust[i] = std::min(1.0f, trust[i] + share * seen[j]);
+            }
         }
         if (w > 0)
             for (int c = 0; c < 3; ++c)

@@ -17,8 +17,8 @@ struct Patch {
 
 /// The well-seen skin patches of side `side` on a grid of step side / 2: trust 1 and inside the
 /// face throughout, their mean fine-detail energy within [0.5, 2] x the median's.
-std::vector<Patch> skin_patches(const cv::Mat& high, const std::vector<float>& trust,
-                                const UvRaster& raster, int side) {
+std::vector<Patch> skin_patches(const std::uint8_t* colour, const std::uint8_t* low,
+                                const std::vector<float>& trust, const UvRaster& raster, int side) {
     const int size = raster.size;
     std::vector<Patch> patches;
     std::vector<double> energy;
@@ -26,16 +26,20 @@ std::vector<Patch> skin_patches(const cv::Mat& high, const std::vector<float>& t
         for (int x = 0; x + side <= size; x += side / 2) {
             bool seen = true;
             double e = 0;
-            for (int v = y; v < y + side && seen; ++v)
+            for (int v = y; v < y + side && seen; ++v) {
+                const std::size_t row = static_cast<std::size_t>(v) * size;
                 for (int u = x; u < x + side; ++u) {
-                    const std::size_t i = static_cast<std::size_t>(v) * size + u;
+                    const std::size_t i = row + u;
                     if (!raster.covers(i) || trust[i] < 1.0f) {
                         seen = false;
                         break;
                     }
-                    const cv::Vec3f h = high.at<cv::Vec3f>(v, u);
-                    e += h.dot(h);
+                    for (int c = 0; c < 3; ++c) {
+                        const int h = int(colour[3 * i + c]) - int(low[3 * i + c]);
+                        e += h * h;
+                    }
                 }
+            }
             if (seen) {
                 patches.push_back({x, y});
                 energy.push_back(e);
@@ -60,21 +64,19 @@ void synthesise_skin_detail(Image& color, const std::vector<float>& trust, const
                             std::uint32_t seed) {
     const int size = raster.size;
     const std::size_t texels = static_cast<std::size_t>(size) * size;
-    cv::Mat image(size, size, CV_8UC3, color.pixels.data());
-    cv::Mat colour, low;
-    image.convertTo(colour, CV_32FC3);
-    cv::GaussianBlur(colour, low, cv::Size(), 3.0 * size / 1024);
-    const cv::Mat high = colour - low;
+    cv::Mat image(size, size, CV_8UC3, color.pixels.data()), blurred;
+    cv::GaussianBlur(image, blurred, cv::Size(), 3.0 * size / 1024);  // 8-bit: fixed point, fast
+    const std::uint8_t* const colour = color.pixels.data();
+    const std::uint8_t* const low = blurred.ptr<std::uint8_t>();
 
     const int side = std::max(8, 32 * size / 1024) & ~1;
-    const std::vector<Patch> skin = skin_patches(high, trust, raster, side);
+    const std::vector<Patch> skin = skin_patches(colour, low, trust, raster, side);
     if (skin.size() < 4)
         return;
 
     // The synthesised detail: Hann-windowed patches at half-patch steps over every patch that
     // holds a texel of low trust; sum of w x detail and of w^2.
-    cv::Mat detail(size, size, CV_32FC3, cv::Scalar::all(0));
-    std::vector<float> weight2(texels, 0.0f);
+    std::vector<float> detail(texels * 3, 0.0f), weight2(texels, 0.0f);
     std::vector<float> window(static_cast<std::size_t>(side));
     for (int k = 0; k < side; ++k)
         window[std::size_t(k)] = float(std::pow(std::sin(std::numbers::pi * (k + 0.5) / side), 2));
@@ -106,30 +108,31 @@ void synthesise_skin_detail(Image& color, const std::vector<float>& trust, const
                 const int v = y + dv;
                 if (v < 0 || v >= size)
                     continue;
-                for (int du = 0; du < side; ++du) {
-                    const int u = x + du;
-                    if (u < 0 || u >= size)
-                        continue;
+                const std::size_t from = static_cast<std::size_t>(best.y + dv) * size + best.x;
+                const std::size_t to = static_cast<std::size_t>(v) * size;
+                for (int du = std::max(0, -x); du < side && x + du < size; ++du) {
                     const float w = window[std::size_t(dv)] * window[std::size_t(du)];
-                    detail.at<cv::Vec3f>(v, u) += w * high.at<cv::Vec3f>(best.y + dv, best.x + du);
-                    weight2[static_cast<std::size_t>(v) * size + u] += w * w;
+                    const std::size_t s_i = from + du, t_i = to + x + du;
+                    for (int c = 0; c < 3; ++c)
+                        detail[3 * t_i + c] +=
+                            w * float(int(colour[3 * s_i + c]) - int(low[3 * s_i + c]));
+                    weight2[t_i] += w * w;
                 }
             }
         }
 
-    for (int v = 0; v < size; ++v)
-        for (int u = 0; u < size; ++u) {
-            const std::size_t i = static_cast<std::size_t>(v) * size + u;
-            const float t = trust[i];
-            if (!raster.covers(i) || t >= 1.0f || weight2[i] <= 1e-6f)
-                continue;
-            const cv::Vec3f made = low.at<cv::Vec3f>(v, u) +
-                                   detail.at<cv::Vec3f>(v, u) * (1.0f / std::sqrt(weight2[i]));
-            const cv::Vec3f mixed = t * colour.at<cv::Vec3f>(v, u) + (1 - t) * made;
-            std::uint8_t* out = color.pixels.data() + 3 * i;
-            for (int c = 0; c < 3; ++c)
-                out[c] = static_cast<std::uint8_t>(std::clamp(mixed[c] + 0.5f, 0.0f, 255.0f));
+    for (std::size_t i = 0; i < texels; ++i) {
+        const float t = trust[i];
+        if (!raster.covers(i) || t >= 1.0f || weight2[i] <= 1e-6f)
+            continue;
+        const float scale = 1.0f / std::sqrt(weight2[i]);
+        std::uint8_t* out = color.pixels.data() + 3 * i;
+        for (int c = 0; c < 3; ++c) {
+            const float made = float(low[3 * i + c]) + detail[3 * i + c] * scale;
+            const float mixed = t * float(out[c]) + (1 - t) * made;
+            out[c] = static_cast<std::uint8_t>(std::clamp(mixed + 0.5f, 0.0f, 255.0f));
         }
+    }
 }
 
 }  // namespace facetween::texture::detail
