@@ -291,8 +291,21 @@ Image telea_fill(const std::vector<float>& mirrored, const std::vector<float>& w
 /// by the pull-push pyramid and read at its 1/16 scale (16 texels at 1024). Added to the second
 /// source, the offset makes it agree with the first where the two meet, so there is no seam
 /// where one takes over. Empty when fewer than 1000 texels give a difference.
+struct Membrane {
+    Level smooth;     ///< complete; empty (n = 0) for no offset
+    int octaves = 0;  ///< one of its texels spans 2^octaves texels of the raster
+    /// The offset at texel (x, y) of the raster (0 when empty).
+    void at(int x, int y, float rgb[3]) const {
+        if (smooth.n == 0) {
+            rgb[0] = rgb[1] = rgb[2] = 0;
+            return;
+        }
+        sample_level(smooth, octaves, x, y, rgb);
+    }
+};
+
 template <typename Difference>
-std::vector<float> membrane(const UvRaster& raster, Difference&& difference) {
+Membrane membrane(const UvRaster& raster, Difference&& difference) {
     // The differences on a grid of one texel in `stride` each way (256 x 256 at any size from
     // 256 up): the membrane is smooth at 16 x that scale, so one sample per cell is plenty.
     const int size = raster.size, stride = std::max(1, size / 256);
@@ -316,22 +329,15 @@ std::vector<float> membrane(const UvRaster& raster, Difference&& difference) {
         }
     if (shared * stride * stride < 1000)
         return {};
-    const std::vector<Level> levels = pull_push_pyramid(differences, keep, n);
+    std::vector<Level> levels = pull_push_pyramid(differences, keep, n);
     // The level whose texel spans 16 texels at 1024 (size / 64): 2^octaves texels of the raster.
     const int octaves = std::max(1, static_cast<int>(std::lround(std::log2(size / 64.0))));
-    const int index = std::clamp(octaves - static_cast<int>(std::lround(std::log2(stride))) - 1, 0,
-                                 static_cast<int>(levels.size()) - 1);
-    const Level& smooth = levels[static_cast<std::size_t>(index)];
-    const int level_octaves = index + 1 + static_cast<int>(std::lround(std::log2(stride)));
-    const std::size_t texels = static_cast<std::size_t>(size) * size;
-    std::vector<float> offset(texels * 3, 0.0f);
-    for (int y = 0; y < size; ++y)
-        for (int x = 0; x < size; ++x) {
-            const std::size_t i = static_cast<std::size_t>(y) * size + x;
-            if (raster.triangle[i] >= 0)
-                sample_level(smooth, level_octaves, x, y, &offset[3 * i]);
-        }
-    return offset;
+    const int strides = static_cast<int>(std::lround(std::log2(stride)));
+    const int index = std::clamp(octaves - strides - 1, 0, static_cast<int>(levels.size()) - 1);
+    Membrane m;
+    m.smooth = std::move(levels[static_cast<std::size_t>(index)]);
+    m.octaves = index + 1 + strides;
+    return m;
 }
 
 /// The photo samples of one texture: premultiplied RGB and weight per texel.
@@ -352,7 +358,7 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
     PhotoSamples s;
     s.premultiplied.assign(texels * 3, 0.0f);
     s.weight.assign(texels, 0.0f);
-    std::vector<float> offset;
+    Membrane offset;
     if (options.seamless)
         offset = membrane(raster, [&](std::size_t i, float d[3]) {
             if (own.confidence[i] < 0.5f || other.confidence[i] < 0.5f)
@@ -372,11 +378,12 @@ PhotoSamples photo_samples(const ExtractedTexture& own, const ExtractedTexture& 
             continue;
         const std::uint8_t* a = own.color.pixels.data() + 3 * i;
         const std::uint8_t* b = other.color.pixels.data() + 3 * i;
-        for (int c = 0; c < 3; ++c) {
-            const float shifted =
-                offset.empty() ? float(b[c]) : std::clamp(b[c] + offset[3 * i + c], 0.0f, 255.0f);
-            s.premultiplied[3 * i + c] = w_own * a[c] + w_other * shifted;
-        }
+        float shift[3] = {0, 0, 0};
+        if (w_other > 0)
+            offset.at(int(i % std::size_t(raster.size)), int(i / std::size_t(raster.size)), shift);
+        for (int c = 0; c < 3; ++c)
+            s.premultiplied[3 * i + c] =
+                w_own * a[c] + w_other * std::clamp(b[c] + shift[c], 0.0f, 255.0f);
         s.weight[i] = w;
         weak = weak || w < 1.0f;
     }
@@ -459,7 +466,7 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
                   my = std::clamp(static_cast<int>(uv.y() * size), 0, size - 1);
         return static_cast<std::size_t>(my) * size + mx;
     };
-    std::vector<float> mirror_offset;
+    Membrane mirror_offset;
     if (options.seamless)
         mirror_offset = membrane(raster, [&](std::size_t i, float d[3]) {
             if (weight[i] < 1.0f)
@@ -485,11 +492,10 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
             const std::size_t j = mirror_sample(i, m_rgb, m_w);
             if (m_w > 0) {
                 const float share = (1.0f - w1) * std::min(1.0f, m_w);
+                float shift[3];
+                mirror_offset.at(int(i % std::size_t(size)), int(i / std::size_t(size)), shift);
                 for (int c = 0; c < 3; ++c)
-                    rgb[c] += share * std::clamp(m_rgb[c] + (mirror_offset.empty()
-                                                                 ? 0.0f
-                                                                 : mirror_offset[3 * i + c]),
-                                                 0.0f, 255.0f);
+                    rgb[c] += share * std::clamp(m_rgb[c] + shift[c], 0.0f, 255.0f);
                 w += share;
                 trust[i] = std::min(1.0f, trust[i] + share * seen[j]);
             }
