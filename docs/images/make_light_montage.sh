@@ -20,10 +20,10 @@ for row in "${rows[@]}"; do
   read -r a b shading <<<"$row"
   out="$work/job$n"
   "$bin" morph "$shared/faces/$a" "$shared/faces/$b" -o "$out" --shading "$shading" \
-    --no-video --no-gif --no-glb --no-meshes >/dev/null
+    --no-video --no-gif --no-glb --no-meshes >/dev/null 2>&1
   # The sheet: a label band, then the front and the side row of 11 frames t = 0.0 .. 1.0.
   read -r width height < <(ffprobe -v error -select_streams v -show_entries stream=width,height \
-    -of csv=s=' ':p=0 "$out/sheet.png")
+    -of csv=s=x:p=0 "$out/sheet.png" | tr x ' ')
   cell=$((width / 11)) band=$((height - 2 * cell))
   cuts=()
   for r in 0 1; do
