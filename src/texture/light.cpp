@@ -303,7 +303,7 @@ Transfer parse_transfer(const std::string& name) {
     for (const Transfer t : {Transfer::automatic, Transfer::srgb, Transfer::linear})
         if (name == transfer_name(t))
             return t;
-    fail(ErrorKind::usage, "transfer '{}': expected auto, srgb or linear", name);
+    fail(ErrorKind::usage, "transfer {}: expected auto, srgb or linear", name);
 }
 
 Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept {

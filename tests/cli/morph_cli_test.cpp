@@ -104,6 +104,7 @@ TEST(MorphCli, BadOptionValuesAreExit2) {
                                                   {"--views", "front,up"},
                                                   {"--identity", "both"},
                                                   {"--shading", "flat"},
+                                                  {"--transfer", "gamma"},
                                                   {"--shading", "relit", "--no-light"}}) {
         std::vector<std::string> args{"morph", "a.jpg", "b.jpg", "-o", "/tmp/never-written"};
         args.insert(args.end(), extra.begin(), extra.end());

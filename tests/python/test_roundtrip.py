@@ -86,3 +86,10 @@ def test_morph_light_and_shading(london, tmp_path):
         ft.morph(*london, tmp_path / "bad", light=False, shading="relit", **small)
     with pytest.raises(ft.UsageError):
         ft.morph(*london, tmp_path / "bad", shading="flat", **small)
+    # The photos' transfer: chosen (a phone's JPEG pair reads as sRGB) or given.
+    assert report["inputs"][0]["light"]["transfer"] == "srgb"
+    ft.morph(*london, tmp_path / "linear", transfer="linear", **small)
+    report = json.loads((tmp_path / "linear" / "report.json").read_text())
+    assert [p["light"]["transfer"] for p in report["inputs"]] == ["linear", "linear"]
+    with pytest.raises(ft.UsageError):
+        ft.morph(*london, tmp_path / "bad", transfer="gamma", **small)
