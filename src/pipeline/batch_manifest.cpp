@@ -223,6 +223,8 @@ void apply_setting(MorphOptions& options, const std::string& column, const std::
         options.render.shading = render::parse_shading(text);
     else if (column == "light")
         options.light.enabled = parse_bool(text);
+    else if (column == "transfer")
+        options.light.transfer = texture::parse_transfer(text);
 }
 
 bool valid_name(const std::string& name) {

@@ -96,7 +96,7 @@ TEST(BatchManifest, ReadsCsvAndJsonLinesWithOptionsAndRelativePaths) {
     test::write_bytes(dir / "m.jsonl",
                       "{\"name\": \"j1\", \"a\": \"a.jpg\", \"b\": \"b.jpg\", \"size\": 256}\n\n"
                       "{\"name\": \"j2\", \"a\": \"a.jpg\", \"b\": \"b.jpg\", \"ping_pong\": true, "
-                      "\"outputs\": \"sheet,report\"}\n");
+                      "\"outputs\": \"sheet,report\", \"transfer\": \"linear\"}\n");
     const pl::Manifest lines = pl::read_manifest(dir / "m.jsonl");
     ASSERT_EQ(lines.items.size(), 2u);
     EXPECT_EQ(lines.items[0].options.size, 256);
@@ -105,6 +105,8 @@ TEST(BatchManifest, ReadsCsvAndJsonLinesWithOptionsAndRelativePaths) {
     EXPECT_TRUE(lines.items[1].options.sheet);
     EXPECT_FALSE(lines.items[1].options.video);
     EXPECT_FALSE(lines.items[1].options.glb);
+    EXPECT_EQ(lines.items[1].options.light.transfer, texture::Transfer::linear);
+    EXPECT_EQ(lines.items[0].options.light.transfer, texture::Transfer::automatic);
 }
 
 TEST(BatchManifest, ReportsEveryBadRowWithItsLineBeforeAnyWork) {
@@ -130,6 +132,7 @@ TEST(BatchManifest, ReportsEveryBadRowWithItsLineBeforeAnyWork) {
         {"name,a,b,ping_pong\nx,a.jpg,b.jpg,maybe\n", "'maybe' is not true or false"},
         {"name,a,b,outputs\nx,a.jpg,b.jpg,sheet,\n", "fields where the header has"},
         {"name,a,b,outputs\nx,a.jpg,b.jpg,png\n", "'png' is not an output"},
+        {"name,a,b,transfer\nx,a.jpg,b.jpg,gamma\n", "line 2: transfer:"},
         {"name,a,b\nx,a.jpg,b.jpg\nx,a.jpg,b.jpg\n", "line 3: name 'x' is used by an earlier row"},
         {"name,a,b\n../up,a.jpg,b.jpg\n", "line 2: name '../up' is not a folder name"},
         {"name,a,b\n.hidden,a.jpg,b.jpg\n", "name '.hidden' is not a folder name"},
