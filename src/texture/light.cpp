@@ -17,10 +17,10 @@ namespace facetween::texture {
 namespace {
 
 constexpr int min_samples = 500;
-/// The estimate samples every texel_step-th texel in x and y: about 25 000 samples at 1024 x
+/// The estimate samples every texel_step-th texel in x and y: about 13 000 samples at 1024 x
 /// 1024, plenty for a light of three parameters, and a few milliseconds.
 int texel_step(int size) {
-    return std::max(1, size / 200);
+    return std::max(1, size / 140);
 }
 
 void check_sizes(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
