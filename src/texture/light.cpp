@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <utility>
 
 #include <Eigen/Cholesky>
@@ -308,6 +309,11 @@ Transfer parse_transfer(const std::string& name) {
 
 Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept {
     if (a.explained_linear < 0 || b.explained_linear < 0)
+        return Transfer::srgb;
+    // Only a light well to the side spans the shading range that tells the curves apart.
+    const float side = std::cos(static_cast<float>(linear_transfer_min_angle_deg) *
+                                std::numbers::pi_v<float> / 180);
+    if (a.light.direction().z() > side && b.light.direction().z() > side)
         return Transfer::srgb;
     const double gain = a.explained_linear + b.explained_linear - a.explained - b.explained;
     return gain > linear_transfer_margin ? Transfer::linear : Transfer::srgb;

@@ -105,11 +105,16 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
                              const UvRaster& raster, const LightOptions& options = {});
 
 /// The transfer of a pair of photos estimated under Transfer::automatic: linear when the light
-/// model explains the two photos' luminance better read as linear than as sRGB by more than
-/// linear_transfer_margin (the sum of explained_linear less the sum of explained); sRGB
-/// otherwise. Measured on the shared photos: the Yale lighting pairs gain 0.12-0.17 as linear,
-/// every phone, webcam and web photo loses (0.01-0.30).
+/// of at least one photo comes from linear_transfer_min_angle_deg or more off the camera's axis
+/// (only a light well to the side spans the range of shading that tells the curves apart; under
+/// a frontal light the comparison is noise) and the light model explains the two photos'
+/// luminance better read as linear than as sRGB by more than linear_transfer_margin (the sum of
+/// explained_linear less the sum of explained); sRGB otherwise. Measured on the shared photos:
+/// the Yale lighting pairs (lights 60-80 degrees off the axis) gain 0.12-0.17 as linear; the
+/// phone, webcam and web photos lose 0.01-0.30, or gain up to 0.21 under frontal lights (London
+/// 025 and 042, 15-25 degrees).
 inline constexpr double linear_transfer_margin = 0.06;
+inline constexpr double linear_transfer_min_angle_deg = 45;
 Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept;
 
 /// One photo's shading at every texel of the UV raster.
