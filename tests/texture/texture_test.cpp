@@ -319,6 +319,29 @@ TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
     }
 }
 
+/// The automatic transfer: linear only for a clear gain under a light well to the side.
+TEST(Light, ChooseTransferNeedsASideLightAndAClearGain) {
+    const auto estimate = [](const Eigen::Vector3f& d, double srgb, double linear) {
+        LightEstimate e;
+        e.light = directional_light(d.normalized(), Eigen::Vector3f::Constant(1.0f), 0.1f);
+        e.explained = srgb;
+        e.explained_linear = linear;
+        return e;
+    };
+    const Eigen::Vector3f side(-0.9f, 0, 0.45f), front(0.1f, 0.3f, 0.95f);
+    EXPECT_EQ(choose_transfer(estimate(side, 0.7, 0.8), estimate(front, 0.6, 0.7)),
+              Transfer::linear);
+    EXPECT_EQ(choose_transfer(estimate(side, 0.7, 0.72), estimate(side, 0.6, 0.62)), Transfer::srgb)
+        << "a gain within the margin";
+    EXPECT_EQ(choose_transfer(estimate(front, 0.1, 0.3), estimate(front, 0.1, 0.3)), Transfer::srgb)
+        << "frontal lights";
+    EXPECT_EQ(choose_transfer(estimate(side, 0.7, -1), estimate(side, 0.6, 0.9)), Transfer::srgb)
+        << "no linear reading";
+    EXPECT_EQ(parse_transfer("linear"), Transfer::linear);
+    EXPECT_STREQ(transfer_name(Transfer::automatic), "auto");
+    EXPECT_THROW(parse_transfer("gamma"), Error);
+}
+
 TEST(Light, RefusesTooFewSamplesAndBadOptions) {
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
