@@ -439,17 +439,19 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
 
     // How much of each texel's detail a photo really saw: none at grazing angles (confidence
     // 0.3 and below: stretched samples, streaks), all from 0.6 up.
-    std::vector<float> seen(texels, 0.0f), trust(texels, 1.0f);
+    std::vector<float> seen(texels, 0.0f);
     for (std::size_t i = 0; i < texels; ++i) {
         const float c = std::clamp((std::max(own.confidence[i], other.confidence[i]) - 0.3f) / 0.3f,
                                    0.0f, 1.0f);
         seen[i] = c * c * (3 - 2 * c);
     }
+    // ... and with the mirror's share of what it saw (below).
+    std::vector<float> trust = seen;
 
     // 2. The left/right mirrored texel for what neither photo saw well: its sample (colour and
     //    weight) at every face texel, shifted seamlessly to the photos' colour where both are
-    //    known, then blended in where the photos are weak.
-    // The mirrored sample at face texel i: colour and weight; the mirrored texel.
+    //    known, then blended in where the photos are weak. mirror_sample: the colour and weight
+    //    at face texel i, and the mirrored texel.
     const auto mirror_sample = [&](std::size_t i, float rgb[3], float& w) {
         const std::int32_t f = raster.triangle[i];
         Eigen::Vector2f uv = Eigen::Vector2f::Zero();
@@ -486,7 +488,6 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         const float w1 = weight[i];
         float rgb[3] = {premultiplied[3 * i], premultiplied[3 * i + 1], premultiplied[3 * i + 2]};
         float w = w1;
-        trust[i] = seen[i];
         if (w1 < 1.0f) {
             float m_rgb[3], m_w;
             const std::size_t j = mirror_sample(i, m_rgb, m_w);

@@ -12,6 +12,7 @@
 
 #include "facetween/core/error.hpp"
 #include "facetween/core/normals.hpp"
+#include "order_stats.hpp"
 #include "raster_util.hpp"
 
 namespace facetween::texture {
@@ -24,6 +25,13 @@ int texel_step(int size) {
     return std::max(1, size / 140);
 }
 
+void check_mesh(const MatrixX3f& normals, const Mesh& fitted, const UvRaster& raster) {
+    if (normals.rows() != fitted.vertices.rows() ||
+        fitted.triangles.rows() != raster.triangle_count ||
+        fitted.vertices.rows() != raster.vertex_count)
+        fail(ErrorKind::usage, "light: mesh, normals and UV raster disagree in size");
+}
+
 void check_sizes(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
                  const UvRaster& raster) {
     const std::size_t texels = static_cast<std::size_t>(raster.size) * raster.size;
@@ -31,21 +39,21 @@ void check_sizes(const ExtractedTexture& texture, const MatrixX3f& normals, cons
         texture.color.channels != 3 || texture.confidence.size() != texels)
         fail(ErrorKind::usage, "light: the texture is not {0} x {0} RGB with a confidence",
              raster.size);
-    if (normals.rows() != fitted.vertices.rows() ||
-        fitted.triangles.rows() != raster.triangle_count ||
-        fitted.vertices.rows() != raster.vertex_count)
-        fail(ErrorKind::usage, "light: mesh, normals and UV raster disagree in size");
+    check_mesh(normals, fitted, raster);
 }
 
 /// The raster's barycentric blend at face texel i of a per-vertex quantity (#V x 3 rows) over
 /// the vertices of the texel's triangle.
 Eigen::Vector3f blend_at_texel(const UvRaster& raster, const MatrixX3i& triangles,
                                const MatrixX3f& per_vertex, std::size_t i) {
-    const int f = raster.triangle[i];
+    static_assert(MatrixX3i::IsRowMajor && MatrixX3f::IsRowMajor);
+    const int* t = triangles.data() + 3 * static_cast<std::size_t>(raster.triangle[i]);
     const float* b = &raster.bary[3 * i];
-    return b[0] * per_vertex.row(triangles(f, 0)).transpose() +
-           b[1] * per_vertex.row(triangles(f, 1)).transpose() +
-           b[2] * per_vertex.row(triangles(f, 2)).transpose();
+    const float* p0 = per_vertex.data() + 3 * static_cast<std::size_t>(t[0]);
+    const float* p1 = per_vertex.data() + 3 * static_cast<std::size_t>(t[1]);
+    const float* p2 = per_vertex.data() + 3 * static_cast<std::size_t>(t[2]);
+    return {b[0] * p0[0] + b[1] * p1[0] + b[2] * p2[0], b[0] * p0[1] + b[1] * p1[1] + b[2] * p2[1],
+            b[0] * p0[2] + b[1] * p1[2] + b[2] * p2[2]};
 }
 
 /// The same blend of a per-vertex scalar.
@@ -66,10 +74,6 @@ Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
     return length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
 }
 
-// The shading at a face texel is blend_at_texel of the vertex shadings: second-order SH
-// shading is smooth, so interpolating it differs from evaluating it at the interpolated normal
-// far below a grey level on the model's mesh, and costs 9 products.
-
 /// A photo's value in linear light under `transfer` (automatic reads as sRGB).
 inline float photo_decode(std::uint8_t v, Transfer transfer, const SrgbTables& srgb) {
     return transfer == Transfer::linear ? v * (1.0f / 255) : srgb.decode(v);
@@ -85,8 +89,9 @@ Eigen::Vector3f photo_linear(const std::uint8_t* c, Transfer transfer,
             photo_decode(c[2], transfer, srgb)};
 }
 
+/// An sRGB colour (an albedo) in linear light.
 Eigen::Vector3f linear_colour(const std::uint8_t* c, const SrgbTables& srgb = srgb_tables()) {
-    return {srgb.decode(c[0]), srgb.decode(c[1]), srgb.decode(c[2])};
+    return photo_linear(c, Transfer::srgb, srgb);
 }
 
 float luminance(const Eigen::Vector3f& c) {
@@ -236,19 +241,7 @@ double robust_scale(const Eigen::VectorXf& residual) {
     magnitude.reserve(static_cast<std::size_t>(residual.size() / stride + 1));
     for (Eigen::Index k = 0; k < residual.size(); k += stride)
         magnitude.push_back(std::abs(residual[k]));
-    if (magnitude.empty())
-        return 0;
-    const auto mid = magnitude.begin() + static_cast<std::ptrdiff_t>(magnitude.size() / 2);
-    std::nth_element(magnitude.begin(), mid, magnitude.end());
-    return 1.4826 * *mid;
-}
-
-float percentile(std::vector<float> values, double q) {
-    if (values.empty())
-        return 0;
-    const auto at = values.begin() + static_cast<std::ptrdiff_t>(q * double(values.size() - 1));
-    std::nth_element(values.begin(), at, values.end());
-    return *at;
+    return 1.4826 * detail::median(std::move(magnitude));
 }
 
 /// Runs `body(y)` for every texel row, in parallel bands.
@@ -447,8 +440,8 @@ LightEstimate fit_light(const Samples& s, const Mesh& fitted, const ScaledOrthoC
     // colour pattern than three fits), scaled so that its bright level is 1: the light is grey
     // and the albedo keeps the photo's colour (match_albedo then brings photo B's to photo A's).
     const Eigen::VectorXf shading = s.luminance - fit.residual;
-    const float bright =
-        percentile(std::vector<float>(shading.data(), shading.data() + shading.size()), 0.95);
+    const float bright = detail::percentile(
+        std::vector<float>(shading.data(), shading.data() + shading.size()), 0.95);
     if (!(bright > 1e-6f))
         fail(ErrorKind::input, "light: the photo's face is black");
     for (int ch = 0; ch < 3; ++ch) {
@@ -485,10 +478,7 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
 ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, const Mesh& fitted,
                        const UvRaster& raster, const LightOptions& options) {
     options.validate();
-    if (normals.rows() != fitted.vertices.rows() ||
-        fitted.triangles.rows() != raster.triangle_count ||
-        fitted.vertices.rows() != raster.vertex_count)
-        fail(ErrorKind::usage, "light: mesh, normals and UV raster disagree in size");
+    check_mesh(normals, fitted, raster);
     const bool shadows = !estimate.visibility.empty();
     if (shadows && estimate.visibility.size() != std::size_t(fitted.vertices.rows()))
         fail(ErrorKind::usage, "light: {} visibilities for {} vertices", estimate.visibility.size(),
@@ -504,42 +494,19 @@ ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, 
     if (shadows)
         map.visibility.assign(texels, 1.0f);
     const float floor = options.shadow_floor;
-    // The SH shading of a unit normal as a quadratic in it: the basis constants folded into the
-    // coefficients of the lit part (the distant light alone with shadows, all of it without).
-    const Eigen::Matrix<float, ShLight::count, 1> c = shadows ? direct : all;
-    const float k0 = shadows ? ambient : 0.282095f * c[0], ky = 0.488603f * c[1],
-                kz = 0.488603f * c[2], kx = 0.488603f * c[3], kxy = 1.092548f * c[4],
-                kyz = 1.092548f * c[5], kzz = 0.315392f * c[6], kxz = 1.092548f * c[7],
-                kd = 0.546274f * c[8];
-    const float lit0 = shadows ? 0.282095f * c[0] : 0.0f;
-    const float* const n = normals.data();  // row-major, 3 floats per vertex
-    static_assert(MatrixX3i::IsRowMajor && MatrixX3f::IsRowMajor);
-    const int* const tris = fitted.triangles.data();  // row-major, 3 vertices per triangle
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
-            const std::int32_t f = raster.triangle[i];
-            if (f < 0)
+            if (!raster.covers(i))
                 continue;
-            const float* b = &raster.bary[3 * i];
-            float m[3] = {0, 0, 0};
-            for (int k = 0; k < 3; ++k) {
-                const int v = tris[3 * f + k];
-                for (int j = 0; j < 3; ++j)
-                    m[j] += b[k] * n[3 * v + j];
-            }
-            const float length2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
-            const float inv = length2 > 1e-24f ? 1.0f / std::sqrt(length2) : 0.0f;
-            const float nx = m[0] * inv, ny = m[1] * inv, nz = length2 > 1e-24f ? m[2] * inv : 1;
-            const float lit = lit0 + ky * ny + kz * nz + kx * nx + kxy * nx * ny + kyz * ny * nz +
-                              kzz * (3 * nz * nz - 1) + kxz * nx * nz + kd * (nx * nx - ny * ny);
-            float shading = (shadows ? 0.0f : k0) + lit;
+            // Second-order SH at the texel's own normal: smooth across the triangles.
+            const Eigen::Matrix<float, ShLight::count, 1> basis =
+                ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
+            float shading = all.dot(basis);
             if (shadows) {
-                const float* vis = estimate.visibility.data();
-                const float v = b[0] * vis[tris[3 * f]] + b[1] * vis[tris[3 * f + 1]] +
-                                b[2] * vis[tris[3 * f + 2]];
+                const float v = blend_at_texel(raster, fitted.triangles, estimate.visibility, i);
                 map.visibility[i] = v;
-                shading = k0 + v * lit;
+                shading = ambient + v * direct.dot(basis);
             }
             map.shading[i] = std::max(shading, floor);
         }
@@ -613,8 +580,9 @@ Eigen::Vector3f match_albedo(const ExtractedTexture& a, const ExtractedTexture& 
         }
     if (ratio[0].size() < std::size_t(min_samples))
         return Eigen::Vector3f::Ones();
-    return {percentile(std::move(ratio[0]), 0.5), percentile(std::move(ratio[1]), 0.5),
-            percentile(std::move(ratio[2]), 0.5)};
+    return {detail::percentile(std::move(ratio[0]), 0.5),
+            detail::percentile(std::move(ratio[1]), 0.5),
+            detail::percentile(std::move(ratio[2]), 0.5)};
 }
 
 void scale_albedo(Image& albedo, const Eigen::Vector3f& gain) {

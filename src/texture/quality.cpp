@@ -7,20 +7,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "facetween/core/error.hpp"
+#include "order_stats.hpp"
 
 namespace facetween::texture {
-namespace {
-
-double median(std::vector<double> values) {
-    if (values.empty())
-        return 0;
-    const auto mid = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-    std::nth_element(values.begin(), mid, values.end());
-    return *mid;
-}
-
-}  // namespace
-
 FillQuality measure_fill(const Image& texture, const std::vector<float>& seen,
                          const UvRaster& raster) {
     const int size = raster.size;
@@ -93,8 +82,8 @@ FillQuality measure_fill(const Image& texture, const std::vector<float>& seen,
     q.filled_tiles = static_cast<int>(filled_energy.size());
     q.seen_tiles = static_cast<int>(seen_energy.size());
     q.streak_ratio = along > 0 ? across / along : 0;
-    const double skin = median(seen_energy);
-    q.detail_ratio = skin > 0 ? median(filled_energy) / skin : 0;
+    const double skin = detail::median(seen_energy);
+    q.detail_ratio = skin > 0 ? detail::median(filled_energy) / skin : 0;
     return q;
 }
 

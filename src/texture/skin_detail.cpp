@@ -8,6 +8,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "order_stats.hpp"
+
 namespace facetween::texture::detail {
 namespace {
 
@@ -47,10 +49,7 @@ std::vector<Patch> skin_patches(const std::uint8_t* colour, const std::uint8_t* 
         }
     if (patches.empty())
         return patches;
-    std::vector<double> sorted = energy;
-    std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2),
-                     sorted.end());
-    const double median = sorted[sorted.size() / 2];
+    const double median = detail::median(energy);
     std::vector<Patch> skin;
     for (std::size_t k = 0; k < patches.size(); ++k)
         if (energy[k] >= 0.5 * median && energy[k] <= 2 * median)
