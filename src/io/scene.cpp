@@ -1,5 +1,7 @@
 #include "facetween/io/scene.hpp"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstring>
 
@@ -88,7 +90,65 @@ void light_from_json(const nlohmann::json& j, const fs::path& file, ShLight& lig
              file.string());
 }
 
+nlohmann::json parts_json(const std::vector<ScenePart>& parts) {
+    nlohmann::json list = nlohmann::json::array();
+    for (const ScenePart& p : parts)
+        list.push_back({{"name", p.name},
+                        {"vertices", {p.first_vertex, p.vertex_count}},
+                        {"triangles", {p.first_triangle, p.triangle_count}},
+                        {"patch", {p.patch.left, p.patch.top, p.patch.width, p.patch.height}}});
+    return list;
+}
+
+/// The parts of scene.json: Error(input) naming the file unless every range lies within the
+/// scene's `vertices` and `triangles` rows and every patch within [0, 1]^2.
+std::vector<ScenePart> parts_from_json(const nlohmann::json& list, const fs::path& file,
+                                       long vertices, long triangles) {
+    std::vector<ScenePart> parts;
+    for (const nlohmann::json& j : list) {
+        ScenePart p;
+        p.name = j.at("name").get<std::string>();
+        p.first_vertex = j.at("vertices").at(0).get<long>();
+        p.vertex_count = j.at("vertices").at(1).get<long>();
+        p.first_triangle = j.at("triangles").at(0).get<long>();
+        p.triangle_count = j.at("triangles").at(1).get<long>();
+        const nlohmann::json& r = j.at("patch");
+        p.patch = {r.at(0).get<float>(), r.at(1).get<float>(), r.at(2).get<float>(),
+                   r.at(3).get<float>()};
+        const bool ranges = p.first_vertex >= 0 && p.vertex_count >= 0 &&
+                            p.first_vertex + p.vertex_count <= vertices &&
+                            p.first_triangle >= 0 && p.triangle_count >= 0 &&
+                            p.first_triangle + p.triangle_count <= triangles;
+        const bool patch = std::isfinite(p.patch.left) && std::isfinite(p.patch.top) &&
+                           std::isfinite(p.patch.width) && std::isfinite(p.patch.height) &&
+                           p.patch.left >= 0 && p.patch.top >= 0 && p.patch.width > 0 &&
+                           p.patch.height > 0 && p.patch.right() <= 1 && p.patch.bottom() <= 1;
+        if (!ranges || !patch)
+            fail(ErrorKind::input, "{}: part '{}' has rows or a patch out of range", file.string(),
+                 p.name);
+        parts.push_back(std::move(p));
+    }
+    return parts;
+}
+
 }  // namespace
+
+std::vector<Eigen::Vector2f> part_patch_corners(const std::vector<ScenePart>& parts) {
+    std::vector<Eigen::Vector2f> corners;
+    for (const ScenePart& p : parts) {
+        for (const Eigen::Vector2f& c :
+             {Eigen::Vector2f(p.patch.left, p.patch.top), Eigen::Vector2f(p.patch.right(), p.patch.top),
+              Eigen::Vector2f(p.patch.left, p.patch.bottom()),
+              Eigen::Vector2f(p.patch.right(), p.patch.bottom())}) {
+            const bool known = std::any_of(corners.begin(), corners.end(), [&](const auto& q) {
+                return (q - c).squaredNorm() < 1e-10f;
+            });
+            if (!known)
+                corners.push_back(c);
+        }
+    }
+    return corners;
+}
 
 void write_scene(const fs::path& dir, const Scene& scene) {
     const Eigen::Index n = scene.a.rows();
@@ -132,6 +192,8 @@ void write_scene(const fs::path& dir, const Scene& scene) {
         json["mouth_cap_triangles"] = scene.mouth_cap.rows();
         json["files"]["mouth_cap"] = "mouth_cap.bin";
     }
+    if (!scene.parts.empty())
+        json["parts"] = parts_json(scene.parts);
     if (scene.has_albedo()) {
         io::save_image(dir / "albedo_a.png", scene.albedo_a);
         io::save_image(dir / "albedo_b.png", scene.albedo_b);
@@ -177,6 +239,8 @@ Scene read_scene(const fs::path& dir) {
                 light_from_json(json.at("lights").at(i), json_path, scene.lights[i],
                                 scene.light_frames[i]);
         }
+        if (json.contains("parts"))
+            scene.parts = parts_from_json(json.at("parts"), json_path, n, f);
     } catch (const nlohmann::json::exception& e) {
         fail(ErrorKind::input, "{}: {}", json_path.string(), e.what());
     }

@@ -6,10 +6,7 @@
 #include <vector>
 
 namespace facetween::model {
-namespace {
 
-/// Boundary loops of a triangle mesh: chains of the edges that belong to one triangle only,
-/// each as an ordered list of vertices (in the direction of the triangle that owns each edge).
 std::vector<std::vector<int>> boundary_loops(const MatrixX3i& triangles) {
     std::map<std::pair<int, int>, int> count;  // undirected edge -> triangles
     for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
@@ -45,6 +42,8 @@ std::vector<std::vector<int>> boundary_loops(const MatrixX3i& triangles) {
     return loops;
 }
 
+namespace {
+
 double cross(const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
     return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
 }
@@ -56,11 +55,11 @@ bool inside(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vec
 
 }  // namespace
 
-MatrixX3i hole_cap(const MatrixX3f& vertices, const MatrixX3i& triangles,
-                   const Eigen::Vector3f& point) {
+std::vector<int> hole_loop(const MatrixX3f& vertices, const MatrixX3i& triangles,
+                           const Eigen::Vector3f& point) {
     std::vector<std::vector<int>> loops = boundary_loops(triangles);
     if (loops.size() < 2)
-        return MatrixX3i(0, 3);  // only the outer border (or nothing)
+        return {};  // only the outer border (or nothing)
     // The outer border is the longest loop; of the others, the one whose centre is nearest.
     std::sort(loops.begin(), loops.end(),
               [](const auto& a, const auto& b) { return a.size() > b.size(); });
@@ -75,17 +74,24 @@ MatrixX3i hole_cap(const MatrixX3f& vertices, const MatrixX3i& triangles,
         if (!best || d < best_distance)
             best = &loops[i], best_distance = d;
     }
-    // Ear clipping in the x-y plane, counter-clockwise.
     std::vector<int> polygon = *best;
-    std::vector<Eigen::Vector2d> xy;
-    const auto at = [&](int v) { return Eigen::Vector2d(vertices(v, 0), vertices(v, 1)); };
     double area = 0;
     for (std::size_t i = 0; i < polygon.size(); ++i) {
-        const Eigen::Vector2d a = at(polygon[i]), b = at(polygon[(i + 1) % polygon.size()]);
-        area += a.x() * b.y() - b.x() * a.y();
+        const int a = polygon[i], b = polygon[(i + 1) % polygon.size()];
+        area += double(vertices(a, 0)) * vertices(b, 1) - double(vertices(b, 0)) * vertices(a, 1);
     }
     if (area < 0)
         std::reverse(polygon.begin(), polygon.end());
+    return polygon;
+}
+
+MatrixX3i hole_cap(const MatrixX3f& vertices, const MatrixX3i& triangles,
+                   const Eigen::Vector3f& point) {
+    // Ear clipping in the x-y plane, counter-clockwise.
+    std::vector<int> polygon = hole_loop(vertices, triangles, point);
+    if (polygon.empty())
+        return MatrixX3i(0, 3);
+    const auto at = [&](int v) { return Eigen::Vector2d(vertices(v, 0), vertices(v, 1)); };
     std::vector<Eigen::Vector3i> cap;
     while (polygon.size() > 3) {
         const std::size_t n = polygon.size();

@@ -1,5 +1,6 @@
 #include "facetween/morph/texture_morph.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "facetween/core/error.hpp"
@@ -31,7 +32,8 @@ std::vector<Eigen::Vector2f> to_pixels(const std::vector<Eigen::Vector2f>& uvs, 
 
 PiecewiseAffineMorph build(const Image& a, const Image& b, const std::vector<Eigen::Vector2f>& uv_a,
                            const std::vector<Eigen::Vector2f>& uv_b,
-                           const TextureMorphOptions& options) {
+                           const TextureMorphOptions& options,
+                           const std::vector<Eigen::Vector2f>& fixed_uv) {
     options.validate();
     if (a.empty() || b.empty())
         fail(ErrorKind::usage, "texture morph: a texture is empty");
@@ -42,12 +44,24 @@ PiecewiseAffineMorph build(const Image& a, const Image& b, const std::vector<Eig
         fail(ErrorKind::usage, "texture morph: needs at least 3 landmarks, got {}", uv_a.size());
     check_uvs(uv_a, "a");
     check_uvs(uv_b, "b");
+    check_uvs(fixed_uv, "the fixed points");
     std::vector<Eigen::Vector2f> points_a = to_pixels(uv_a, a.width, a.height);
     std::vector<Eigen::Vector2f> points_b = to_pixels(uv_b, a.width, a.height);
     for (const Eigen::Vector2f& p :
          border_points(a.width, a.height, options.border_points_per_edge)) {
         points_a.push_back(p);
         points_b.push_back(p);
+    }
+    // Fixed points that a border point already is (a patch in a corner) are left out: Delaunay
+    // needs distinct points.
+    const std::size_t moving = uv_a.size();
+    for (const Eigen::Vector2f& p : to_pixels(fixed_uv, a.width, a.height)) {
+        const bool known = std::any_of(points_a.begin() + std::ptrdiff_t(moving), points_a.end(),
+                                       [&](const auto& q) { return (q - p).norm() < 0.5f; });
+        if (!known) {
+            points_a.push_back(p);
+            points_b.push_back(p);
+        }
     }
     std::vector<Eigen::Vector2f> midway(points_a.size());
     for (std::size_t i = 0; i < midway.size(); ++i)
@@ -82,7 +96,8 @@ std::vector<Eigen::Vector2f> border_points(int width, int height, int per_edge) 
 
 TextureMorph::TextureMorph(const Image& a, const Image& b, const std::vector<Eigen::Vector2f>& uv_a,
                            const std::vector<Eigen::Vector2f>& uv_b,
-                           const TextureMorphOptions& options)
-    : warp_(build(a, b, uv_a, uv_b, options)) {}
+                           const TextureMorphOptions& options,
+                           const std::vector<Eigen::Vector2f>& fixed_uv)
+    : warp_(build(a, b, uv_a, uv_b, options, fixed_uv)) {}
 
 }  // namespace facetween::morph

@@ -49,7 +49,7 @@ struct FrameEngine::Impl {
         : scene(albedo_if(std::move(s), shading)),
           mesh_morph(scene.a, scene.b, scene.triangles),
           texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
-                        scene.uv_landmarks_b, options) {
+                        scene.uv_landmarks_b, options, io::part_patch_corners(scene.parts)) {
         if (scene.uvs.rows() != scene.a.rows())
             fail(ErrorKind::usage, "scene: {} uvs for {} vertices", scene.uvs.rows(),
                  scene.a.rows());
@@ -59,7 +59,8 @@ struct FrameEngine::Impl {
         if (playback_size > 0 && playback_size < full && scene.texture_a.height == full) {
             playback_morph.emplace(downscaled(scene.texture_a, playback_size),
                                    downscaled(scene.texture_b, playback_size), scene.uv_landmarks_a,
-                                   scene.uv_landmarks_b, options);
+                                   scene.uv_landmarks_b, options,
+                                   io::part_patch_corners(scene.parts));
         }
     }
 

@@ -157,7 +157,8 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
             const io::Scene& scene = pair.scene;
             glb.texture = Image(scene.albedo_a.width, scene.albedo_a.height);
             morph::TextureMorph(scene.albedo_a, scene.albedo_b, scene.uv_landmarks_a,
-                                scene.uv_landmarks_b, options.texture_morph)
+                                scene.uv_landmarks_b, options.texture_morph,
+                                io::part_patch_corners(scene.parts))
                 .frame(0.5f, glb.texture);
         } else {
             glb.texture = keys.textures[keys.textures.size() / 2];

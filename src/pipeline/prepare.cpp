@@ -5,6 +5,7 @@
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/image_io.hpp"
+#include "facetween/pipeline/face_parts.hpp"
 #include "facetween/render/framing.hpp"
 #include "stage_timer.hpp"
 
@@ -242,6 +243,7 @@ void make_textures(Resources& resources, PairResult& pair, const CancelToken& ca
     scene.uv_landmarks_a = pair.photos[0].uv_landmarks;
     scene.uv_landmarks_b = pair.photos[1].uv_landmarks;
     scene.framing = render::frame_meshes({&scene.a, &scene.b});
+    add_face_parts(resources, pair);
 }
 
 namespace {

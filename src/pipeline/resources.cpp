@@ -5,6 +5,7 @@
 #include <mutex>
 #include <optional>
 
+#include "facetween/core/error.hpp"
 #include "facetween/model/mouth.hpp"
 #include "facetween/texture/fuse.hpp"
 
@@ -14,6 +15,7 @@ namespace fs = std::filesystem;
 struct Resources::Impl {
     std::optional<landmarks::LandmarkDetector> detector;
     MatrixX3i mouth_cap;
+    std::optional<model::PartsLayout> parts;
     model::FaceModel face;
     std::unique_ptr<fit::Fitter> fitter;
     std::mutex mutex;
@@ -36,6 +38,11 @@ Resources::Resources(const fs::path& model_dir, const fit::FitOptions& fit_optio
     }
     impl_->detector.emplace(detector.get());
     impl_->mouth_cap = model::mouth_cap(impl_->face);
+    try {
+        impl_->parts = model::parts_layout(impl_->face);
+    } catch (const Error&) {
+        impl_->parts.reset();  // a model without the eyes' or the mouth's landmarks
+    }
 }
 
 Resources::~Resources() = default;
@@ -51,6 +58,10 @@ const fit::Fitter& Resources::fitter() const {
 }
 const MatrixX3i& Resources::mouth_cap() const {
     return impl_->mouth_cap;
+}
+
+const std::optional<model::PartsLayout>& Resources::parts_layout() const {
+    return impl_->parts;
 }
 
 const texture::UvRaster& Resources::uv_raster(int size) {

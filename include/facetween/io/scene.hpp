@@ -5,6 +5,7 @@
 
 #include <array>
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -25,7 +26,23 @@ namespace facetween::io {
 /// divided out (texture/light.hpp), in photo A's exposure; texture_a / _b are these with each
 /// photo's own light put back. lights: each photo's light in its camera frame, light_frames the
 /// rotation of that frame from model space. Albedos and lights are absent (empty) for a job run
-/// without the light stage.
+/// without the light stage. parts: the eyes and the mouth's interior, whose rows follow the
+/// skin's in a, b, uvs and triangles (the skin's triangles then leave out the eyes' openings;
+/// with a mouth part there is no mouth cap); empty for a job without them.
+/// A part of the face besides the skin (model/face_parts.hpp: an eyeball, the mouth's interior):
+/// its vertices and triangles are rows of the scene's (vertex_count rows from first_vertex,
+/// triangle_count rows from first_triangle); patch: its square of the textures (uv, image
+/// convention), which the texture morph holds still (several parts may share one).
+struct ScenePart {
+    std::string name;
+    Eigen::Index first_vertex = 0, vertex_count = 0;
+    Eigen::Index first_triangle = 0, triangle_count = 0;
+    Rect patch;
+};
+
+/// The corners of the parts' patches (uv), the points the texture morph holds still.
+std::vector<Eigen::Vector2f> part_patch_corners(const std::vector<ScenePart>& parts);
+
 struct Scene {
     MatrixX3f a, b;
     MatrixX3i triangles;
@@ -39,6 +56,7 @@ struct Scene {
     bool has_albedo() const noexcept { return !albedo_a.empty() && !albedo_b.empty(); }
     std::vector<Eigen::Vector2f> uv_landmarks_a, uv_landmarks_b;
     Framing framing;
+    std::vector<ScenePart> parts;
 };
 
 /// Writes `scene` into folder `dir` (created if missing): scene.json, a.bin, b.bin,

@@ -2,6 +2,7 @@
 // Closing the mouth opening of a face model for drawing.
 
 #include <optional>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -9,6 +10,16 @@
 #include "facetween/model/face_model.hpp"
 
 namespace facetween::model {
+
+/// The boundary loops of a triangle mesh: chains of the edges that belong to one triangle only,
+/// each an ordered list of vertices (in the direction of the triangle that owns each edge).
+std::vector<std::vector<int>> boundary_loops(const MatrixX3i& triangles);
+
+/// The boundary loop of a hole of an open face mesh nearest to `point` (model units), other
+/// than the outer border (the longest loop), ordered counter-clockwise in the x-y plane of
+/// `vertices`; empty when the mesh has no such hole.
+std::vector<int> hole_loop(const MatrixX3f& vertices, const MatrixX3i& triangles,
+                           const Eigen::Vector3f& point);
 
 /// Triangles that close the hole of an open face mesh nearest to `point` (model units), e.g. the
 /// SFM's mouth slit between the inner lips, so that the background does not show through the

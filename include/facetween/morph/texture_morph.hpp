@@ -24,12 +24,16 @@ struct TextureMorphOptions {
 /// uv_a / uv_b: one entry per landmark, the same landmarks in the same order, uv in [0, 1] in the
 /// image convention (u right, v down; texel column u * width). The Delaunay triangulation
 /// (OpenCV Subdiv2D) of the midway positions plus the border points is built once here.
+/// `fixed_uv`: more points held still in both textures (uv in [0, 1]), e.g. the corners of
+/// squares whose texels must not move (a square pinned at its corners with no other point in
+/// its circumcircle is warped by the identity).
 class TextureMorph {
 public:
     /// Throws Error(usage) when the textures are empty, not RGB or differ in size, the landmark
     /// lists differ in length or are shorter than 3, or a uv is not finite or outside [0, 1].
     TextureMorph(const Image& a, const Image& b, const std::vector<Eigen::Vector2f>& uv_a,
-                 const std::vector<Eigen::Vector2f>& uv_b, const TextureMorphOptions& options = {});
+                 const std::vector<Eigen::Vector2f>& uv_b, const TextureMorphOptions& options = {},
+                 const std::vector<Eigen::Vector2f>& fixed_uv = {});
 
     /// The morphed texture at t (clamped to [0, 1]; t = 0 gives a, t = 1 gives b) written into
     /// `out`, preallocated by the caller with the size of `a` and 3 channels (Error(usage)

@@ -46,6 +46,10 @@ struct PrepareOptions {
     texture::FuseOptions fuse;
     /// Each photo's light and albedo before the fusion (texture/light.hpp); enabled by default.
     texture::LightOptions light;
+    /// The parts the Surrey model lacks (pipeline/face_parts.hpp): eyeballs behind openings in
+    /// the lids, and the mouth's cavity, teeth and tongue in place of the flat mouth cap.
+    bool eyes = true;
+    bool mouth = true;
     /// Throws Error(usage) whose message names the field ("texture_size 100: expected ...").
     void validate() const;
 };
@@ -105,7 +109,8 @@ void find_landmarks(const Resources& resources, PairResult& pair, const CancelTo
 /// The fit of both photos (one identity, or one each with IdentityMode::separate), with a
 /// warning when a shared identity fits badly (two different people?).
 void fit_pair(const Resources& resources, PairResult& pair, const CancelToken& cancel = {});
-/// Extraction, fusion and the uv landmarks; fills pair.scene.
+/// Extraction, fusion and the uv landmarks; fills pair.scene, with the eyes and the mouth's
+/// interior (add_face_parts) as the options ask.
 void make_textures(Resources& resources, PairResult& pair, const CancelToken& cancel = {});
 
 /// All of the stages above on photos `paths`, with timings and progress ("load", "detect",

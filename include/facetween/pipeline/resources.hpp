@@ -4,12 +4,14 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "facetween/core/geometry.hpp"
 #include "facetween/fit/fit.hpp"
 #include "facetween/landmarks/detector.hpp"
 #include "facetween/model/face_model.hpp"
+#include "facetween/model/face_parts.hpp"
 #include "facetween/texture/uv_raster.hpp"
 
 namespace facetween::pipeline {
@@ -36,6 +38,9 @@ public:
     /// The cap over the model's mouth slit (model::mouth_cap), drawn with the model's triangles:
     /// without it the background shows between the lips.
     const MatrixX3i& mouth_cap() const;
+    /// Where the eyes and the mouth's interior attach (model::parts_layout); nothing for a model
+    /// whose landmark mapping lacks the eyes' or the mouth's points.
+    const std::optional<model::PartsLayout>& parts_layout() const;
 
 private:
     struct Impl;
