@@ -248,9 +248,16 @@ public:
           // several times a frame on llvmpipe).
           still_target_(options.shading.samples),
           playback_target_(options.playback_samples) {
-        // The mouth cap closes the slit between the lips, as in `morph`'s frames.
+        // The eyes and the mouth's interior (or the mouth cap), as in `morph`'s frames.
         drawer_.set_topology(engine.drawn_triangles(), engine.scene().uvs);
     }
+
+    bool has_parts() const noexcept { return !engine_.scene().parts.empty(); }
+    /// Draws the eyes and the mouth's interior, or the skin with the mouth cap alone.
+    void show_parts(bool show) {
+        drawer_.set_topology(io::drawn_triangles(engine_.scene(), show), engine_.scene().uvs);
+    }
+    bool parts = true;
 
     /// One frame at t; returns the interpolation ms (0 when nothing had to be interpolated).
     /// While playing, the texture morph runs at the engine's playback size: a frame that passes
@@ -449,6 +456,11 @@ struct Controls {
         face.texture_dirty |= ImGui::Checkbox("landmarks", &face.landmarks);
         ImGui::SameLine();
         face.texture_dirty |= ImGui::Checkbox("texture", &face.textured);
+        if (face.has_parts()) {
+            ImGui::SameLine();
+            if (ImGui::Checkbox("eyes and mouth", &face.parts))
+                face.show_parts(face.parts);
+        }
         if (face.has_albedo()) {
             int mode = static_cast<int>(face.shading.shading);
             if (ImGui::Combo("shading", &mode, "photo\0relit\0studio\0"))

@@ -23,7 +23,7 @@ struct MorphArgs {
     std::string transfer = "auto";
     pipeline::MorphOptions options;
     bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false,
-         no_light = false;
+         no_light = false, no_eyes = false, no_mouth = false;
 };
 
 /// --views TEXT through render::parse_views, its message naming the flag.
@@ -47,6 +47,8 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     options.meshes = !args.no_meshes;
     options.fit.refine = !args.no_refine;
     options.light.enabled = !args.no_light;
+    options.eyes = !args.no_eyes;
+    options.mouth = !args.no_mouth;
     validate_as_flags([&] { options.light.transfer = texture::parse_transfer(args.transfer); },
                       {{"transfer", "--transfer"}});
     if (args.shading.empty())
@@ -124,6 +126,10 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
                    "textures under the Phong light; the default with --no-light)");
     app.add_flag("--no-light", args->no_light,
                  "fuse the photos' colours as they are (no light estimate, no albedo)");
+    app.add_flag("--no-eyes", args->no_eyes,
+                 "no eyeballs: the eyes stay painted on the closed surface of the model");
+    app.add_flag("--no-mouth", args->no_mouth,
+                 "no mouth cavity, teeth or tongue: a flat cap closes the lips' opening");
     app.add_option("--transfer", args->transfer,
                    "the photos' values: auto (default: sRGB unless the pair's light is explained "
                    "far better by values proportional to light), srgb or linear (machine-vision "

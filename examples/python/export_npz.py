@@ -23,5 +23,5 @@ for i, t in enumerate(ts):
     vertices[i], normals[i], textures[i] = frame.vertices, frame.normals, frame.texture
 args.out.parent.mkdir(parents=True, exist_ok=True)
 np.savez(args.out, t=ts, vertices=vertices, normals=normals, textures=textures,
-         triangles=pair.triangles, mouth_cap=pair.mouth_cap, uvs=pair.uvs)
+         triangles=pair.drawn_triangles, uvs=pair.uvs)
 print(f"wrote {args.out}: {len(ts)} frames of {pair.vertex_count} vertices, textures {size}")

@@ -31,7 +31,8 @@ frame = pair.frame(0.0, texture=False)
 recovered = []
 for t in ts:
     pair.frame(float(t), out=frame, texture=False)  # refilled in place: no allocation per frame
-    weights, *_ = np.linalg.lstsq(shapes, (frame.vertices - neutral).ravel(), rcond=None)
+    skin = frame.vertices[: model.vertex_count]  # the model's rows; the eyes' and mouth's follow
+    weights, *_ = np.linalg.lstsq(shapes, (skin - neutral).ravel(), rcond=None)
     recovered.append(weights)
 recovered = np.array(recovered)
 

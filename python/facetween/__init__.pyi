@@ -31,12 +31,14 @@ def morph(a: ImageLike, b: ImageLike, out: PathLike, *, model_dir: PathLike | No
           views: Sequence[ViewLike] | ViewLike = ..., easing: str = ..., ping_pong: bool = ...,
           sheet_frames: int = ..., video: bool = ..., gif: bool = ..., glb: bool = ...,
           meshes: bool = ..., force: bool = ..., light: bool = ..., transfer: str = ...,
-          shading: str = ...) -> MorphResult: ...
+          eyes: bool = ..., mouth: bool = ..., shading: str = ...) -> MorphResult: ...
 
 class Model:
     def __init__(self, model_dir: PathLike | None = None) -> None: ...
     @property
     def vertex_count(self) -> int: ...
+    @property
+    def parts(self) -> list[dict[str, Any]]: ...
     @property
     def faces(self) -> npt.NDArray[np.int32]: ...  # (F, 3)
     @property
@@ -52,7 +54,9 @@ class Model:
     @property
     def landmark_vertices(self) -> npt.NDArray[np.int32]: ...  # (N, 2): ibug index, vertex
     @property
-    def mouth_cap(self) -> npt.NDArray[np.int32]: ...  # (C, 3)
+    def mouth_cap(self) -> npt.NDArray[np.int32]: ...
+    @property
+    def drawn_triangles(self) -> npt.NDArray[np.int32]: ...  # (C, 3)
     @property
     def identity_count(self) -> int: ...
     @property
@@ -197,11 +201,13 @@ class Pipeline:
             identity_prior: float = 2.0, refine: bool = True, max_iterations: int = 30) -> Fit: ...
     def prepare(self, a: ImageLike, b: ImageLike, *, identity: str = "shared",
                 texture_size: int = 1024, identity_prior: float = 2.0,
-                refine: bool = True, light: bool = True, transfer: str = "auto") -> Pair: ...
+                refine: bool = True, light: bool = True, transfer: str = "auto",
+                eyes: bool = True, mouth: bool = True) -> Pair: ...
     def morph(self, a: ImageLike, b: ImageLike, out: PathLike, *, identity: str = ...,
               texture_size: int = ..., identity_prior: float = ..., refine: bool = ...,
               frames: int = ..., fps: int = ..., size: int = ...,
               views: Sequence[ViewLike] | ViewLike = ..., easing: str = ...,
               ping_pong: bool = ..., sheet_frames: int = ..., video: bool = ..., gif: bool = ...,
               glb: bool = ..., meshes: bool = ..., force: bool = ..., light: bool = ...,
-              transfer: str = ..., shading: str = ...) -> MorphResult: ...
+              transfer: str = ..., eyes: bool = ..., mouth: bool = ...,
+              shading: str = ...) -> MorphResult: ...

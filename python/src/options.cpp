@@ -63,6 +63,8 @@ void read_prepare_options(py::dict& kwargs, pipeline::PrepareOptions& options) {
     take(kwargs, "identity_prior", options.fit.identity_prior_weight);
     take(kwargs, "refine", options.fit.refine);
     take(kwargs, "light", options.light.enabled);
+    take(kwargs, "eyes", options.eyes);
+    take(kwargs, "mouth", options.mouth);
     std::string transfer = texture::transfer_name(options.light.transfer);
     take(kwargs, "transfer", transfer);
     options.light.transfer = texture::parse_transfer(transfer);

@@ -297,13 +297,24 @@ only a folder facetween wrote) or cannot be written.)doc")
             [](py::object self) {
                 return triangle_view(self.cast<PairState&>().result.scene.triangles, self);
             },
-            "(F, 3) int32 triangles of both meshes (the model's).")
+            "(F, 3) int32 triangles of both meshes: the model's skin (without the eyes' "
+            "openings), then the parts'.")
         .def_property_readonly(
             "mouth_cap",
             [](py::object self) {
                 return triangle_view(self.cast<PairState&>().result.scene.mouth_cap, self);
             },
-            "(C, 3) int32 triangles drawn over the mouth slit.")
+            "(C, 3) int32 triangles over the mouth slit, drawn when there is no mouth part.")
+        .def_property_readonly(
+            "drawn_triangles",
+            [](const PairState& s) {
+                const MatrixX3i t = io::drawn_triangles(s.result.scene);
+                py::array_t<int> out({t.rows(), Eigen::Index(3)});
+                std::copy(t.data(), t.data() + t.size(), out.mutable_data());
+                return out;
+            },
+            "(D, 3) int32, a copy: what the frames draw (the skin, the mouth cap unless there is "
+            "a mouth part, the parts).")
         .def_property_readonly(
             "uvs",
             [](py::object self) {
@@ -339,7 +350,23 @@ only a folder facetween wrote) or cannot be written.)doc")
             "timings", [](const PairState& s) { return timings_dict(s.result.timings); },
             "Milliseconds of prepare()'s stages.")
         .def_property_readonly(
-            "vertex_count", [](const PairState& s) { return s.result.scene.a.rows(); }, "V.")
+            "vertex_count", [](const PairState& s) { return s.result.scene.a.rows(); },
+            "V: the model's vertices, then the parts'.")
+        .def_property_readonly(
+            "parts",
+            [](const PairState& s) {
+                py::list out;
+                for (const io::ScenePart& p : s.result.scene.parts) {
+                    py::dict d;
+                    d["name"] = p.name;
+                    d["vertices"] = py::make_tuple(p.first_vertex, p.vertex_count);
+                    d["triangles"] = py::make_tuple(p.first_triangle, p.triangle_count);
+                    out.append(d);
+                }
+                return out;
+            },
+            "The eyes and the mouth's interior: [{'name', 'vertices': (first, count), "
+            "'triangles': (first, count)}], rows of the meshes and triangles after the model's.")
         .def("__repr__", &pair_repr);
 }
 

@@ -1,3 +1,3 @@
 facetween_add_module(core
-  SOURCES normals.cpp light.cpp
+  SOURCES normals.cpp light.cpp mesh.cpp
   PUBLIC Eigen3::Eigen fmt::fmt)

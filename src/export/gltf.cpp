@@ -146,24 +146,11 @@ void write_glb(const fs::path& path, const GlbInput& input) {
     model.asset.generator = std::string("facetween ") + version_string;
     GlbBuilder builder(model);
 
-    tinygltf::Primitive primitive;
-    primitive.mode = TINYGLTF_MODE_TRIANGLES;
-    primitive.attributes["POSITION"] = builder.floats(a.vertices.data(), n, 3, array_buffer, true);
-    primitive.attributes["NORMAL"] = builder.floats(normals_a.data(), n, 3, array_buffer, false);
-    const bool textured = a.uvs.rows() == n && !input.texture.empty();
-    if (a.uvs.rows() == n)
-        primitive.attributes["TEXCOORD_0"] =
-            builder.floats(a.uvs.data(), n, 2, array_buffer, false);
-    primitive.indices = builder.indices(a.triangles, n);
-    primitive.targets.push_back({
-        {"POSITION", builder.floats(position_delta.data(), n, 3, array_buffer, true)},
-        {"NORMAL", builder.floats(normal_delta.data(), n, 3, array_buffer, false)},
-    });
-
     tinygltf::Material material;
     material.name = "face";
     material.pbrMetallicRoughness.metallicFactor = 0.0;
     material.pbrMetallicRoughness.roughnessFactor = 0.8;
+    const bool textured = a.uvs.rows() == n && !input.texture.empty();
     if (textured) {
         const std::vector<std::uint8_t> png = encode_png(input.texture);
         tinygltf::Image image;
@@ -187,26 +174,61 @@ void write_glb(const fs::path& path, const GlbInput& input) {
         material.pbrMetallicRoughness.baseColorFactor = {0.85, 0.7, 0.62, 1.0};
     }
     model.materials.push_back(material);
-    primitive.material = 0;
 
-    tinygltf::Mesh mesh;
-    mesh.name = "face";
-    mesh.primitives.push_back(primitive);
-    mesh.weights = {0.0};
-    tinygltf::Value::Array target_names{tinygltf::Value(std::string("B"))};
-    tinygltf::Value::Object extras;
-    extras["targetNames"] = tinygltf::Value(target_names);
-    mesh.extras = tinygltf::Value(extras);
-    model.meshes.push_back(mesh);
-
-    tinygltf::Node node;
-    node.name = "face";
-    node.mesh = 0;
-    node.scale = {input.metres_per_unit, input.metres_per_unit, input.metres_per_unit};
-    model.nodes.push_back(node);
+    // One glTF mesh and node per part (the face: the rows before every part's), each with its
+    // morph target "B" and the same material (the parts' texels are in the face's texture).
+    std::vector<MeshPart> groups;
+    const Eigen::Index face_vertices = a.parts.empty() ? n : a.parts.front().first_vertex;
+    const Eigen::Index face_triangles =
+        a.parts.empty() ? a.triangle_count() : a.parts.front().first_triangle;
+    groups.push_back({"face", 0, face_vertices, 0, face_triangles});
+    groups.insert(groups.end(), a.parts.begin(), a.parts.end());
     tinygltf::Scene scene;
     scene.name = "facetween";
-    scene.nodes = {0};
+    for (const MeshPart& group : groups) {
+        const Eigen::Index v0 = group.first_vertex, count = group.vertex_count;
+        const MatrixX3f positions = a.vertices.middleRows(v0, count);
+        const MatrixX3f normals = normals_a.middleRows(v0, count);
+        const MatrixX3f dp = position_delta.middleRows(v0, count);
+        const MatrixX3f dn = normal_delta.middleRows(v0, count);
+        const MatrixX3i triangles =
+            (a.triangles.middleRows(group.first_triangle, group.triangle_count).array() - int(v0))
+                .matrix();
+        tinygltf::Primitive primitive;
+        primitive.mode = TINYGLTF_MODE_TRIANGLES;
+        primitive.attributes["POSITION"] =
+            builder.floats(positions.data(), count, 3, array_buffer, true);
+        primitive.attributes["NORMAL"] =
+            builder.floats(normals.data(), count, 3, array_buffer, false);
+        if (a.uvs.rows() == n) {
+            const MatrixX2f uvs = a.uvs.middleRows(v0, count);
+            primitive.attributes["TEXCOORD_0"] =
+                builder.floats(uvs.data(), count, 2, array_buffer, false);
+        }
+        primitive.indices = builder.indices(triangles, count);
+        primitive.targets.push_back({
+            {"POSITION", builder.floats(dp.data(), count, 3, array_buffer, true)},
+            {"NORMAL", builder.floats(dn.data(), count, 3, array_buffer, false)},
+        });
+        primitive.material = 0;
+
+        tinygltf::Mesh mesh;
+        mesh.name = group.name;
+        mesh.primitives.push_back(primitive);
+        mesh.weights = {0.0};
+        tinygltf::Value::Array target_names{tinygltf::Value(std::string("B"))};
+        tinygltf::Value::Object extras;
+        extras["targetNames"] = tinygltf::Value(target_names);
+        mesh.extras = tinygltf::Value(extras);
+        model.meshes.push_back(mesh);
+
+        tinygltf::Node node;
+        node.name = group.name;
+        node.mesh = int(model.meshes.size()) - 1;
+        node.scale = {input.metres_per_unit, input.metres_per_unit, input.metres_per_unit};
+        model.nodes.push_back(node);
+        scene.nodes.push_back(int(model.nodes.size()) - 1);
+    }
     model.scenes.push_back(scene);
     model.defaultScene = 0;
 
@@ -219,14 +241,16 @@ void write_glb(const fs::path& path, const GlbInput& input) {
     model.bufferViews[model.accessors[sampler.input].bufferView].target = 0;
     model.bufferViews[model.accessors[sampler.output].bufferView].target = 0;
     sampler.interpolation = "LINEAR";
-    tinygltf::AnimationChannel channel;
-    channel.sampler = 0;
-    channel.target_node = 0;
-    channel.target_path = "weights";
     tinygltf::Animation animation;
     animation.name = "morph";
     animation.samplers.push_back(sampler);
-    animation.channels.push_back(channel);
+    for (std::size_t node = 0; node < model.nodes.size(); ++node) {
+        tinygltf::AnimationChannel channel;
+        channel.sampler = 0;
+        channel.target_node = int(node);
+        channel.target_path = "weights";
+        animation.channels.push_back(channel);
+    }
     model.animations.push_back(animation);
 
     std::ostringstream stream;

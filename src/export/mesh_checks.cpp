@@ -16,6 +16,8 @@ void check_mesh(const Mesh& mesh, const std::string& what) {
     check_finite(mesh.vertices, what + " vertices");
     check_finite(mesh.uvs, what + " uvs");
     check_finite(mesh.normals, what + " normals");
+    if (const std::string problem = mesh_parts_problem(mesh); !problem.empty())
+        fail(ErrorKind::internal, "{}: {}", what, problem);
 }
 
 }  // namespace facetween::exporter::detail

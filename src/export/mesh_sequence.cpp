@@ -78,6 +78,7 @@ void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f&
         Mesh frame;
         frame.triangles = a.triangles;
         frame.uvs = a.uvs;
+        frame.parts = a.parts;
         for (std::size_t i = 0; i < t.size(); ++i) {
             frame.vertices = (1.0f - t[i]) * a.vertices + t[i] * b_vertices;
             compute_vertex_normals(frame.vertices, frame.triangles, frame.normals);

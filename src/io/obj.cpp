@@ -31,6 +31,8 @@ void check_mesh(const Mesh& mesh, const std::string& name) {
                      n);
         }
     }
+    if (const std::string problem = mesh_parts_problem(mesh); !problem.empty())
+        fail(ErrorKind::internal, "{}: {}", name, problem);
 }
 
 // ---- parsing ------------------------------------------------------------------------------
@@ -303,7 +305,14 @@ std::string format_obj(const Mesh& mesh, const std::string& mtl_name) {
     }
     if (!mtl_name.empty())
         fmt::format_to(std::back_inserter(out), "usemtl face\n");
+    // With parts, each is an object of its own (Blender's importer makes each a mesh), the
+    // triangles before them the face's.
+    std::size_t next_part = 0;
+    if (!mesh.parts.empty())
+        fmt::format_to(std::back_inserter(out), "o face\n");
     for (Eigen::Index f = 0; f < mesh.triangle_count(); ++f) {
+        while (next_part < mesh.parts.size() && mesh.parts[next_part].first_triangle == f)
+            fmt::format_to(std::back_inserter(out), "o {}\n", mesh.parts[next_part++].name);
         out.push_back('f');
         for (int k = 0; k < 3; ++k) {
             const int i = mesh.triangles(f, k) + 1;

@@ -150,6 +150,47 @@ std::vector<Eigen::Vector2f> part_patch_corners(const std::vector<ScenePart>& pa
     return corners;
 }
 
+namespace {
+
+/// The rows of the skin's triangles (those before every part's) and whether the cap is drawn.
+Eigen::Index skin_triangles(const Scene& scene) {
+    Eigen::Index rows = scene.triangles.rows();
+    for (const ScenePart& p : scene.parts)
+        rows = std::min(rows, p.first_triangle);
+    return rows;
+}
+
+bool cap_drawn(const Scene& scene, bool parts) {
+    return !(parts && std::any_of(scene.parts.begin(), scene.parts.end(),
+                                  [](const ScenePart& p) { return p.name == "mouth"; }));
+}
+
+}  // namespace
+
+MatrixX3i drawn_triangles(const Scene& scene, bool parts) {
+    const Eigen::Index skin = skin_triangles(scene);
+    const Eigen::Index cap = cap_drawn(scene, parts) ? scene.mouth_cap.rows() : 0;
+    const Eigen::Index rest = parts ? scene.triangles.rows() - skin : 0;
+    MatrixX3i out(skin + cap + rest, 3);
+    out.topRows(skin) = scene.triangles.topRows(skin);
+    out.middleRows(skin, cap) = scene.mouth_cap.topRows(cap);
+    out.bottomRows(rest) = scene.triangles.bottomRows(rest);
+    return out;
+}
+
+std::vector<MeshPart> drawn_parts(const Scene& scene, bool parts) {
+    std::vector<MeshPart> out;
+    if (!parts)
+        return out;
+    const Eigen::Index cap = cap_drawn(scene, parts) ? scene.mouth_cap.rows() : 0;
+    for (const ScenePart& p : scene.parts) {
+        MeshPart part = p;
+        part.first_triangle += cap;
+        out.push_back(std::move(part));
+    }
+    return out;
+}
+
 void write_scene(const fs::path& dir, const Scene& scene) {
     const Eigen::Index n = scene.a.rows();
     if (n == 0 || scene.b.rows() != n || scene.uvs.rows() != n || scene.triangles.rows() == 0 ||

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <tuple>
 
 #include <Eigen/Geometry>
 
@@ -353,8 +352,9 @@ void shape_mouth_opening(const MouthLayout& mouth, float openness, MatrixX3f& ve
         vertices.row(mouth.loop[i]) = moved[i].transpose();
 }
 
-PartMesh build_eye(const EyeLayout& eye, const Eigen::Vector3f& centre, const EyeInput& input,
-                   const MatrixX3f& a, const MatrixX3f& b, const std::string& name) {
+std::array<PartMesh, 2> build_eye(const EyeLayout& eye, const Eigen::Vector3f& centre,
+                                  const EyeInput& input, const MatrixX3f& a, const MatrixX3f& b,
+                                  const std::string& side) {
     constexpr int rings = 10, segments = 20;
     Builder mesh;
     std::array<Eigen::Matrix3f, 2> turn;
@@ -384,18 +384,18 @@ PartMesh build_eye(const EyeLayout& eye, const Eigen::Vector3f& centre, const Ey
               [&](int j, int k) { return ring_vertex(j, k); });
 
     // The lids' margin: from the opening into the ball, so that no gap shows beside it.
+    Builder margin;
     const int n = int(eye.loop.size());
-    const int first = int(mesh.a.size());
     const auto inward = [&](const Vec3& p) {
         const Vec3 d = p - centre;
         return Vec3(centre + d * (0.8f * eyeball_radius / std::max(d.norm(), 1e-3f)));
     };
     for (int v : eye.loop)
-        mesh.add(row(a, v), row(b, v), {0, 0}, v);
+        margin.add(row(a, v), row(b, v), {0, 0}, v);
     for (int v : eye.loop)
-        mesh.add(inward(row(a, v)), inward(row(b, v)), {0, 0}, v);
-    add_quads(mesh.triangles, n, 2, true, [&](int j, int k) { return first + k * n + j; });
-    return mesh.finish(name);
+        margin.add(inward(row(a, v)), inward(row(b, v)), {0, 0}, v);
+    add_quads(margin.triangles, n, 2, true, [&](int j, int k) { return k * n + j; });
+    return {mesh.finish("eye_" + side), margin.finish("lids_" + side)};
 }
 
 std::vector<float> tooth_boundaries(bool upper) {
@@ -435,13 +435,28 @@ struct MouthFrame {
     }
 };
 
-MouthFrame mouth_frame(const MouthLayout& mouth, const MatrixX3f& neutral) {
+/// The frame of `neutral`'s lips, with the incisors 6 behind the lips' middle, or further back
+/// where a lip of `a` or `b` (a smile draws the lower lip back) would come within 4 of the
+/// upper arch's front at its x.
+MouthFrame mouth_frame(const MouthLayout& mouth, const MatrixX3f& neutral, const MatrixX3f& a,
+                       const MatrixX3f& b) {
     MouthFrame f;
     f.o = 0.5f * (row(neutral, mouth.upper_lip) + row(neutral, mouth.lower_lip));
     f.width = std::max(
         std::abs(neutral(mouth.corner_left, 0) - neutral(mouth.corner_right, 0)), 20.0f);
     f.incisors = f.o.z() - 6.0f;
     f.hinge = f.o + Vec3(0, 30.0f, -80.0f);
+    const float front = f.incisors;
+    for (const MatrixX3f* end : {&a, &b}) {
+        for (int v : mouth.loop) {
+            const float x = (*end)(v, 0) - f.o.x();
+            if (std::abs(x) > 0.45f * f.width)
+                continue;  // the corners lie beside the arch's front
+            // arch_z(x) = incisors - depth(x) must stay 3 behind the lip there.
+            const float depth = front - f.arch_z(x, 0);
+            f.incisors = std::min(f.incisors, (*end)(v, 2) - 4.0f + depth);
+        }
+    }
     return f;
 }
 
@@ -537,35 +552,6 @@ void add_tongue(Builder& mesh, const MouthFrame& f, const std::array<float, 2>& 
     }
 }
 
-/// Each loop vertex's angle around the mouth for the cavity's rings: evenly by length along the
-/// lips of `neutral`, pi at the right corner (least x), 3 pi / 2 along the lower lip, 2 pi (= 0)
-/// at the left corner and pi / 2 along the upper lip (the loop runs counter-clockwise).
-std::vector<float> loop_angles(const MouthLayout& mouth, const MatrixX3f& neutral) {
-    const std::vector<int>& loop = mouth.loop;
-    const std::size_t n = loop.size();
-    std::size_t right = 0, left = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-        if (neutral(loop[i], 0) < neutral(loop[right], 0))
-            right = i;
-        if (neutral(loop[i], 0) > neutral(loop[left], 0))
-            left = i;
-    }
-    std::vector<float> angles(n, 0.0f);
-    // Two runs along the loop: right -> left (the lower lip), left -> right (the upper).
-    for (const auto& [from, to, start] :
-         {std::tuple{right, left, pi}, std::tuple{left, right, 0.0f}}) {
-        std::vector<float> length(1, 0.0f);
-        for (std::size_t i = from; i != to; i = (i + 1) % n)
-            length.push_back(length.back() +
-                             (row(neutral, loop[(i + 1) % n]) - row(neutral, loop[i])).norm());
-        const float total = std::max(length.back(), 1e-3f);
-        std::size_t k = 0;
-        for (std::size_t i = from; i != to; i = (i + 1) % n, ++k)
-            angles[i] = start + pi * length[k] / total;
-    }
-    return angles;
-}
-
 /// The cavity: from the lips' opening a short tube that follows the lips, then two rings
 /// around the teeth (the upper half fixed to the head, the lower turned with the jaw), and a
 /// dark back wall.
@@ -589,20 +575,29 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
                 p[e] = row(*ends[e], mouth.loop[std::size_t(i)]);
                 if (k == 1) {
                     p[e] = centroid[e] + 0.97f * (p[e] - centroid[e]);
-                    p[e].z() -= 2.5f;
+                    p[e].z() -= 1.5f;
                 }
             }
             mesh.add(p[0], p[1], in_rect(rect, float(i) / n, ring_v[std::size_t(k)]));
         }
     }
-    const std::vector<float> angles = loop_angles(mouth, neutral);
+    // Each loop vertex keeps its place across the mouth (x as a share of the lips' half width
+    // on `neutral`) and its lip (the upper ones above, the lower below) on a squarish cross
+    // section, |x / w|^4 + |y / h|^4 = 1, that holds the teeth's band: the walls run straight
+    // back from the lips.
+    float lips_half = 1e-3f;
+    for (int v : mouth.loop)
+        lips_half = std::max(lips_half, std::abs(neutral(v, 0) - f.o.x()));
     for (int k = 2; k < 4; ++k) {
-        const float half = (k == 2 ? 0.55f : 0.5f) * f.width;
+        const float half = (k == 2 ? 0.6f : 0.58f) * f.width;
         for (int i = 0; i < n; ++i) {
-            const float phi = angles[std::size_t(i)];
-            const float s = std::sin(phi);
-            const float x = half * std::cos(phi);
-            const float y = (s >= 0 ? 13.0f : 12.0f) * s;
+            const int v = mouth.loop[std::size_t(i)];
+            const float share = std::clamp((neutral(v, 0) - f.o.x()) / lips_half, -1.0f, 1.0f);
+            const float x = half * share;
+            const float across = std::pow(std::max(0.0f, 1 - std::pow(std::abs(share), 4.0f)), 0.25f);
+            const bool upper = mouth.upper[std::size_t(i)];
+            const float y = upper ? 14.0f * across : -13.0f * across;
+            const float s = upper ? across : -across;
             const float z = k == 2 ? f.arch_z(std::clamp(x, -0.5f * f.width, 0.5f * f.width), 0) +
                                          1.5f
                                    : f.incisors - 30.0f;
@@ -624,17 +619,18 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
 
 }  // namespace
 
-PartMesh build_mouth(const MouthLayout& mouth, const MatrixX3f& neutral, const MatrixX3f& a,
-                     const MatrixX3f& b) {
-    const MouthFrame f = mouth_frame(mouth, neutral);
+std::vector<PartMesh> build_mouth(const MouthLayout& mouth, const MatrixX3f& neutral,
+                                  const MatrixX3f& a, const MatrixX3f& b) {
+    const MouthFrame f = mouth_frame(mouth, neutral, a, b);
     const std::array<float, 2> jaw{jaw_angle(mouth, f, neutral, a),
                                    jaw_angle(mouth, f, neutral, b)};
-    Builder mesh;
-    add_cavity(mesh, mouth, f, neutral, a, b, jaw);
-    add_teeth(mesh, f, true, jaw);
-    add_teeth(mesh, f, false, jaw);
-    add_tongue(mesh, f, jaw);
-    return mesh.finish("mouth");
+    std::array<Builder, 4> pieces;
+    add_cavity(pieces[0], mouth, f, neutral, a, b, jaw);
+    add_teeth(pieces[1], f, true, jaw);
+    add_teeth(pieces[2], f, false, jaw);
+    add_tongue(pieces[3], f, jaw);
+    return {pieces[0].finish("mouth"), pieces[1].finish("teeth_upper"),
+            pieces[2].finish("teeth_lower"), pieces[3].finish("tongue")};
 }
 
 }  // namespace facetween::model

@@ -225,6 +225,10 @@ void apply_setting(MorphOptions& options, const std::string& column, const std::
         options.light.enabled = parse_bool(text);
     else if (column == "transfer")
         options.light.transfer = texture::parse_transfer(text);
+    else if (column == "eyes")
+        options.eyes = parse_bool(text);
+    else if (column == "mouth")
+        options.mouth = parse_bool(text);
 }
 
 bool valid_name(const std::string& name) {

@@ -190,8 +190,9 @@ std::array<int, 2> add_eyes(const model::PartsLayout& layout, PairResult& pair, 
             else if (gaze[1 - i])
                 input.gaze[i] = *gaze[1 - i];
         }
-        balls.push_back(model::build_eye(eye, centre, input, scene.a, scene.b,
-                                         e == 0 ? "eye_right" : "eye_left"));
+        for (model::PartMesh& part :
+             model::build_eye(eye, centre, input, scene.a, scene.b, e == 0 ? "right" : "left"))
+            balls.push_back(std::move(part));
     }
     for (const model::PartMesh& ball : balls)
         append(scene, ball, patch);
@@ -255,9 +256,9 @@ void add_face_parts(Resources& resources, PairResult& pair) {
         }
         model::shape_mouth_opening(layout->mouth, smoothstep(0.15f, 0.4f, look[0].open), scene.a);
         model::shape_mouth_opening(layout->mouth, smoothstep(0.15f, 0.4f, look[1].open), scene.b);
-        append(scene, model::build_mouth(layout->mouth, neutral.vertices, scene.a, scene.b),
-               mouth_rect);
-        scene.mouth_cap.resize(0, 3);
+        for (const model::PartMesh& part :
+             model::build_mouth(layout->mouth, neutral.vertices, scene.a, scene.b))
+            append(scene, part, mouth_rect);
         std::array<Vec3, 2> gain;
         for (int i = 0; i < 2; ++i)
             gain[std::size_t(i)] = scene.has_albedo()

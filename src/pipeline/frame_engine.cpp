@@ -53,8 +53,7 @@ struct FrameEngine::Impl {
         if (scene.uvs.rows() != scene.a.rows())
             fail(ErrorKind::usage, "scene: {} uvs for {} vertices", scene.uvs.rows(),
                  scene.a.rows());
-        drawn.resize(scene.triangles.rows() + scene.mouth_cap.rows(), 3);
-        drawn << scene.triangles, scene.mouth_cap;
+        drawn = io::drawn_triangles(scene);
         const int full = scene.texture_a.width;
         if (playback_size > 0 && playback_size < full && scene.texture_a.height == full) {
             playback_morph.emplace(downscaled(scene.texture_a, playback_size),

@@ -5,6 +5,7 @@
 #include <future>
 
 #include "facetween/core/error.hpp"
+#include "facetween/core/normals.hpp"
 #include "facetween/export/gif.hpp"
 #include "facetween/export/gltf.hpp"
 #include "facetween/export/mesh_sequence.hpp"
@@ -143,18 +144,24 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
                             exporter::draw_fit_overlay(p.photo, p.fit, p.landmarks));
     }
-    const Mesh& mesh_a = pair.photos[0].fit.mesh;
-    const Mesh& mesh_b = pair.photos[1].fit.mesh;
+    // What the frames draw: the skin with the mouth cap or the mouth's part, and the eyes.
+    const io::Scene& scene = pair.scene;
+    Mesh mesh_a;
+    mesh_a.vertices = scene.a;
+    mesh_a.triangles = io::drawn_triangles(scene);
+    mesh_a.uvs = scene.uvs;
+    mesh_a.parts = io::drawn_parts(scene);
     if (options.glb) {
         exporter::GlbInput glb;
         glb.a = mesh_a;
-        glb.b_vertices = mesh_b.vertices;
-        glb.b_normals = mesh_b.normals;
+        // The normals of the frames: of the skin and the parts, not of the cap.
+        compute_vertex_normals(scene.a, scene.triangles, glb.a.normals);
+        glb.b_vertices = scene.b;
+        compute_vertex_normals(scene.b, scene.triangles, glb.b_normals);
         // One texture serves the whole glTF animation: the texture morph half way, of the
         // albedos where the job estimated the light (a viewer lights the PBR material itself;
         // the photos' light would be applied twice), else of the photo textures.
-        if (pair.scene.has_albedo()) {
-            const io::Scene& scene = pair.scene;
+        if (scene.has_albedo()) {
             glb.texture = Image(scene.albedo_a.width, scene.albedo_a.height);
             morph::TextureMorph(scene.albedo_a, scene.albedo_b, scene.uv_landmarks_a,
                                 scene.uv_landmarks_b, options.texture_morph,
@@ -167,7 +174,7 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         exporter::write_glb(dir / "morph.glb", glb);
     }
     if (options.meshes)
-        exporter::write_mesh_sequence(dir, mesh_a, mesh_b.vertices, keys.t, keys.textures);
+        exporter::write_mesh_sequence(dir, mesh_a, scene.b, keys.t, keys.textures);
     // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
     if (options.scene)
         io::write_scene(dir / "viewer", pair.scene);

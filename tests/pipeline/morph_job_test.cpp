@@ -148,11 +148,17 @@ void check_outputs(const fs::path& out, const pipeline::MorphOptions& options) {
         ADD_FAILURE() << "node or the glTF validator is missing under CI=true";
     }
 
-    // The key-frame meshes reload with the model's vertex count.
+    // The key-frame meshes reload: the model's vertices, then the parts' (each an object).
     for (const char* stem : {"t0.0", "t0.5", "t1.0"}) {
-        const Mesh mesh = io::read_obj(out / "meshes" / (std::string(stem) + ".obj"));
-        EXPECT_EQ(mesh.vertex_count(), 3448) << stem;
-        EXPECT_EQ(mesh.triangle_count(), 6736) << stem;
+        const fs::path obj = out / "meshes" / (std::string(stem) + ".obj");
+        const Mesh mesh = io::read_obj(obj);
+        EXPECT_GT(mesh.vertex_count(), 3448) << stem;
+        EXPECT_GT(mesh.triangle_count(), 6736) << stem;
+        const std::string text = test::read_bytes(obj);
+        for (const char* object : {"face", "eye_right", "lids_right", "eye_left", "lids_left",
+                                   "mouth", "teeth_upper", "teeth_lower", "tongue"})
+            EXPECT_NE(text.find(std::string("\no ") + object + "\n"), std::string::npos)
+                << stem << ": " << object;
         EXPECT_TRUE(fs::exists(out / "meshes" / "textures" / (std::string(stem) + ".png"))) << stem;
     }
 }

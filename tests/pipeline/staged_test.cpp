@@ -73,7 +73,11 @@ TEST(Prepare, MakesEverythingAFrameNeedsInMemory) {
     FACETWEEN_REQUIRE_DATA(london("001")[1]);
     const pipeline::PairResult& pair = small_pair();
     const io::Scene& scene = pair.scene;
-    EXPECT_EQ(scene.a.rows(), resources().face_model().model.vertex_count());
+    // The model's vertices, then the eyes' and the mouth's.
+    const Eigen::Index model_vertices = resources().face_model().model.vertex_count();
+    ASSERT_EQ(scene.parts.size(), 8u);
+    EXPECT_EQ(scene.parts.front().first_vertex, model_vertices);
+    EXPECT_EQ(scene.a.rows(), scene.parts.back().first_vertex + scene.parts.back().vertex_count);
     EXPECT_EQ(scene.b.rows(), scene.a.rows());
     EXPECT_EQ(scene.texture_a.width, 256);
     EXPECT_EQ(scene.uv_landmarks_a.size(), 68u);
@@ -94,16 +98,21 @@ TEST(FrameEngine, GivesTheFramesOfTheDirectPath) {
     const io::Scene& scene = small_pair().scene;
     const pipeline::FrameEngine engine(scene, 128);
     const animate::MeshMorph mesh_morph(scene.a, scene.b, scene.triangles);
+    // The parts' patches are held still by the texture morph.
+    ASSERT_FALSE(scene.parts.empty());
+    const std::vector<Eigen::Vector2f> fixed = io::part_patch_corners(scene.parts);
     const morph::TextureMorph texture_morph(scene.texture_a, scene.texture_b, scene.uv_landmarks_a,
-                                            scene.uv_landmarks_b);
+                                            scene.uv_landmarks_b, {}, fixed);
     const morph::TextureMorph small_morph(pipeline::downscaled(scene.texture_a, 128),
                                           pipeline::downscaled(scene.texture_b, 128),
-                                          scene.uv_landmarks_a, scene.uv_landmarks_b);
+                                          scene.uv_landmarks_a, scene.uv_landmarks_b, {}, fixed);
     render::RenderOptions options;
     options.width = options.height = 96;
     render::Renderer direct(options), through_engine(options);
-    MatrixX3i drawn(scene.triangles.rows() + scene.mouth_cap.rows(), 3);
-    drawn << scene.triangles, scene.mouth_cap;
+    // The skin, then the parts (the mouth's part in place of the cap).
+    const Eigen::Index skin = scene.parts.front().first_triangle;
+    MatrixX3i drawn(scene.triangles.rows(), 3);
+    drawn << scene.triangles.topRows(skin), scene.triangles.bottomRows(drawn.rows() - skin);
     direct.set_topology(drawn, scene.uvs);
     engine.set_topology(through_engine);
 

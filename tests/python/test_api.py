@@ -27,7 +27,12 @@ def test_version_matches_the_cli(cli):
 def test_frame_arrays_shapes_dtypes_strides(pair):
     f = pair.frame(0.5)
     v = pair.vertex_count
-    assert v == 3448
+    # The model's vertices, then the eyes' and the mouth's.
+    names = [p["name"] for p in pair.parts]
+    assert names == ["eye_right", "lids_right", "eye_left", "lids_left", "mouth",
+                     "teeth_upper", "teeth_lower", "tongue"]
+    assert pair.parts[0]["vertices"][0] == 3448
+    assert v == 3448 + sum(p["vertices"][1] for p in pair.parts)
     for array in (f.vertices, f.normals):
         assert array.shape == (v, 3) and array.dtype == np.float32
         assert array.strides == (12, 4) and array.flags["C_CONTIGUOUS"]
@@ -176,7 +181,8 @@ def test_render(pair):
 
 
 def test_repr_and_help(pair, pipe):
-    assert "london_001_neutral.jpg" in repr(pair) and "vertices=3448" in repr(pair)
+    assert "london_001_neutral.jpg" in repr(pair)
+    assert f"vertices={pair.vertex_count}" in repr(pair)
     assert "t=0.500" in repr(pair.frame(0.5))
     assert "nme_model" in repr(pair.photos[0].fit)
     assert "Pipeline" in repr(pipe)

@@ -45,7 +45,7 @@ def test_interrupt_during_prepare(pipe, london):
     assert raised - sent[0] < 1.0, f"KeyboardInterrupt {raised - sent[0]:.2f} s after SIGINT"
     # The pipeline is usable after it.
     pair = pipe.prepare(*london, texture_size=256)
-    assert pair.frame(0.5).vertices.shape == (3448, 3)
+    assert pair.frame(0.5).vertices.shape == (pair.vertex_count, 3)
 
 
 def test_interrupt_during_write(pair, tmp_path):

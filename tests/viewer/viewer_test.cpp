@@ -116,7 +116,11 @@ Image offscreen_lit_frame(const io::Scene& scene, float t, int size, render::Sha
 
 TEST_F(ViewerTest, SceneHoldsBothEndsOfTheMorph) {
     const io::Scene scene = io::read_scene(out() / "viewer");
-    EXPECT_EQ(scene.a.rows(), 3448);
+    // The model's vertices, then the parts', which travel with the scene.
+    ASSERT_EQ(scene.parts.size(), 8u);
+    EXPECT_EQ(scene.parts.front().first_vertex, 3448);
+    EXPECT_EQ(scene.parts.back().name, "tongue");
+    EXPECT_GT(scene.parts.back().patch.width, 0.05f);
     EXPECT_EQ(scene.b.rows(), scene.a.rows());
     EXPECT_EQ(scene.uvs.rows(), scene.a.rows());
     EXPECT_GT(scene.triangles.rows(), 6000);

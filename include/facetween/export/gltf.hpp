@@ -27,8 +27,9 @@ struct GlbInput {
 };
 
 /// Writes `input` as one GLB file atomically: a scene with one node and one mesh (POSITION,
-/// NORMAL, TEXCOORD_0, 16- or 32-bit indices), morph target "B" (POSITION and NORMAL deltas
-/// b - a), mesh weights [0], an animation "morph" of the node's weights 0 -> 1 -> 0, a matte
+/// NORMAL, TEXCOORD_0, 16- or 32-bit indices) for the face and one more for each of a's parts
+/// (Mesh::parts: the eyes, the mouth), each with morph target "B" (POSITION and NORMAL deltas
+/// b - a) and weights [0], an animation "morph" of every node's weights 0 -> 1 -> 0, a matte
 /// material (metallic 0, roughness 0.8) whose base colour is the embedded PNG texture.
 /// The file passes the Khronos glTF validator with no errors (tests/export checks this).
 /// Throws Error(internal) when the meshes are inconsistent (row counts, triangle indices outside

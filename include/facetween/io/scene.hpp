@@ -13,6 +13,7 @@
 #include "facetween/core/geometry.hpp"
 #include "facetween/core/image.hpp"
 #include "facetween/core/light.hpp"
+#include "facetween/core/mesh.hpp"
 
 namespace facetween::io {
 
@@ -28,15 +29,12 @@ namespace facetween::io {
 /// rotation of that frame from model space. Albedos and lights are absent (empty) for a job run
 /// without the light stage. parts: the eyes and the mouth's interior, whose rows follow the
 /// skin's in a, b, uvs and triangles (the skin's triangles then leave out the eyes' openings;
-/// with a mouth part there is no mouth cap); empty for a job without them.
+/// the mouth cap is drawn only without a "mouth" part); empty for a job without them.
 /// A part of the face besides the skin (model/face_parts.hpp: an eyeball, the mouth's interior):
-/// its vertices and triangles are rows of the scene's (vertex_count rows from first_vertex,
-/// triangle_count rows from first_triangle); patch: its square of the textures (uv, image
-/// convention), which the texture morph holds still (several parts may share one).
-struct ScenePart {
-    std::string name;
-    Eigen::Index first_vertex = 0, vertex_count = 0;
-    Eigen::Index first_triangle = 0, triangle_count = 0;
+/// its vertices and triangles are rows of the scene's (MeshPart); patch: its square of the
+/// textures (uv, image convention), which the texture morph holds still (several parts may
+/// share one).
+struct ScenePart : MeshPart {
     Rect patch;
 };
 
@@ -58,6 +56,13 @@ struct Scene {
     Framing framing;
     std::vector<ScenePart> parts;
 };
+
+/// What is drawn of `scene` (and exported): the skin's triangles, the mouth cap unless a part
+/// named "mouth" is drawn, then the parts (none when `parts` is false).
+MatrixX3i drawn_triangles(const Scene& scene, bool parts = true);
+/// The scene's parts with their triangles' rows in drawn_triangles(scene) (empty when `parts`
+/// is false).
+std::vector<MeshPart> drawn_parts(const Scene& scene, bool parts = true);
 
 /// Writes `scene` into folder `dir` (created if missing): scene.json, a.bin, b.bin,
 /// triangles.bin, mouth_cap.bin (when there is a cap), uvs.bin, texture_a.png, texture_b.png,

@@ -93,12 +93,13 @@ Eigen::Vector3f eyeball_centre(const EyeLayout& eye, const MatrixX3f& a, const M
 /// opening). Changes only the loop's rows.
 void shape_opening(const EyeLayout& eye, float openness, MatrixX3f& vertices);
 
-/// The eyeball (a sphere of eyeball_radius turned to each end's gaze, its front to the patch
-/// centre) and the lids' inner margin (a funnel from the opening, at the already shaped loop of
-/// `a` and `b`, into the ball, in the skin's colours at the lids' edge), as one mesh named
-/// `name`.
-PartMesh build_eye(const EyeLayout& eye, const Eigen::Vector3f& centre, const EyeInput& input,
-                   const MatrixX3f& a, const MatrixX3f& b, const std::string& name);
+/// The eyeball "eye_SIDE" (a sphere of eyeball_radius, open at the back beyond
+/// eyeball_patch_angle, turned to each end's gaze, its front at the patch centre) and the lids'
+/// inner margin "lids_SIDE" (a funnel from the opening, at the already shaped loop of `a` and
+/// `b`, into the ball, in the skin's colours at the lids' edge: no gap shows beside the ball).
+std::array<PartMesh, 2> build_eye(const EyeLayout& eye, const Eigen::Vector3f& centre,
+                                  const EyeInput& input, const MatrixX3f& a, const MatrixX3f& b,
+                                  const std::string& side);
 
 /// The lips' opening shaped at one end: each loop vertex of `vertices` moved towards the middle
 /// between it and the other lip at the same x, fully at openness 0 (the lips meet: a photo
@@ -118,11 +119,12 @@ struct MouthPatch {
 /// left) where each tooth ends, for the patch painter; upper or lower arch.
 std::vector<float> tooth_boundaries(bool upper);
 
-/// The mouth: a cavity from the lips' opening (the loop of `a` and `b`) back to a dark wall,
-/// the upper teeth fixed to the head, the lower teeth and the tongue turned with the jaw (its
-/// angle at each end from the chin against `neutral`, the identity's shape without expression,
-/// about a hinge behind the cheeks). Placed from the lips of `neutral`. Named "mouth".
-PartMesh build_mouth(const MouthLayout& mouth, const MatrixX3f& neutral, const MatrixX3f& a,
-                     const MatrixX3f& b);
+/// The mouth's interior, placed from the lips of `neutral` (the identity's shape without
+/// expression): "mouth", the cavity from the lips' opening (the loop of `a` and `b`) back to a
+/// dark wall, its upper half fixed to the head and its lower half turned with the jaw;
+/// "teeth_upper", fixed to the head; "teeth_lower" and "tongue", turned with the jaw (its angle
+/// at each end from the chin against `neutral`, about a hinge behind the cheeks).
+std::vector<PartMesh> build_mouth(const MouthLayout& mouth, const MatrixX3f& neutral,
+                                  const MatrixX3f& a, const MatrixX3f& b);
 
 }  // namespace facetween::model

@@ -1,7 +1,8 @@
 #pragma once
 // The face at t, made in one place for the job's frames, the benchmarks and the viewer: the
 // mesh morph with its normals, the texture morph (optionally also a smaller one for frames that
-// pass by), and the topology that is drawn (the model's triangles and the mouth cap).
+// pass by), and the topology that is drawn (io::drawn_triangles: the skin, the mouth cap or the
+// mouth part, the eyes).
 // [paper: Interpolation of Mesh Coordinates, Morphed Texture Images.]
 
 #include <memory>
@@ -61,7 +62,7 @@ public:
                 Image& out) const;
 
     const io::Scene& scene() const noexcept;
-    /// The scene's triangles followed by its mouth cap (normals come from the triangles alone).
+    /// io::drawn_triangles(scene()) (normals come from the scene.s triangles: not the cap).
     const MatrixX3i& drawn_triangles() const noexcept;
     /// The framing of both end meshes, for every frame.
     const render::Framing& framing() const noexcept;

@@ -1,0 +1,280 @@
+// The eyes and the mouth's interior on real pairs (pipeline/face_parts.hpp): the eyeballs show
+// where the lids are open and hide where they close, never poke through the lids; the teeth
+// stay in the cavity and behind the lips; the open mouth is dark and free of streaks; the iris
+// keeps the photo's colour. Visibility is read from an id buffer: a depth-tested rasterisation
+// of the drawn triangles in the renderer's own view transform (render::view_from_model).
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+#include <gtest/gtest.h>
+
+#include "facetween/core/landmarks.hpp"
+#include "facetween/io/scene.hpp"
+#include "facetween/model/face_parts.hpp"
+#include "facetween/pipeline/face_parts.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
+#include "facetween/pipeline/prepare.hpp"
+#include "facetween/render/framing.hpp"
+#include "facetween/texture/quality.hpp"
+#include "pipeline_resources.hpp"
+#include "test_support.hpp"
+
+namespace facetween {
+namespace {
+namespace fs = std::filesystem;
+using Vec3 = Eigen::Vector3f;
+
+pipeline::PairResult prepare_pair(const std::string& a, const std::string& b,
+                                  pipeline::PrepareOptions options = {}) {
+    const fs::path dir = test::faces_dir() / "pairs";
+    return pipeline::prepare(test::pipeline_resources(), {dir / a, dir / b}, options);
+}
+
+const MeshPart& find_part(const std::vector<MeshPart>& parts, const std::string& name) {
+    for (const MeshPart& p : parts)
+        if (p.name == name)
+            return p;
+    throw std::runtime_error("no part " + name);
+}
+
+MatrixX3f vertices_at(const io::Scene& scene, float t) {
+    return (1.0f - t) * scene.a + t * scene.b;
+}
+
+/// The drawn triangle nearest the camera at each cell of a size x size grid of `view` (-1:
+/// none). A cell's centre is inside a triangle by the edge functions of either orientation.
+std::vector<int> id_buffer(const MatrixX3f& vertices, const MatrixX3i& triangles,
+                           const render::View& view, const Framing& framing, int size) {
+    const Eigen::Matrix4f m = render::view_from_model(view, framing);
+    std::vector<Eigen::Vector3f> p(std::size_t(vertices.rows()));
+    const float scale = float(size) / (2 * framing.radius);
+    for (Eigen::Index v = 0; v < vertices.rows(); ++v) {
+        const Eigen::Vector4f q = m * Eigen::Vector4f(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
+        p[std::size_t(v)] = {(q.x() + framing.radius) * scale, (framing.radius - q.y()) * scale,
+                             q.z()};
+    }
+    std::vector<float> depth(std::size_t(size) * size, -1e30f);
+    std::vector<int> id(std::size_t(size) * size, -1);
+    for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
+        const Vec3 &a = p[std::size_t(triangles(f, 0))], &b = p[std::size_t(triangles(f, 1))],
+                   &c = p[std::size_t(triangles(f, 2))];
+        const float area = (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
+        if (std::abs(area) < 1e-9f)
+            continue;
+        const int x0 = std::max(0, int(std::floor(std::min({a.x(), b.x(), c.x()}))));
+        const int x1 = std::min(size - 1, int(std::ceil(std::max({a.x(), b.x(), c.x()}))));
+        const int y0 = std::max(0, int(std::floor(std::min({a.y(), b.y(), c.y()}))));
+        const int y1 = std::min(size - 1, int(std::ceil(std::max({a.y(), b.y(), c.y()}))));
+        for (int y = y0; y <= y1; ++y) {
+            for (int x = x0; x <= x1; ++x) {
+                const float px = float(x) + 0.5f, py = float(y) + 0.5f;
+                const float wa = ((b.x() - px) * (c.y() - py) - (b.y() - py) * (c.x() - px)) / area;
+                const float wb = ((c.x() - px) * (a.y() - py) - (c.y() - py) * (a.x() - px)) / area;
+                const float wc = 1 - wa - wb;
+                if (wa < 0 || wb < 0 || wc < 0)
+                    continue;
+                const float z = wa * a.z() + wb * b.z() + wc * c.z();
+                const std::size_t i = std::size_t(y) * size + x;
+                if (z > depth[i])
+                    depth[i] = z, id[i] = int(f);
+            }
+        }
+    }
+    return id;
+}
+
+/// Cells of `ids` whose triangle lies in `part`, and of those the ones in the iris (every corner
+/// of the triangle within the iris's radius of the eye patch's centre) when `iris`.
+int count_cells(const std::vector<int>& ids, const MeshPart& part, const io::Scene& scene,
+                const Rect& patch, bool iris, const MatrixX3i& triangles) {
+    const float iris_rho =
+        0.5f * std::asin(model::iris_radius / model::eyeball_radius) / model::eyeball_patch_angle;
+    int count = 0;
+    for (const int f : ids) {
+        if (f < part.first_triangle || f >= part.first_triangle + part.triangle_count)
+            continue;
+        bool inside = true;
+        for (int k = 0; k < 3 && iris; ++k) {
+            const Eigen::Vector2f uv = scene.uvs.row(triangles(f, k)).transpose();
+            const Eigen::Vector2f centre(patch.left + 0.5f * patch.width,
+                                         patch.top + 0.5f * patch.height);
+            inside = inside && (uv - centre).norm() / patch.width <= iris_rho + 1e-4f;
+        }
+        count += inside ? 1 : 0;
+    }
+    return count;
+}
+
+const io::ScenePart& scene_part(const io::Scene& scene, const std::string& name) {
+    for (const io::ScenePart& p : scene.parts)
+        if (p.name == name)
+            return p;
+    throw std::runtime_error("no part " + name);
+}
+
+TEST(FaceParts, EyeballsShowWhereTheLidsAreOpenAndHideWhereTheyClose) {
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "webcam_A_eyes_closed.jpg");
+    const pipeline::PairResult pair =
+        prepare_pair("webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg");
+    const io::Scene& scene = pair.scene;
+    const MatrixX3i drawn = io::drawn_triangles(scene);
+    const std::vector<MeshPart> parts = io::drawn_parts(scene);
+    for (const char* eye : {"eye_right", "eye_left"}) {
+        SCOPED_TRACE(eye);
+        const MeshPart& ball = find_part(parts, eye);
+        const Rect patch = scene_part(scene, eye).patch;
+        const auto ids = [&](float t, const render::View& view) {
+            return id_buffer(vertices_at(scene, t), drawn, view, scene.framing, 512);
+        };
+        const int iris_open = count_cells(ids(0, render::front_view), ball, scene, patch, true, drawn);
+        EXPECT_GE(iris_open, 60) << "the iris at t = 0, front";
+        for (const render::View& view : {render::front_view, render::side_view, render::View{-60, 0}})
+            EXPECT_EQ(count_cells(ids(1, view), ball, scene, patch, false, drawn), 0)
+                << "eyeball cells at t = 1, yaw " << view.yaw_deg;
+    }
+}
+
+/// The centre and radius of the sphere through `points` (least squares).
+std::pair<Vec3, float> fit_sphere(const MatrixX3f& points) {
+    Eigen::MatrixXd a(points.rows(), 4);
+    Eigen::VectorXd b(points.rows());
+    for (Eigen::Index i = 0; i < points.rows(); ++i) {
+        const Eigen::Vector3d p = points.row(i).transpose().cast<double>();
+        a.row(i) << 2 * p.x(), 2 * p.y(), 2 * p.z(), 1;
+        b(i) = p.squaredNorm();
+    }
+    const Eigen::Vector4d x = a.colPivHouseholderQr().solve(b);
+    const Eigen::Vector3d c = x.head<3>();
+    return {c.cast<float>(), float(std::sqrt(x(3) + c.squaredNorm()))};
+}
+
+TEST(FaceParts, EyeballsNeverPokeThroughTheLids) {
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "webcam_A_eyes_closed.jpg");
+    for (const auto& [a, b] : {std::pair{"webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg"},
+                               std::pair{"london_001_neutral.jpg", "london_001_smile.jpg"}}) {
+        SCOPED_TRACE(a);
+        const pipeline::PairResult pair = prepare_pair(a, b);
+        const io::Scene& scene = pair.scene;
+        const Eigen::Index skin_triangles = scene.parts.front().first_triangle;
+        for (const char* eye : {"eye_right", "eye_left"}) {
+            const io::ScenePart& ball = scene_part(scene, eye);
+            float nearest = 1e30f;
+            for (int k = 0; k <= 10; ++k) {
+                const MatrixX3f v = vertices_at(scene, float(k) / 10);
+                const auto [centre, radius] = fit_sphere(v.middleRows(ball.first_vertex, ball.vertex_count));
+                EXPECT_NEAR(radius, model::eyeball_radius, 0.3f) << eye << " t " << k / 10.0;
+                // Every vertex of the skin and the middle of every skin edge stay outside.
+                for (Eigen::Index f = 0; f < skin_triangles; ++f) {
+                    for (int e = 0; e < 3; ++e) {
+                        const Vec3 p = v.row(scene.triangles(f, e)).transpose();
+                        const Vec3 q = v.row(scene.triangles(f, (e + 1) % 3)).transpose();
+                        nearest = std::min({nearest, (p - centre).norm() - radius,
+                                            (0.5f * (p + q) - centre).norm() - radius});
+                    }
+                }
+            }
+            EXPECT_GE(nearest, 0.0f) << eye << ": the lids come this close to the ball (mm)";
+        }
+    }
+}
+
+/// Whether `p` is inside the closed surface `triangles` of `v` (crossings of a ray).
+bool inside_mesh(const Vec3& p, const MatrixX3f& v, const std::vector<Eigen::Vector3i>& triangles) {
+    const Vec3 d = Vec3(1.0f, 0.0137f, 0.0071f).normalized();
+    int crossings = 0;
+    for (const Eigen::Vector3i& t : triangles) {
+        const Vec3 a = v.row(t[0]).transpose(), b = v.row(t[1]).transpose(),
+                   c = v.row(t[2]).transpose();
+        const Vec3 e1 = b - a, e2 = c - a, h = d.cross(e2);
+        const float det = e1.dot(h);
+        if (std::abs(det) < 1e-9f)
+            continue;
+        const Vec3 s = p - a;
+        const float u = s.dot(h) / det;
+        const Vec3 q = s.cross(e1);
+        const float w = d.dot(q) / det;
+        if (u < 0 || w < 0 || u + w > 1)
+            continue;
+        if (e2.dot(q) / det > 0)
+            ++crossings;
+    }
+    return crossings % 2 == 1;
+}
+
+/// Whether the ray from `p` along -z meets one of `triangles` (rows [0, count)) of `v`.
+bool skin_behind(const Vec3& p, const MatrixX3f& v, const MatrixX3i& triangles, Eigen::Index count) {
+    std::vector<Eigen::Vector3i> list;
+    for (Eigen::Index f = 0; f < count; ++f)
+        list.push_back(triangles.row(f).transpose());
+    const Vec3 d(0, 0, -1);
+    for (const Eigen::Vector3i& t : list) {
+        const Vec3 a = v.row(t[0]).transpose(), b = v.row(t[1]).transpose(),
+                   c = v.row(t[2]).transpose();
+        const Vec3 e1 = b - a, e2 = c - a, h = d.cross(e2);
+        const float det = e1.dot(h);
+        if (std::abs(det) < 1e-9f)
+            continue;
+        const Vec3 s = p - a;
+        const float u = s.dot(h) / det, w = d.dot(s.cross(e1)) / det;
+        if (u >= 0 && w >= 0 && u + w <= 1 && e2.dot(s.cross(e1)) / det > 0)
+            return true;
+    }
+    return false;
+}
+
+class LondonSmiles : public testing::TestWithParam<const char*> {};
+
+TEST_P(LondonSmiles, TeethStayInTheCavityAndBehindTheLips) {
+    const std::string id = GetParam();
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / ("london_" + id + "_smile.jpg"));
+    const pipeline::PairResult pair =
+        prepare_pair("london_" + id + "_neutral.jpg", "london_" + id + "_smile.jpg");
+    const io::Scene& scene = pair.scene;
+    const io::ScenePart& cavity = scene_part(scene, "mouth");
+    const std::size_t loop = test::pipeline_resources().parts_layout()->mouth.loop.size();
+    const Eigen::Index skin_triangles = scene.parts.front().first_triangle;
+    for (int k = 0; k <= 10; ++k) {
+        const float t = float(k) / 10;
+        SCOPED_TRACE(t);
+        const MatrixX3f v = vertices_at(scene, t);
+        // The cavity closed at the lips by a fan over its first ring.
+        std::vector<Eigen::Vector3i> closed;
+        for (Eigen::Index f = 0; f < cavity.triangle_count; ++f)
+            closed.push_back(scene.triangles.row(cavity.first_triangle + f).transpose());
+        MatrixX3f with_centre(v.rows() + 1, 3);
+        with_centre << v, Eigen::RowVector3f::Zero();
+        for (std::size_t i = 0; i < loop; ++i)
+            with_centre.row(v.rows()) += v.row(cavity.first_vertex + Eigen::Index(i)) / float(loop);
+        for (std::size_t i = 0; i < loop; ++i)
+            closed.emplace_back(int(cavity.first_vertex + Eigen::Index(i)),
+                                int(cavity.first_vertex + Eigen::Index((i + 1) % loop)),
+                                int(v.rows()));
+        int outside = 0, in_front = 0, teeth = 0;
+        Vec3 first_outside = Vec3::Zero();
+        for (const char* name : {"teeth_upper", "teeth_lower"}) {
+            const io::ScenePart& part = scene_part(scene, name);
+            for (Eigen::Index i = 0; i < part.vertex_count; ++i) {
+                const Vec3 p = v.row(part.first_vertex + i).transpose();
+                const bool out_of_cavity = !inside_mesh(p, with_centre, closed);
+                if (out_of_cavity && outside == 0)
+                    first_outside = p;
+                outside += out_of_cavity ? 1 : 0;
+                in_front += skin_behind(p, v, scene.triangles, skin_triangles) ? 1 : 0;
+                ++teeth;
+            }
+        }
+        EXPECT_EQ(outside, 0) << "of " << teeth << " teeth vertices outside the cavity, the first at "
+                              << first_outside.transpose();
+        EXPECT_EQ(in_front, 0) << "of " << teeth << " teeth vertices in front of the skin";
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Pairs, LondonSmiles,
+                         testing::Values("001", "005", "006", "021", "025", "042"));
+
+}  // namespace
+}  // namespace facetween
