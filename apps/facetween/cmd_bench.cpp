@@ -91,7 +91,9 @@ std::string format_spread(const bench::Spread& s) {
 
 /// The Table 1 row of one resolution.
 struct Row {
-    Eigen::Index vertices = 0, triangles = 0;
+    Eigen::Index vertices = 0, triangles = 0;  ///< the model's resolution (the table's row)
+    Eigen::Index drawn_vertices = 0;           ///< with the eyes' and the mouth's
+
     std::string source;
     bench::Spread interpolation_ms, memcpy_ms, ratio;            // CPU time of this thread
     bench::Spread normals_ms, normals_memcpy_ms, normals_ratio;  // CPU time of this thread
@@ -184,7 +186,8 @@ std::vector<Row> measure_rows(const pipeline::Resources& resources,
         row.source = model.source;
         bench::FrameWorkload work(bench::scene_at_resolution(pair, model.model),
                                   bench::frame_render_options(job));
-        row.vertices = work.vertex_count();
+        row.vertices = model.model.vertex_count();
+        row.drawn_vertices = work.vertex_count();
         row.triangles = work.triangle_count();
         float t = 0;
         const auto next_t = [&t] {
@@ -192,10 +195,10 @@ std::vector<Row> measure_rows(const pipeline::Resources& resources,
             return t;
         };
         time_against_memcpy([&] { work.interpolate(next_t()); },
-                            bench::interpolation_bytes(row.vertices), reps, row.interpolation_ms,
+                            bench::interpolation_bytes(row.drawn_vertices), reps, row.interpolation_ms,
                             row.memcpy_ms, row.ratio);
         time_against_memcpy([&] { work.interpolate_with_normals(next_t()); },
-                            bench::interpolation_with_normals_bytes(row.vertices, row.triangles),
+                            bench::interpolation_with_normals_bytes(row.drawn_vertices, row.triangles),
                             reps, row.normals_ms, row.normals_memcpy_ms, row.normals_ratio);
         row.frame = bench::time_calls([&] { work.frame(next_t()); }, reps, batch_seconds);
         if (rows.empty()) {
@@ -229,6 +232,7 @@ void print_json(const std::vector<Row>& rows, const Stages& stages, const BenchA
         const double ms = row.interpolation_ms.median;
         doc["interpolation"].push_back({
             {"vertices", row.vertices},
+            {"drawn_vertices", row.drawn_vertices},
             {"triangles", row.triangles},
             {"model", row.source},
             {"ms_per_frame", ms},

@@ -89,6 +89,10 @@ ModelAtResolution model_at_resolution(const model::FaceModel& base, Eigen::Index
 
 io::Scene scene_at_resolution(const pipeline::PairResult& pair,
                               const model::MorphableModel& model) {
+    // At the job's own model the job's scene, eyes and mouth included; the parts do not carry
+    // over to another topology.
+    if (pair.photos[0].fit.mesh.vertices.rows() == model.vertex_count())
+        return pair.scene;
     const auto head = [&](const Eigen::VectorXf& v, int n) -> Eigen::VectorXf {
         return v.head(std::min<Eigen::Index>(v.size(), n));
     };
@@ -99,8 +103,8 @@ io::Scene scene_at_resolution(const pipeline::PairResult& pair,
             head(pair.photos[std::size_t(i)].fit.expression, model.expression_count());
         (i == 0 ? scene.a : scene.b) = model.instance(alpha, psi).vertices;
     }
-    if (model.vertex_count() != pair.scene.a.rows())
-        scene.mouth_cap.resize(0, 3);
+    scene.mouth_cap.resize(0, 3);
+    scene.parts.clear();
     scene.triangles = model.triangles;
     scene.uvs = model.uvs;
     scene.framing = render::frame_meshes({&scene.a, &scene.b});

@@ -110,10 +110,11 @@ struct ModelAtResolution {
 /// another vertex count; Error(usage) when vertex_count is below base's.
 ModelAtResolution model_at_resolution(const model::FaceModel& base, Eigen::Index vertex_count);
 
-/// The scene of `pair` on `model` (any resolution of the fitted model): the end meshes are
+/// The scene of `pair` on `model` (any resolution of the fitted model): the pair's own scene
+/// (eyes and mouth included) when `model` has the fit's vertex count; else the end meshes are
 /// model instances of the fitted identity with the expressions of photo A and B (entries past
-/// the model's components are dropped), the textures and uv landmarks are the pair's; the mouth
-/// cap is the pair's when `model` has its vertex count, else none.
+/// the model's components are dropped), the textures and uv landmarks are the pair's, with no
+/// mouth cap and no parts.
 io::Scene scene_at_resolution(const pipeline::PairResult& pair, const model::MorphableModel& model);
 
 /// How the Table 1 frame is rendered: the job's view size and animation samples, with mipmaps as

@@ -38,8 +38,6 @@ class Model:
     @property
     def vertex_count(self) -> int: ...
     @property
-    def parts(self) -> list[dict[str, Any]]: ...
-    @property
     def faces(self) -> npt.NDArray[np.int32]: ...  # (F, 3)
     @property
     def uvs(self) -> npt.NDArray[np.float32]: ...  # (V, 2)
@@ -55,8 +53,6 @@ class Model:
     def landmark_vertices(self) -> npt.NDArray[np.int32]: ...  # (N, 2): ibug index, vertex
     @property
     def mouth_cap(self) -> npt.NDArray[np.int32]: ...
-    @property
-    def drawn_triangles(self) -> npt.NDArray[np.int32]: ...  # (C, 3)
     @property
     def identity_count(self) -> int: ...
     @property
@@ -191,6 +187,10 @@ class Pair:
     def timings(self) -> dict[str, float]: ...
     @property
     def vertex_count(self) -> int: ...
+    @property
+    def parts(self) -> list[dict[str, Any]]: ...
+    @property
+    def drawn_triangles(self) -> npt.NDArray[np.int32]: ...  # (D, 3), a copy
 
 class Pipeline:
     def __init__(self, model_dir: PathLike | None = None) -> None: ...

@@ -222,8 +222,10 @@ struct Builder {
     }
 };
 
+/// (u, v) in [0, 1]^2 of rect `r`, kept 2 % inside its border (so filtering and mipmaps read
+/// the piece's own texels, not its neighbour's).
 Vec2 in_rect(const Rect& r, float u, float v) {
-    return {r.left + u * r.width, r.top + v * r.height};
+    return {r.left + (0.02f + 0.96f * u) * r.width, r.top + (0.02f + 0.96f * v) * r.height};
 }
 
 }  // namespace
@@ -483,7 +485,7 @@ void add_teeth(Builder& mesh, const MouthFrame& f, bool upper, const std::array<
         length.push_back(length.back() + std::hypot(x - xs.back(), dz));
         xs.push_back(x);
     }
-    const float gum = upper ? f.o.y() + 10.0f : f.o.y() - 9.0f;
+    const float gum = upper ? f.o.y() + 9.5f : f.o.y() - 8.0f;
     const float edge = upper ? f.o.y() - 0.8f : f.o.y() + 0.6f;
     const Rect& rect = upper ? MouthPatch::upper_teeth : MouthPatch::lower_teeth;
     const int first = int(mesh.a.size());
@@ -567,6 +569,8 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
         for (int v : mouth.loop)
             centroid[e] += row(*ends[e], v) / float(n);
     }
+    // The walls darken with depth alone (v); u is one column, so no quad spans the patch where
+    // the loop closes (a coarse mipmap level would show there as a bright seam).
     const std::array<float, 5> ring_v{0.0f, 0.15f, 0.4f, 0.75f, 1.0f};
     for (int k = 0; k < 2; ++k) {
         for (int i = 0; i < n; ++i) {
@@ -578,7 +582,7 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
                     p[e].z() -= 1.5f;
                 }
             }
-            mesh.add(p[0], p[1], in_rect(rect, float(i) / n, ring_v[std::size_t(k)]));
+            mesh.add(p[0], p[1], in_rect(rect, 0.5f, ring_v[std::size_t(k)]));
         }
     }
     // Each loop vertex keeps its place across the mouth (x as a share of the lips' half width
@@ -605,7 +609,7 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
             const float w = std::clamp(-s / 0.25f, 0.0f, 1.0f);  // how much the jaw moves it
             const Vec3 pa = p + w * (turn_about_hinge(p, f.hinge, jaw[0]) - p);
             const Vec3 pb = p + w * (turn_about_hinge(p, f.hinge, jaw[1]) - p);
-            mesh.add(pa, pb, in_rect(rect, float(i) / n, ring_v[std::size_t(k)]));
+            mesh.add(pa, pb, in_rect(rect, 0.5f, ring_v[std::size_t(k)]));
         }
     }
     add_quads(mesh.triangles, n, 4, true, [&](int j, int k) { return first + k * n + j; });

@@ -113,6 +113,28 @@ void paste(Image& texture, const Image& patch, int x0, const Vec3& gain) {
     }
 }
 
+/// Whether `image` is grey: every 97th pixel's channels within 2 of each other.
+bool is_grey(const Image& image) {
+    for (std::size_t i = 0; i + 2 < image.pixels.size(); i += 3 * 97) {
+        const auto [low, high] = std::minmax({image.pixels[i], image.pixels[i + 1], image.pixels[i + 2]});
+        if (high - low > 2)
+            return false;
+    }
+    return true;
+}
+
+/// `patch` in grey (its luminance in every channel) when the textures are grey (grey photos).
+Image matching(Image patch, const Image& texture) {
+    if (!is_grey(texture))
+        return patch;
+    for (std::size_t i = 0; i + 2 < patch.pixels.size(); i += 3) {
+        const std::uint8_t* p = &patch.pixels[i];
+        const auto y = std::uint8_t(std::lround(0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2]));
+        patch.pixels[i] = patch.pixels[i + 1] = patch.pixels[i + 2] = y;
+    }
+    return patch;
+}
+
 /// Appends `part`, its uvs mapped into `patch`, to the scene's rows.
 void append(io::Scene& scene, const model::PartMesh& part, const Rect& patch) {
     io::ScenePart p;
@@ -189,6 +211,10 @@ std::array<int, 2> add_eyes(const model::PartsLayout& layout, PairResult& pair, 
                 input.gaze[i] = *gaze[i];
             else if (gaze[1 - i])
                 input.gaze[i] = *gaze[1 - i];
+            PhotoParts& seen = pair.photos[i].parts;
+            seen.eye_openness[std::size_t(e)] = open[i];
+            seen.iris_found[std::size_t(e)] = gaze[i].has_value();
+            seen.gaze[std::size_t(e)] = input.gaze[i];
         }
         for (model::PartMesh& part :
              model::build_eye(eye, centre, input, scene.a, scene.b, e == 0 ? "right" : "left"))
@@ -236,7 +262,8 @@ void add_face_parts(Resources& resources, PairResult& pair) {
         const int from = std::max(source[0], 0);
         const PhotoResult& photo = pair.photos[std::size_t(from)];
         const Iris iris = source[0] < 0 ? Iris{} : find_iris(photo.photo, photo.landmarks, source[1]);
-        const Image patch = eye_patch(side, photo.photo, photo.landmarks, source[1], iris);
+        const Image patch = matching(eye_patch(side, photo.photo, photo.landmarks, source[1], iris),
+                                     scene.texture_a);
         // A generic eye is an albedo; one from a photo carries that photo's light.
         const Vec3 to_albedo = iris.found ? Vec3(gain[std::size_t(from)].cwiseInverse()) : Vec3::Ones();
         for (int i = 0; i < 2; ++i) {
@@ -253,6 +280,8 @@ void add_face_parts(Resources& resources, PairResult& pair) {
         for (int i = 0; i < 2; ++i) {
             const PhotoResult& p = pair.photos[std::size_t(i)];
             look[std::size_t(i)] = look_at_mouth(p.photo, p.landmarks);
+            pair.photos[std::size_t(i)].parts.mouth_open = look[std::size_t(i)].open;
+            pair.photos[std::size_t(i)].parts.teeth = look[std::size_t(i)].teeth.has_value();
         }
         model::shape_mouth_opening(layout->mouth, smoothstep(0.15f, 0.4f, look[0].open), scene.a);
         model::shape_mouth_opening(layout->mouth, smoothstep(0.15f, 0.4f, look[1].open), scene.b);
@@ -271,7 +300,7 @@ void add_face_parts(Resources& resources, PairResult& pair) {
             if (const auto& c = look[std::size_t(i)].teeth)
                 teeth = Vec3(c->cwiseQuotient(gain[std::size_t(i)]));
         }
-        const Image patch = mouth_patch(side, teeth);
+        const Image patch = matching(mouth_patch(side, teeth), scene.texture_a);
         for (int i = 0; i < 2; ++i) {
             paste(*textures[std::size_t(i)], patch, size - side, gain[std::size_t(i)]);
             if (scene.has_albedo())

@@ -311,7 +311,11 @@ Image eye_patch(int size, const Image& photo, const FaceLandmarks& landmarks, in
 
 Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth) {
     Image out(size, size, 3);
-    const Vec3 crown = teeth ? *teeth : Vec3(232, 224, 204);
+    // A photo's teeth lie in the mouth's shade, which the renderer adds again: their hue is
+    // kept, brought to the brightness of clean teeth.
+    Vec3 crown(232, 224, 204);
+    if (teeth && teeth->maxCoeff() > 1)
+        crown = *teeth * (235.0f / teeth->maxCoeff());
     const Vec3 gum(188, 102, 104), edge(172, 176, 184);
     const std::array<std::vector<float>, 2> bounds{model::tooth_boundaries(true),
                                                    model::tooth_boundaries(false)};
@@ -325,9 +329,10 @@ Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth) {
                 const float right = it == boundaries.end() ? 1.0f : *it;
                 const float left = it == boundaries.begin() ? 0.0f : *(it - 1);
                 const float local = (u - left) / std::max(right - left, 1e-4f);
-                const float gap = 1.0f - 0.45f * std::exp(-std::pow(std::min(local, 1 - local) /
-                                                                        0.07f,
-                                                                    2.0f));
+                // A narrow shadow between crowns, each crown a little brighter in its middle.
+                const float side = std::min(local, 1 - local);
+                const float gap = (1.0f - 0.25f * std::exp(-std::pow(side / 0.04f, 2.0f))) *
+                                  (0.94f + 0.06f * std::sin(pi * local));
                 Vec3 c;
                 if (v < 0.6f) {  // the front, from the gum to the biting edge
                     const float f = v / 0.6f;
@@ -338,7 +343,9 @@ Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth) {
                         c = crown.cwiseProduct(Vec3(0.97f, 0.95f, 0.9f)) +
                             (1 - f) * Vec3(0, -4, -10);
                         c += 0.45f * smoothstep(0.86f, 1.0f, f) * (edge - c);
-                        c *= gap;
+                        // Rounded corners at the biting edge: the mouth's dark shows there.
+                        const float corner = smoothstep(0.9f, 1.0f, f) * smoothstep(0.1f, 0.0f, side);
+                        c = c * gap + corner * (Vec3(40, 16, 18) - c * gap);
                     }
                 } else if (v < 0.7f) {
                     c = 0.9f * crown * gap;
@@ -365,14 +372,15 @@ Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth) {
         const float rho = std::min(1.0f, 2.0f * std::hypot(u - 0.5f, v - 0.5f));
         const float groove = 1.0f - 0.15f * std::exp(-std::pow((u - 0.5f) / 0.05f, 2.0f));
         const float side = 1.0f - 0.25f * smoothstep(0.6f, 1.0f, rho);
-        return Vec3(Vec3(186, 96, 102) * (groove * side) + Vec3::Constant(6 * noise(x, y, 2)));
+        return Vec3(Vec3(186, 96, 102) * (groove * side) + Vec3::Constant(2 * noise(x, y, 2)));
     });
-    region(model::MouthPatch::cavity, [](float, float v, int x, int y) {
+    // The walls are smooth: seen edge-on from the front, texel noise would stretch into streaks.
+    region(model::MouthPatch::cavity, [](float, float v, int, int) {
         const Vec3 lips(172, 86, 88), wall(118, 46, 52), deep(44, 15, 18), back(12, 4, 5);
         Vec3 c = v < 0.3f    ? lips + (v / 0.3f) * (wall - lips)
                  : v < 0.75f ? wall + ((v - 0.3f) / 0.45f) * (deep - wall)
                              : deep + ((v - 0.75f) / 0.25f) * (back - deep);
-        return Vec3(c + Vec3::Constant(3 * noise(x, y, 3)));
+        return c;
     });
     return out;
 }

@@ -1,5 +1,7 @@
 // make_report: OUT/report.json (format: README, "report.json").
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 
 #include "facetween/core/version.hpp"
@@ -45,7 +47,7 @@ nlohmann::json light_json(const PhotoResult& p) {
             {"albedo_gain", {p.albedo_gain.x(), p.albedo_gain.y(), p.albedo_gain.z()}}};
 }
 
-nlohmann::json input_json(const PhotoResult& p, IdentityMode identity) {
+nlohmann::json input_json(const PhotoResult& p, IdentityMode identity, const io::Scene& scene) {
     nlohmann::json in;
     in["path"] = p.name;
     in["width"] = p.photo.width;
@@ -67,6 +69,21 @@ nlohmann::json input_json(const PhotoResult& p, IdentityMode identity) {
         in["identity"] = to_vector(p.identity);
     if (p.light.samples > 0)
         in["light"] = light_json(p);
+    const auto has = [&](const char* name) {
+        return std::any_of(scene.parts.begin(), scene.parts.end(),
+                           [&](const io::ScenePart& part) { return part.name == name; });
+    };
+    if (has("eye_right")) {
+        in["eyes"] = nlohmann::json::array();
+        for (std::size_t e = 0; e < 2; ++e) {
+            const Eigen::Vector3f& g = p.parts.gaze[e];
+            in["eyes"].push_back({{"openness", p.parts.eye_openness[e]},
+                                  {"iris_found", p.parts.iris_found[e]},
+                                  {"gaze", {g.x(), g.y(), g.z()}}});
+        }
+    }
+    if (has("mouth"))
+        in["mouth"] = {{"open", p.parts.mouth_open}, {"teeth", p.parts.teeth}};
     return in;
 }
 
@@ -79,7 +96,10 @@ std::string make_report(const PairResult& pair, const MorphOptions& options,
     report["version"] = fmt::format("{} (git {})", version_string, git_revision);
     report["identity_mode"] = identity_mode_name(pair.options.identity);
     for (const PhotoResult& p : pair.photos)
-        report["inputs"].push_back(input_json(p, pair.options.identity));
+        report["inputs"].push_back(input_json(p, pair.options.identity, pair.scene));
+    report["parts"] = nlohmann::json::array();
+    for (const io::ScenePart& part : pair.scene.parts)
+        report["parts"].push_back(part.name);
     report["identity"] = to_vector(pair.photos[0].identity);
     const model::MorphableModel& m = model.model;
     report["model"] = {{"vertices", m.vertex_count()},

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,7 @@
 #include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/pipeline/prepare.hpp"
 #include "facetween/render/framing.hpp"
+#include "facetween/render/renderer.hpp"
 #include "facetween/texture/quality.hpp"
 #include "pipeline_resources.hpp"
 #include "test_support.hpp"
@@ -138,6 +140,88 @@ TEST(FaceParts, EyeballsShowWhereTheLidsAreOpenAndHideWhereTheyClose) {
     }
 }
 
+double grey(const std::uint8_t* p) {
+    return 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2];
+}
+
+TEST(FaceParts, TheIrisKeepsThePhotosColour) {
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "webcam_A_eyes_closed.jpg");
+    for (const auto& [a, b] : {std::pair{"webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg"},
+                               std::pair{"london_001_neutral.jpg", "london_001_smile.jpg"}}) {
+        SCOPED_TRACE(a);
+        const pipeline::PairResult pair = prepare_pair(a, b);
+        const io::Scene& scene = pair.scene;
+        const MatrixX3i drawn = io::drawn_triangles(scene);
+        const std::vector<MeshPart> parts = io::drawn_parts(scene);
+        const std::vector<int> ids =
+            id_buffer(vertices_at(scene, 0), drawn, render::front_view, scene.framing, 512);
+        const pipeline::PhotoResult& photo = pair.photos[0];
+        for (int e = 0; e < 2; ++e) {
+            const std::string eye = e == 0 ? "eye_right" : "eye_left";
+            const MeshPart& ball = find_part(parts, eye);
+            const Rect patch = scene_part(scene, eye).patch;
+            // The texture the frame at t = 0 draws on the visible iris (its triangles' corners).
+            double sum = 0;
+            int count = 0;
+            for (const int f : ids) {
+                if (f < ball.first_triangle || f >= ball.first_triangle + ball.triangle_count)
+                    continue;
+                for (int k = 0; k < 3; ++k) {
+                    const Eigen::Vector2f uv = scene.uvs.row(drawn(f, k)).transpose();
+                    const Eigen::Vector2f centre(patch.left + 0.5f * patch.width,
+                                                 patch.top + 0.5f * patch.height);
+                    const float rho = (uv - centre).norm() / patch.width;
+                    const float iris_rho = 0.5f *
+                                           std::asin(model::iris_radius / model::eyeball_radius) /
+                                           model::eyeball_patch_angle;
+                    if (rho > 0.9f * iris_rho)
+                        continue;
+                    const int x = std::clamp(int(uv.x() * scene.texture_a.width), 0,
+                                             scene.texture_a.width - 1);
+                    const int y = std::clamp(int(uv.y() * scene.texture_a.height), 0,
+                                             scene.texture_a.height - 1);
+                    sum += grey(&scene.texture_a.pixels[(std::size_t(y) * scene.texture_a.width + x) * 3]);
+                    ++count;
+                }
+            }
+            // The photo's iris: its disc between the lids.
+            const pipeline::Iris iris = pipeline::find_iris(photo.photo, photo.landmarks, e);
+            ASSERT_TRUE(iris.found) << eye;
+            double photo_sum = 0;
+            int photo_count = 0;
+            for (int dy = -int(iris.radius); dy <= int(iris.radius); ++dy) {
+                for (int dx = -int(iris.radius); dx <= int(iris.radius); ++dx) {
+                    if (dx * dx + dy * dy > 0.81 * iris.radius * iris.radius)
+                        continue;
+                    const int x = int(std::lround(iris.centre.x())) + dx;
+                    const int y = int(std::lround(iris.centre.y())) + dy;
+                    std::vector<Eigen::Vector2f> lids;
+                    for (int k = 0; k < 6; ++k)
+                        lids.push_back(photo.landmarks.points[ibug(37 + 6 * e + k)]);
+                    bool in = false;
+                    for (std::size_t i = 0, j = 5; i < 6; j = i++) {
+                        if ((lids[i].y() > float(y)) != (lids[j].y() > float(y)) &&
+                            float(x) < (lids[j].x() - lids[i].x()) * (float(y) - lids[i].y()) /
+                                               (lids[j].y() - lids[i].y()) +
+                                           lids[i].x())
+                            in = !in;
+                    }
+                    if (!in)
+                        continue;
+                    photo_sum += grey(&photo.photo.pixels[(std::size_t(y) * photo.photo.width + x) * 3]);
+                    ++photo_count;
+                }
+            }
+            ASSERT_GT(count, 20) << eye;
+            ASSERT_GT(photo_count, 10) << eye;
+            const double drawn_grey = sum / count, photo_grey = photo_sum / photo_count;
+            std::printf("%s %s: iris grey drawn %.1f, photo %.1f\n", a, eye.c_str(), drawn_grey,
+                        photo_grey);
+            EXPECT_NEAR(drawn_grey, photo_grey, 15.0) << eye;
+        }
+    }
+}
+
 /// The centre and radius of the sphere through `points` (least squares).
 std::pair<Vec3, float> fit_sphere(const MatrixX3f& points) {
     Eigen::MatrixXd a(points.rows(), 4);
@@ -224,6 +308,180 @@ bool skin_behind(const Vec3& p, const MatrixX3f& v, const MatrixX3i& triangles, 
             return true;
     }
     return false;
+}
+
+/// Pixel positions of `vertices` rows in a size x size picture of `view` (as id_buffer and the
+/// renderer place them).
+std::vector<Eigen::Vector2f> projected(const MatrixX3f& vertices, const std::vector<int>& rows,
+                                       const render::View& view, const Framing& framing,
+                                       int size) {
+    const Eigen::Matrix4f m = render::view_from_model(view, framing);
+    const float scale = float(size) / (2 * framing.radius);
+    std::vector<Eigen::Vector2f> out;
+    for (int v : rows) {
+        const Eigen::Vector4f q = m * Eigen::Vector4f(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
+        out.emplace_back((q.x() + framing.radius) * scale, (framing.radius - q.y()) * scale);
+    }
+    return out;
+}
+
+/// Distance from p to the polygon's edges, positive inside.
+float signed_distance(const Eigen::Vector2f& p, const std::vector<Eigen::Vector2f>& polygon) {
+    bool in = false;
+    float nearest = 1e30f;
+    for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
+        const Eigen::Vector2f &a = polygon[i], &b = polygon[j];
+        if ((a.y() > p.y()) != (b.y() > p.y()) &&
+            p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
+            in = !in;
+        const Eigen::Vector2f ab = b - a;
+        const float t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-9f), 0.0f, 1.0f);
+        nearest = std::min(nearest, (p - (a + t * ab)).norm());
+    }
+    return in ? nearest : -nearest;
+}
+
+/// What the front view at t = 1 shows between the lips and on them.
+struct MouthFigures {
+    double open_grey = 0, lips_grey = 0;  ///< mean grey inside the opening, on the lips
+    double ratio = 0;          ///< the opening's detail: gradient energy across / along
+    double open_detail = 0;    ///< mean squared detail gradient inside the opening
+    double lips_detail = 0;    ///< the same on the lips
+    int open_pixels = 0;
+};
+
+/// The opening is the polygon of the lips' inner edge (the mouth slit's loop), 6 pixels in
+/// from it (the blur's reach: the lips' edge is a shape, not a streak); the lips lie between it
+/// and the outer lip landmarks. Streaks are detail that runs one way: the structure tensor of
+/// the luminance less its Gaussian blur (sigma 2 pixels), summed over the region; its
+/// eigenvalues are the gradient energy across and along the main direction.
+MouthFigures measure_open_mouth(const io::Scene& scene) {
+    const int size = 512;
+    pipeline::FrameEngine engine(scene);
+    render::RenderOptions options;
+    options.width = options.height = size;
+    render::Renderer renderer(options);
+    engine.set_topology(renderer);
+    pipeline::Frame frame;
+    engine.frame(1.0f, frame);
+    Image picture;
+    engine.render(renderer, frame, render::front_view, picture);
+
+    pipeline::Resources& resources = test::pipeline_resources();
+    const std::vector<int>& loop = resources.parts_layout()->mouth.loop;
+    std::vector<int> outer_rows;
+    const model::LandmarkMapping& mapping = resources.face_model().landmarks;
+    for (int ibug_number = 49; ibug_number <= 60; ++ibug_number)
+        for (std::size_t k = 0; k < mapping.landmark.size(); ++k)
+            if (mapping.landmark[k] == ibug_number - 1)
+                outer_rows.push_back(mapping.vertex[k]);
+    const auto inner = projected(frame.vertices, loop, render::front_view, scene.framing, size);
+    const auto outer =
+        projected(frame.vertices, outer_rows, render::front_view, scene.framing, size);
+    const MatrixX3i drawn = io::drawn_triangles(scene);
+    const std::vector<MeshPart> parts = io::drawn_parts(scene);
+    const std::vector<int> ids =
+        id_buffer(frame.vertices, drawn, render::front_view, scene.framing, size);
+    // With a mouth part, the pixels whose 13 x 13 neighbourhood is all cavity wall: what
+    // replaced the flat cap there (the teeth and the tongue are shapes whose edges are not
+    // streaks).
+    const MeshPart* wall = nullptr;
+    for (const MeshPart& p : parts)
+        if (p.name == "mouth")
+            wall = &p;
+    const auto measured = [&](int x, int y) {
+        if (!wall)
+            return true;
+        for (int dy = -6; dy <= 6; ++dy) {
+            for (int dx = -6; dx <= 6; ++dx) {
+                const int xx = std::clamp(x + dx, 0, size - 1), yy = std::clamp(y + dy, 0, size - 1);
+                const int f = ids[std::size_t(yy) * size + xx];
+                if (f < wall->first_triangle || f >= wall->first_triangle + wall->triangle_count)
+                    return false;
+            }
+        }
+        return true;
+    };
+    std::vector<double> luminance(std::size_t(size) * size), blurred(luminance.size()),
+        across(luminance.size());
+    for (std::size_t i = 0; i < luminance.size(); ++i)
+        luminance[i] = grey(&picture.pixels[3 * i]);
+    std::vector<double> kernel;
+    for (int k = -6; k <= 6; ++k)
+        kernel.push_back(std::exp(-k * k / 8.0));
+    const auto blur = [&](const std::vector<double>& in, std::vector<double>& out, int dx, int dy) {
+        for (int y = 0; y < size; ++y) {
+            for (int x = 0; x < size; ++x) {
+                double sum = 0, weight = 0;
+                for (int k = -6; k <= 6; ++k) {
+                    const int xx = x + k * dx, yy = y + k * dy;
+                    if (xx >= 0 && yy >= 0 && xx < size && yy < size) {
+                        sum += kernel[std::size_t(k + 6)] * in[std::size_t(yy) * size + xx];
+                        weight += kernel[std::size_t(k + 6)];
+                    }
+                }
+                out[std::size_t(y) * size + x] = sum / weight;
+            }
+        }
+    };
+    blur(luminance, across, 1, 0);
+    blur(across, blurred, 0, 1);
+    const auto detail = [&](int x, int y) {
+        const std::size_t i = std::size_t(y) * size + x;
+        return luminance[i] - blurred[i];
+    };
+    MouthFigures m;
+    Eigen::Matrix2d tensor = Eigen::Matrix2d::Zero();
+    int lips_pixels = 0;
+    for (int y = 1; y + 1 < size; ++y) {
+        for (int x = 1; x + 1 < size; ++x) {
+            const Eigen::Vector2f p(float(x) + 0.5f, float(y) + 0.5f);
+            const float d = signed_distance(p, inner);
+            const double gx = 0.5 * (detail(x + 1, y) - detail(x - 1, y));
+            const double gy = 0.5 * (detail(x, y + 1) - detail(x, y - 1));
+            const double value = luminance[std::size_t(y) * size + x];
+            if (d > 6 && measured(x, y)) {
+                m.open_grey += value;
+                m.open_detail += gx * gx + gy * gy;
+                tensor += Eigen::Matrix2d{{gx * gx, gx * gy}, {gx * gy, gy * gy}};
+                ++m.open_pixels;
+            } else if (d < -2 && signed_distance(p, outer) > 2) {
+                m.lips_grey += value;
+                m.lips_detail += gx * gx + gy * gy;
+                ++lips_pixels;
+            }
+        }
+    }
+    const Eigen::Vector2d energy =
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(tensor).eigenvalues();
+    m.ratio = energy(1) / std::max(energy(0), 1e-12);
+    m.open_grey /= std::max(m.open_pixels, 1);
+    m.open_detail /= std::max(m.open_pixels, 1);
+    m.lips_grey /= std::max(lips_pixels, 1);
+    m.lips_detail /= std::max(lips_pixels, 1);
+    return m;
+}
+
+TEST(FaceParts, TheOpenMouthIsDarkAndWithoutStreaks) {
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "yale_s01_surprised.gif");
+    pipeline::PrepareOptions cap;
+    cap.mouth = false;
+    const MouthFigures now =
+        measure_open_mouth(prepare_pair("yale_s01_normal.gif", "yale_s01_surprised.gif").scene);
+    const MouthFigures before = measure_open_mouth(
+        prepare_pair("yale_s01_normal.gif", "yale_s01_surprised.gif", cap).scene);
+    for (const auto& [name, m] : {std::pair{"mouth", now}, std::pair{"flat cap", before}})
+        std::printf("open mouth at t = 1, %s: %d pixels, grey %.1f (lips %.1f), detail %.2f "
+                    "(lips %.2f), across / along %.2f\n",
+                    name, m.open_pixels, m.open_grey, m.lips_grey, m.open_detail, m.lips_detail,
+                    m.ratio);
+    ASSERT_GT(now.open_pixels, 100) << "the mouth at t = 1 is open";
+    EXPECT_LT(now.open_grey, now.lips_grey);
+    // No streaks: the detail has no main direction, or there is next to none of it (a quarter of
+    // the lips' at most: the cavity's walls are dark and smooth, and a direction of their faint
+    // shading is no streak; the flat cap had 4 times the lips' detail, across / along 13).
+    EXPECT_TRUE(now.ratio <= 2.0 || now.open_detail <= 0.25 * now.lips_detail)
+        << "across / along " << now.ratio << ", detail " << now.open_detail;
 }
 
 class LondonSmiles : public testing::TestWithParam<const char*> {};

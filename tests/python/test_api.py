@@ -57,7 +57,9 @@ def test_pair_arrays(pair):
     assert photo.identity.shape == (63,)
     np.testing.assert_array_equal(pair.photos[0].identity, pair.photos[1].identity)  # shared
     fit = photo.fit
-    assert fit.expression.shape == (6,) and fit.vertices.shape == (v, 3)
+    assert fit.expression.shape == (6,) and fit.vertices.shape == (3448, 3)  # the model's
+    drawn = pair.drawn_triangles
+    assert drawn.shape[1] == 3 and drawn.max() == v - 1 and drawn.flags["OWNDATA"]
     assert fit.camera_rotation.shape == (3, 3) and fit.image_from_model.shape == (3, 4)
     assert np.isnan(fit.projected_landmarks).any(axis=1).sum() == 2
     assert 0 < fit.nme_model < 0.05

@@ -60,6 +60,18 @@ struct Timings {
            encode = 0, total = 0;
 };
 
+/// What pipeline::add_face_parts read in one photo (report.json inputs[i].eyes and .mouth).
+struct PhotoParts {
+    /// Per eye (right, left): how open the fitted lids are (0 closed .. 1 open), whether its
+    /// iris was found in the photo, and the eyeball's gaze at this end (model space, +z ahead).
+    std::array<float, 2> eye_openness{};
+    std::array<bool, 2> iris_found{};
+    std::array<Eigen::Vector3f, 2> gaze{Eigen::Vector3f::UnitZ(), Eigen::Vector3f::UnitZ()};
+    /// The share of the inner lips' polygon that is not lip, and whether teeth show there.
+    float mouth_open = 0;
+    bool teeth = false;
+};
+
 /// One photo of the pair, through every stage of prepare().
 struct PhotoResult {
     std::string name;  ///< the photo's path as given, for messages and the report
@@ -75,6 +87,7 @@ struct PhotoResult {
     texture::LightEstimate light;
     /// The gain that brought this photo's albedo to photo A's (1, 1, 1 for A).
     Eigen::Vector3f albedo_gain = Eigen::Vector3f::Ones();
+    PhotoParts parts;  ///< with eyes / mouth: what the photo showed of them
 };
 
 /// The texture figures of the fusion.
