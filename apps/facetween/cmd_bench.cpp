@@ -195,11 +195,12 @@ std::vector<Row> measure_rows(const pipeline::Resources& resources,
             return t;
         };
         time_against_memcpy([&] { work.interpolate(next_t()); },
-                            bench::interpolation_bytes(row.drawn_vertices), reps, row.interpolation_ms,
-                            row.memcpy_ms, row.ratio);
-        time_against_memcpy([&] { work.interpolate_with_normals(next_t()); },
-                            bench::interpolation_with_normals_bytes(row.drawn_vertices, row.triangles),
-                            reps, row.normals_ms, row.normals_memcpy_ms, row.normals_ratio);
+                            bench::interpolation_bytes(row.drawn_vertices), reps,
+                            row.interpolation_ms, row.memcpy_ms, row.ratio);
+        time_against_memcpy(
+            [&] { work.interpolate_with_normals(next_t()); },
+            bench::interpolation_with_normals_bytes(row.drawn_vertices, row.triangles), reps,
+            row.normals_ms, row.normals_memcpy_ms, row.normals_ratio);
         row.frame = bench::time_calls([&] { work.frame(next_t()); }, reps, batch_seconds);
         if (rows.empty()) {
             stages.emplace_back(

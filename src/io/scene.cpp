@@ -116,8 +116,8 @@ std::vector<ScenePart> parts_from_json(const nlohmann::json& list, const fs::pat
         p.patch = {r.at(0).get<float>(), r.at(1).get<float>(), r.at(2).get<float>(),
                    r.at(3).get<float>()};
         const bool ranges = p.first_vertex >= 0 && p.vertex_count >= 0 &&
-                            p.first_vertex + p.vertex_count <= vertices &&
-                            p.first_triangle >= 0 && p.triangle_count >= 0 &&
+                            p.first_vertex + p.vertex_count <= vertices && p.first_triangle >= 0 &&
+                            p.triangle_count >= 0 &&
                             p.first_triangle + p.triangle_count <= triangles;
         const bool patch = std::isfinite(p.patch.left) && std::isfinite(p.patch.top) &&
                            std::isfinite(p.patch.width) && std::isfinite(p.patch.height) &&
@@ -136,10 +136,10 @@ std::vector<ScenePart> parts_from_json(const nlohmann::json& list, const fs::pat
 std::vector<Eigen::Vector2f> part_patch_corners(const std::vector<ScenePart>& parts) {
     std::vector<Eigen::Vector2f> corners;
     for (const ScenePart& p : parts) {
-        for (const Eigen::Vector2f& c :
-             {Eigen::Vector2f(p.patch.left, p.patch.top), Eigen::Vector2f(p.patch.right(), p.patch.top),
-              Eigen::Vector2f(p.patch.left, p.patch.bottom()),
-              Eigen::Vector2f(p.patch.right(), p.patch.bottom())}) {
+        for (const Eigen::Vector2f& c : {Eigen::Vector2f(p.patch.left, p.patch.top),
+                                         Eigen::Vector2f(p.patch.right(), p.patch.top),
+                                         Eigen::Vector2f(p.patch.left, p.patch.bottom()),
+                                         Eigen::Vector2f(p.patch.right(), p.patch.bottom())}) {
             const bool known = std::any_of(corners.begin(), corners.end(), [&](const auto& q) {
                 return (q - c).squaredNorm() < 1e-10f;
             });

@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include "facetween/core/error.hpp"
+#include "facetween/core/polygon.hpp"
 #include "facetween/model/mouth.hpp"
 
 namespace facetween::model {
@@ -32,18 +33,6 @@ Vec2 xy(const MatrixX3f& v, int i) {
 }
 Vec3 row(const MatrixX3f& v, int i) {
     return v.row(i).transpose();
-}
-
-bool inside_polygon(const Vec2& p, const std::vector<Vec2>& polygon) {
-    bool in = false;
-    for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
-        const Vec2& a = polygon[i];
-        const Vec2& b = polygon[j];
-        if ((a.y() > p.y()) != (b.y() > p.y()) &&
-            p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
-            in = !in;
-    }
-    return in;
 }
 
 /// An eye's frame in x-y: origin at lids[0], e towards lids[3] (length apart), n perpendicular
@@ -77,9 +66,10 @@ struct LidCurve {
             int k = 0;
             while (k < 2 && t > s[std::size_t(k) + 1])
                 ++k;
-            const float w = std::clamp((t - s[std::size_t(k)]) /
-                                           std::max(s[std::size_t(k) + 1] - s[std::size_t(k)], 1e-6f),
-                                       0.0f, 1.0f);
+            const float w =
+                std::clamp((t - s[std::size_t(k)]) /
+                               std::max(s[std::size_t(k) + 1] - s[std::size_t(k)], 1e-6f),
+                           0.0f, 1.0f);
             return y[std::size_t(k)] + w * (y[std::size_t(k) + 1] - y[std::size_t(k)]);
         }
         float sum = 0;
@@ -133,8 +123,8 @@ EyeLayout eye_layout(const FaceModel& face, const MatrixX3f& mean, int first_ibu
         for (int k = 0; k < 3; ++k)
             centroid += xy(mean, triangles(f, k)) / 3.0f;
         // Only the front of the head: the polygon is the lids seen from +z.
-        const float z = (mean(triangles(f, 0), 2) + mean(triangles(f, 1), 2) +
-                         mean(triangles(f, 2), 2)) / 3.0f;
+        const float z =
+            (mean(triangles(f, 0), 2) + mean(triangles(f, 1), 2) + mean(triangles(f, 2), 2)) / 3.0f;
         if (z > mean(eye.lids[0], 2) - 15.0f && inside_polygon(centroid, polygon))
             eye.removed.push_back(int(f));
     }
@@ -143,8 +133,9 @@ EyeLayout eye_layout(const FaceModel& face, const MatrixX3f& mean, int first_ibu
         cut.row(Eigen::Index(i)) = triangles.row(eye.removed[i]);
     const std::vector<std::vector<int>> loops = boundary_loops(cut);
     if (loops.size() != 1)
-        fail(ErrorKind::model, "face parts: the model triangles inside the lids of ibug {}-{} "
-                               "make {} holes, expected one",
+        fail(ErrorKind::model,
+             "face parts: the model triangles inside the lids of ibug {}-{} "
+             "make {} holes, expected one",
              first_ibug, first_ibug + 5, loops.size());
     eye.loop = loops[0];
     const EyeFrame frame = eye_frame(eye, mean);
@@ -173,14 +164,12 @@ Vec3 turn_about_hinge(const Vec3& p, const Vec3& hinge, float angle) {
 
 /// Appends a grid's quads (rows k, columns j; `index(j, k)` the vertex) as triangles.
 template <typename Index>
-void add_quads(std::vector<Eigen::Vector3i>& out, int columns, int rows, bool closed,
-               Index index) {
+void add_quads(std::vector<Eigen::Vector3i>& out, int columns, int rows, bool closed, Index index) {
     const int spans = closed ? columns : columns - 1;
     for (int k = 0; k + 1 < rows; ++k) {
         for (int j = 0; j < spans; ++j) {
             const int j1 = (j + 1) % columns;
-            const int a = index(j, k), b = index(j, k + 1), c = index(j1, k + 1),
-                      d = index(j1, k);
+            const int a = index(j, k), b = index(j, k + 1), c = index(j1, k + 1), d = index(j1, k);
             out.emplace_back(a, b, c);
             out.emplace_back(a, c, d);
         }
@@ -263,8 +252,9 @@ PartsLayout parts_layout(const FaceModel& face) {
 }
 
 float eye_openness(const EyeLayout& eye, const MatrixX3f& v) {
-    const auto d = [&](int i, int j) { return (xy(v, eye.lids[std::size_t(i)]) -
-                                               xy(v, eye.lids[std::size_t(j)])).norm(); };
+    const auto d = [&](int i, int j) {
+        return (xy(v, eye.lids[std::size_t(i)]) - xy(v, eye.lids[std::size_t(j)])).norm();
+    };
     const float ratio = (d(1, 5) + d(2, 4)) / std::max(2.0f * d(0, 3), 1e-3f);
     return smoothstep(0.17f, 0.25f, ratio);
 }
@@ -290,7 +280,8 @@ Eigen::Vector3f eyeball_centre(const EyeLayout& eye, const MatrixX3f& a, const M
             if (!drawn[std::size_t(v)])
                 continue;
             for (int k = 0; k <= 10; ++k) {
-                const Vec3 p = row(a, int(v)) + float(k) / 10.0f * (row(b, int(v)) - row(a, int(v)));
+                const Vec3 p =
+                    row(a, int(v)) + float(k) / 10.0f * (row(b, int(v)) - row(a, int(v)));
                 const float d2 = (p.head<2>() - c.head<2>()).squaredNorm();
                 if (d2 >= r * r || p.z() < c.z())
                     continue;  // beside the ball, or behind its centre
@@ -330,7 +321,8 @@ void shape_mouth_opening(const MouthLayout& mouth, float openness, MatrixX3f& ve
     for (std::size_t i = 0; i < n; ++i)
         lips[mouth.upper[i] ? 1 : 0].push_back(row(vertices, mouth.loop[i]));
     for (auto& lip : lips)
-        std::sort(lip.begin(), lip.end(), [](const Vec3& p, const Vec3& q) { return p.x() < q.x(); });
+        std::sort(lip.begin(), lip.end(),
+                  [](const Vec3& p, const Vec3& q) { return p.x() < q.x(); });
     const auto along = [](const std::vector<Vec3>& lip, float x) {
         if (x <= lip.front().x())
             return lip.front();
@@ -444,8 +436,8 @@ MouthFrame mouth_frame(const MouthLayout& mouth, const MatrixX3f& neutral, const
                        const MatrixX3f& b) {
     MouthFrame f;
     f.o = 0.5f * (row(neutral, mouth.upper_lip) + row(neutral, mouth.lower_lip));
-    f.width = std::max(
-        std::abs(neutral(mouth.corner_left, 0) - neutral(mouth.corner_right, 0)), 20.0f);
+    f.width =
+        std::max(std::abs(neutral(mouth.corner_left, 0) - neutral(mouth.corner_right, 0)), 20.0f);
     f.incisors = f.o.z() - 6.0f;
     f.hinge = f.o + Vec3(0, 30.0f, -80.0f);
     const float front = f.incisors;
@@ -466,8 +458,7 @@ MouthFrame mouth_frame(const MouthLayout& mouth, const MatrixX3f& neutral, const
 float jaw_angle(const MouthLayout& mouth, const MouthFrame& f, const MatrixX3f& neutral,
                 const MatrixX3f& end) {
     const Vec3 n = row(neutral, mouth.chin) - f.hinge, e = row(end, mouth.chin) - f.hinge;
-    const float angle =
-        std::atan2(n.y() * e.z() - n.z() * e.y(), n.y() * e.y() + n.z() * e.z());
+    const float angle = std::atan2(n.y() * e.z() - n.z() * e.y(), n.y() * e.y() + n.z() * e.z());
     return std::clamp(angle, -0.05f, 0.5f);
 }
 
@@ -513,8 +504,7 @@ void add_teeth(Builder& mesh, const MouthFrame& f, bool upper, const std::array<
             mesh.add(pa, pb, in_rect(rect, u, v[k]));
         }
     }
-    add_quads(mesh.triangles, columns, 4, false,
-              [&](int j, int k) { return first + j * 4 + k; });
+    add_quads(mesh.triangles, columns, 4, false, [&](int j, int k) { return first + j * 4 + k; });
 }
 
 /// The tongue: a low dome on the floor of the mouth, turned with the jaw.
@@ -598,13 +588,14 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
             const int v = mouth.loop[std::size_t(i)];
             const float share = std::clamp((neutral(v, 0) - f.o.x()) / lips_half, -1.0f, 1.0f);
             const float x = half * share;
-            const float across = std::pow(std::max(0.0f, 1 - std::pow(std::abs(share), 4.0f)), 0.25f);
+            const float across =
+                std::pow(std::max(0.0f, 1 - std::pow(std::abs(share), 4.0f)), 0.25f);
             const bool upper = mouth.upper[std::size_t(i)];
             const float y = upper ? 14.0f * across : -13.0f * across;
             const float s = upper ? across : -across;
-            const float z = k == 2 ? f.arch_z(std::clamp(x, -0.5f * f.width, 0.5f * f.width), 0) +
-                                         1.5f
-                                   : f.incisors - 30.0f;
+            const float z = k == 2
+                                ? f.arch_z(std::clamp(x, -0.5f * f.width, 0.5f * f.width), 0) + 1.5f
+                                : f.incisors - 30.0f;
             const Vec3 p(f.o.x() + x, f.o.y() + y, z);
             const float w = std::clamp(-s / 0.25f, 0.0f, 1.0f);  // how much the jaw moves it
             const Vec3 pa = p + w * (turn_about_hinge(p, f.hinge, jaw[0]) - p);
@@ -614,9 +605,9 @@ void add_cavity(Builder& mesh, const MouthLayout& mouth, const MouthFrame& f,
     }
     add_quads(mesh.triangles, n, 4, true, [&](int j, int k) { return first + k * n + j; });
     const Vec3 wall(f.o.x(), f.o.y() - 1.0f, f.incisors - 36.0f);
-    const int back = mesh.add(turn_about_hinge(wall, f.hinge, 0.5f * jaw[0]),
-                              turn_about_hinge(wall, f.hinge, 0.5f * jaw[1]),
-                              in_rect(rect, 0.5f, 1.0f));
+    const int back =
+        mesh.add(turn_about_hinge(wall, f.hinge, 0.5f * jaw[0]),
+                 turn_about_hinge(wall, f.hinge, 0.5f * jaw[1]), in_rect(rect, 0.5f, 1.0f));
     for (int i = 0; i < n; ++i)
         mesh.triangles.emplace_back(first + 3 * n + i, back, first + 3 * n + (i + 1) % n);
 }

@@ -50,7 +50,8 @@ std::optional<Vec3> gaze_through(const fit::PhotoFit& fit, const Vec2& pixel, co
     const Vec3 origin = camera.rotation.transpose() * in_camera;
     const Vec3 towards = camera.rotation.row(2).transpose();  // to the camera, model space
     const Vec3 d = origin - centre;
-    const float b = d.dot(towards), c = d.squaredNorm() - model::eyeball_radius * model::eyeball_radius;
+    const float b = d.dot(towards),
+                c = d.squaredNorm() - model::eyeball_radius * model::eyeball_radius;
     const float disc = b * b - c;
     if (disc < 0)
         return std::nullopt;
@@ -116,7 +117,8 @@ void paste(Image& texture, const Image& patch, int x0, const Vec3& gain) {
 /// Whether `image` is grey: every 97th pixel's channels within 2 of each other.
 bool is_grey(const Image& image) {
     for (std::size_t i = 0; i + 2 < image.pixels.size(); i += 3 * 97) {
-        const auto [low, high] = std::minmax({image.pixels[i], image.pixels[i + 1], image.pixels[i + 2]});
+        const auto [low, high] =
+            std::minmax({image.pixels[i], image.pixels[i + 1], image.pixels[i + 2]});
         if (high - low > 2)
             return false;
     }
@@ -160,8 +162,7 @@ void append(io::Scene& scene, const model::PartMesh& part, const Rect& patch) {
         }
     }
     scene.triangles.conservativeResize(f0 + p.triangle_count, 3);
-    scene.triangles.bottomRows(p.triangle_count) =
-        part.triangles.array() + int(v0);
+    scene.triangles.bottomRows(p.triangle_count) = part.triangles.array() + int(v0);
     scene.parts.push_back(std::move(p));
 }
 
@@ -197,8 +198,8 @@ std::array<int, 2> add_eyes(const model::PartsLayout& layout, PairResult& pair, 
         std::array<std::optional<Vec3>, 2> gaze;
         for (int i = 0; i < 2; ++i) {
             const PhotoResult& p = pair.photos[std::size_t(i)];
-            const Iris iris = open[std::size_t(i)] > 0.5f ? find_iris(p.photo, p.landmarks, e)
-                                                          : Iris{};
+            const Iris iris =
+                open[std::size_t(i)] > 0.5f ? find_iris(p.photo, p.landmarks, e) : Iris{};
             if (!iris.found)
                 continue;
             gaze[std::size_t(i)] = gaze_through(p.fit, iris.centre, centre);
@@ -255,19 +256,22 @@ void add_face_parts(Resources& resources, PairResult& pair) {
         // The patch in the light of the photo it comes from, then in each texture's own.
         std::array<Vec3, 2> gain;
         for (int i = 0; i < 2; ++i)
-            gain[std::size_t(i)] = scene.has_albedo()
-                                       ? light_gain(*textures[std::size_t(i)],
-                                                    *albedos[std::size_t(i)], *uv[std::size_t(i)], 36, 47)
-                                       : Vec3::Ones();
+            gain[std::size_t(i)] =
+                scene.has_albedo() ? light_gain(*textures[std::size_t(i)], *albedos[std::size_t(i)],
+                                                *uv[std::size_t(i)], 36, 47)
+                                   : Vec3::Ones();
         const int from = std::max(source[0], 0);
         const PhotoResult& photo = pair.photos[std::size_t(from)];
-        const Iris iris = source[0] < 0 ? Iris{} : find_iris(photo.photo, photo.landmarks, source[1]);
+        const Iris iris =
+            source[0] < 0 ? Iris{} : find_iris(photo.photo, photo.landmarks, source[1]);
         const Image patch = matching(eye_patch(side, photo.photo, photo.landmarks, source[1], iris),
                                      scene.texture_a);
         // A generic eye is an albedo; one from a photo carries that photo's light.
-        const Vec3 to_albedo = iris.found ? Vec3(gain[std::size_t(from)].cwiseInverse()) : Vec3::Ones();
+        const Vec3 to_albedo =
+            iris.found ? Vec3(gain[std::size_t(from)].cwiseInverse()) : Vec3::Ones();
         for (int i = 0; i < 2; ++i) {
-            paste(*textures[std::size_t(i)], patch, 0, to_albedo.cwiseProduct(gain[std::size_t(i)]));
+            paste(*textures[std::size_t(i)], patch, 0,
+                  to_albedo.cwiseProduct(gain[std::size_t(i)]));
             if (scene.has_albedo())
                 paste(*albedos[std::size_t(i)], patch, 0, to_albedo);
         }
@@ -290,10 +294,10 @@ void add_face_parts(Resources& resources, PairResult& pair) {
             append(scene, part, mouth_rect);
         std::array<Vec3, 2> gain;
         for (int i = 0; i < 2; ++i)
-            gain[std::size_t(i)] = scene.has_albedo()
-                                       ? light_gain(*textures[std::size_t(i)],
-                                                    *albedos[std::size_t(i)], *uv[std::size_t(i)], 48, 67)
-                                       : Vec3::Ones();
+            gain[std::size_t(i)] =
+                scene.has_albedo() ? light_gain(*textures[std::size_t(i)], *albedos[std::size_t(i)],
+                                                *uv[std::size_t(i)], 48, 67)
+                                   : Vec3::Ones();
         // The teeth's colour from a photo that shows them, in albedo terms.
         std::optional<Vec3> teeth;
         for (int i = 0; i < 2 && !teeth; ++i) {

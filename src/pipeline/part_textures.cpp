@@ -5,6 +5,7 @@
 #include <cmath>
 #include <vector>
 
+#include "facetween/core/polygon.hpp"
 #include "facetween/model/face_parts.hpp"
 #include "facetween/pipeline/face_parts.hpp"
 
@@ -35,23 +36,6 @@ Vec3 sample(const Image& photo, const Vec2& p) {
     };
     return (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x1, y0)) +
            fy * ((1 - fx) * at(x0, y1) + fx * at(x1, y1));
-}
-
-/// Distance from p to the polygon's edges, positive inside, negative outside.
-float signed_distance(const Vec2& p, const std::vector<Vec2>& polygon) {
-    bool in = false;
-    float nearest = 1e30f;
-    for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
-        const Vec2& a = polygon[i];
-        const Vec2& b = polygon[j];
-        if ((a.y() > p.y()) != (b.y() > p.y()) &&
-            p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
-            in = !in;
-        const Vec2 ab = b - a;
-        const float t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-9f), 0.0f, 1.0f);
-        nearest = std::min(nearest, (p - (a + t * ab)).norm());
-    }
-    return in ? nearest : -nearest;
 }
 
 std::vector<Vec2> landmark_polygon(const FaceLandmarks& landmarks, int first_ibug, int count) {
@@ -115,8 +99,8 @@ Vec3 generic_eye(float theta, float phi) {
 Iris find_iris(const Image& photo, const FaceLandmarks& landmarks, int eye) {
     const std::vector<Vec2> lids = landmark_polygon(landmarks, 37 + 6 * eye, 6);
     const float width = (lids[0] - lids[3]).norm();
-    const float ratio = ((lids[1] - lids[5]).norm() + (lids[2] - lids[4]).norm()) /
-                        std::max(2 * width, 1e-3f);
+    const float ratio =
+        ((lids[1] - lids[5]).norm() + (lids[2] - lids[4]).norm()) / std::max(2 * width, 1e-3f);
     if (width < 10 || ratio < 0.2f || photo.empty())
         return {};
     const float radius = 0.2f * width;
@@ -136,12 +120,12 @@ Iris find_iris(const Image& photo, const FaceLandmarks& landmarks, int eye) {
     for (float cy = low.y(); cy <= high.y(); cy += step) {
         for (float cx = low.x(); cx <= high.x(); cx += step) {
             const Vec2 c(cx, cy);
-            if (signed_distance(c, lids) < 0)
+            if (!inside_polygon(c, lids))
                 continue;
             float sum = 0;
             std::size_t count = 0;
             for (const Vec2& d : disc) {
-                if (signed_distance(c + d, lids) >= 0) {
+                if (inside_polygon(c + d, lids)) {
                     sum += luminance(sample(photo, c + d));
                     ++count;
                 }
@@ -171,9 +155,10 @@ MouthLook look_at_mouth(const Image& photo, const FaceLandmarks& landmarks) {
         for (int x = int(low.x()); x <= int(high.x()); ++x) {
             const Vec2 p{float(x), float(y)};
             const Vec3 c = sample(photo, p);
-            if (signed_distance(p, inner) > 0.5f)
+            if (polygon_signed_distance(p, inner) > 0.5f)
                 opening.push_back(c);
-            else if (signed_distance(p, outer) > 0.5f && signed_distance(p, inner) < -0.5f)
+            else if (polygon_signed_distance(p, outer) > 0.5f &&
+                     polygon_signed_distance(p, inner) < -0.5f)
                 lips.push_back(luminance(c));
         }
     }
@@ -239,7 +224,7 @@ Image eye_patch(int size, const Image& photo, const FaceLandmarks& landmarks, in
                 continue;  // the side of the ball no photo shows
             const float radial = std::sin(theta) / std::sin(iris_theta) * iris.radius;
             const Vec2 q = iris.centre + radial * Vec2(std::cos(phi), -std::sin(phi));
-            weight[i] = std::clamp(signed_distance(q, lids) / 1.5f, 0.0f, 1.0f);
+            weight[i] = std::clamp(polygon_signed_distance(q, lids) / 1.5f, 0.0f, 1.0f);
             seen[i] = sample(photo, q);
             if (weight[i] < 0.5f)
                 continue;
@@ -344,7 +329,8 @@ Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth) {
                             (1 - f) * Vec3(0, -4, -10);
                         c += 0.45f * smoothstep(0.86f, 1.0f, f) * (edge - c);
                         // Rounded corners at the biting edge: the mouth's dark shows there.
-                        const float corner = smoothstep(0.9f, 1.0f, f) * smoothstep(0.1f, 0.0f, side);
+                        const float corner =
+                            smoothstep(0.9f, 1.0f, f) * smoothstep(0.1f, 0.0f, side);
                         c = c * gap + corner * (Vec3(40, 16, 18) - c * gap);
                     }
                 } else if (v < 0.7f) {

@@ -10,10 +10,12 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 
+#include "facetween/core/error.hpp"
 #include "facetween/core/landmarks.hpp"
+#include "facetween/core/polygon.hpp"
 #include "facetween/io/scene.hpp"
 #include "facetween/model/face_parts.hpp"
 #include "facetween/pipeline/face_parts.hpp"
@@ -55,7 +57,8 @@ std::vector<int> id_buffer(const MatrixX3f& vertices, const MatrixX3i& triangles
     std::vector<Eigen::Vector3f> p(std::size_t(vertices.rows()));
     const float scale = float(size) / (2 * framing.radius);
     for (Eigen::Index v = 0; v < vertices.rows(); ++v) {
-        const Eigen::Vector4f q = m * Eigen::Vector4f(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
+        const Eigen::Vector4f q =
+            m * Eigen::Vector4f(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
         p[std::size_t(v)] = {(q.x() + framing.radius) * scale, (framing.radius - q.y()) * scale,
                              q.z()};
     }
@@ -132,9 +135,11 @@ TEST(FaceParts, EyeballsShowWhereTheLidsAreOpenAndHideWhereTheyClose) {
         const auto ids = [&](float t, const render::View& view) {
             return id_buffer(vertices_at(scene, t), drawn, view, scene.framing, 512);
         };
-        const int iris_open = count_cells(ids(0, render::front_view), ball, scene, patch, true, drawn);
+        const int iris_open =
+            count_cells(ids(0, render::front_view), ball, scene, patch, true, drawn);
         EXPECT_GE(iris_open, 60) << "the iris at t = 0, front";
-        for (const render::View& view : {render::front_view, render::side_view, render::View{-60, 0}})
+        for (const render::View& view :
+             {render::front_view, render::side_view, render::View{-60, 0}})
             EXPECT_EQ(count_cells(ids(1, view), ball, scene, patch, false, drawn), 0)
                 << "eyeball cells at t = 1, yaw " << view.yaw_deg;
     }
@@ -180,11 +185,15 @@ TEST(FaceParts, TheIrisKeepsThePhotosColour) {
                                              scene.texture_a.width - 1);
                     const int y = std::clamp(int(uv.y() * scene.texture_a.height), 0,
                                              scene.texture_a.height - 1);
-                    sum += grey(&scene.texture_a.pixels[(std::size_t(y) * scene.texture_a.width + x) * 3]);
+                    sum += grey(
+                        &scene.texture_a.pixels[(std::size_t(y) * scene.texture_a.width + x) * 3]);
                     ++count;
                 }
             }
             // The photo's iris: its disc between the lids.
+            std::vector<Eigen::Vector2f> lids;
+            for (int k = 0; k < 6; ++k)
+                lids.push_back(photo.landmarks.points[ibug(37 + 6 * e + k)]);
             const pipeline::Iris iris = pipeline::find_iris(photo.photo, photo.landmarks, e);
             ASSERT_TRUE(iris.found) << eye;
             double photo_sum = 0;
@@ -195,20 +204,10 @@ TEST(FaceParts, TheIrisKeepsThePhotosColour) {
                         continue;
                     const int x = int(std::lround(iris.centre.x())) + dx;
                     const int y = int(std::lround(iris.centre.y())) + dy;
-                    std::vector<Eigen::Vector2f> lids;
-                    for (int k = 0; k < 6; ++k)
-                        lids.push_back(photo.landmarks.points[ibug(37 + 6 * e + k)]);
-                    bool in = false;
-                    for (std::size_t i = 0, j = 5; i < 6; j = i++) {
-                        if ((lids[i].y() > float(y)) != (lids[j].y() > float(y)) &&
-                            float(x) < (lids[j].x() - lids[i].x()) * (float(y) - lids[i].y()) /
-                                               (lids[j].y() - lids[i].y()) +
-                                           lids[i].x())
-                            in = !in;
-                    }
-                    if (!in)
+                    if (!inside_polygon(Eigen::Vector2f(float(x), float(y)), lids))
                         continue;
-                    photo_sum += grey(&photo.photo.pixels[(std::size_t(y) * photo.photo.width + x) * 3]);
+                    photo_sum +=
+                        grey(&photo.photo.pixels[(std::size_t(y) * photo.photo.width + x) * 3]);
                     ++photo_count;
                 }
             }
@@ -219,6 +218,58 @@ TEST(FaceParts, TheIrisKeepsThePhotosColour) {
                         photo_grey);
             EXPECT_NEAR(drawn_grey, photo_grey, 15.0) << eye;
         }
+    }
+}
+
+TEST(FaceParts, EachPartCanBeLeftOut) {
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "london_001_smile.jpg");
+    pipeline::PrepareOptions none;
+    none.eyes = none.mouth = false;
+    const io::Scene plain =
+        prepare_pair("london_001_neutral.jpg", "london_001_smile.jpg", none).scene;
+    EXPECT_TRUE(plain.parts.empty());
+    EXPECT_EQ(plain.a.rows(), 3448);
+    EXPECT_EQ(plain.triangles.rows(), 6736);
+    EXPECT_EQ(io::drawn_triangles(plain).rows(), 6736 + plain.mouth_cap.rows());
+
+    pipeline::PrepareOptions eyes_only;
+    eyes_only.mouth = false;
+    const io::Scene eyes =
+        prepare_pair("london_001_neutral.jpg", "london_001_smile.jpg", eyes_only).scene;
+    ASSERT_EQ(eyes.parts.size(), 4u);
+    EXPECT_EQ(eyes.parts.back().name, "lids_left");
+    // Without the mouth's part the cap closes the lips, and the openings are cut for the eyes.
+    EXPECT_EQ(io::drawn_triangles(eyes).rows(), eyes.triangles.rows() + eyes.mouth_cap.rows());
+    EXPECT_LT(eyes.parts.front().first_triangle, 6736);
+}
+
+TEST(FaceParts, ASceneWithABrokenPartIsAnInputError) {
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "london_001_smile.jpg");
+    pipeline::PrepareOptions small;
+    small.texture_size = 256;
+    const io::Scene scene =
+        prepare_pair("london_001_neutral.jpg", "london_001_smile.jpg", small).scene;
+    test::TempDir dir;
+    io::write_scene(dir / "viewer", scene);
+    const io::Scene again = io::read_scene(dir / "viewer");
+    ASSERT_EQ(again.parts.size(), scene.parts.size());
+    EXPECT_EQ(again.parts[4].name, "mouth");
+    EXPECT_EQ(again.parts[4].first_vertex, scene.parts[4].first_vertex);
+    EXPECT_EQ(again.parts[4].patch.width, scene.parts[4].patch.width);
+    // A part's rows past the scene's: refused, naming the file.
+    const fs::path json = dir / "viewer" / "scene.json";
+    std::string text = test::read_bytes(json);
+    const std::string rows = std::to_string(scene.parts[4].vertex_count);
+    const std::size_t at = text.find(rows);
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, rows.size(), "999999");
+    test::write_bytes(json, text);
+    try {
+        io::read_scene(dir / "viewer");
+        ADD_FAILURE() << "a broken part was read";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::input);
+        EXPECT_NE(std::string(e.what()).find("scene.json"), std::string::npos) << e.what();
     }
 }
 
@@ -249,7 +300,8 @@ TEST(FaceParts, EyeballsNeverPokeThroughTheLids) {
             float nearest = 1e30f;
             for (int k = 0; k <= 10; ++k) {
                 const MatrixX3f v = vertices_at(scene, float(k) / 10);
-                const auto [centre, radius] = fit_sphere(v.middleRows(ball.first_vertex, ball.vertex_count));
+                const auto [centre, radius] =
+                    fit_sphere(v.middleRows(ball.first_vertex, ball.vertex_count));
                 EXPECT_NEAR(radius, model::eyeball_radius, 0.3f) << eye << " t " << k / 10.0;
                 // Every vertex of the skin and the middle of every skin edge stay outside.
                 for (Eigen::Index f = 0; f < skin_triangles; ++f) {
@@ -266,45 +318,39 @@ TEST(FaceParts, EyeballsNeverPokeThroughTheLids) {
     }
 }
 
+/// The distance along `d` from `p` to triangle (a, b, c) (Moller-Trumbore), or a negative
+/// number when the ray misses it.
+float ray_distance(const Vec3& p, const Vec3& d, const Vec3& a, const Vec3& b, const Vec3& c) {
+    const Vec3 e1 = b - a, e2 = c - a, h = d.cross(e2);
+    const float det = e1.dot(h);
+    if (std::abs(det) < 1e-9f)
+        return -1;
+    const Vec3 s = p - a, q = s.cross(e1);
+    const float u = s.dot(h) / det, w = d.dot(q) / det;
+    if (u < 0 || w < 0 || u + w > 1)
+        return -1;
+    return e2.dot(q) / det;
+}
+
+Vec3 corner(const MatrixX3f& v, int row) {
+    return v.row(row).transpose();
+}
+
 /// Whether `p` is inside the closed surface `triangles` of `v` (crossings of a ray).
 bool inside_mesh(const Vec3& p, const MatrixX3f& v, const std::vector<Eigen::Vector3i>& triangles) {
     const Vec3 d = Vec3(1.0f, 0.0137f, 0.0071f).normalized();
     int crossings = 0;
-    for (const Eigen::Vector3i& t : triangles) {
-        const Vec3 a = v.row(t[0]).transpose(), b = v.row(t[1]).transpose(),
-                   c = v.row(t[2]).transpose();
-        const Vec3 e1 = b - a, e2 = c - a, h = d.cross(e2);
-        const float det = e1.dot(h);
-        if (std::abs(det) < 1e-9f)
-            continue;
-        const Vec3 s = p - a;
-        const float u = s.dot(h) / det;
-        const Vec3 q = s.cross(e1);
-        const float w = d.dot(q) / det;
-        if (u < 0 || w < 0 || u + w > 1)
-            continue;
-        if (e2.dot(q) / det > 0)
-            ++crossings;
-    }
+    for (const Eigen::Vector3i& t : triangles)
+        crossings += ray_distance(p, d, corner(v, t[0]), corner(v, t[1]), corner(v, t[2])) > 0;
     return crossings % 2 == 1;
 }
 
 /// Whether the ray from `p` along -z meets one of `triangles` (rows [0, count)) of `v`.
-bool skin_behind(const Vec3& p, const MatrixX3f& v, const MatrixX3i& triangles, Eigen::Index count) {
-    std::vector<Eigen::Vector3i> list;
-    for (Eigen::Index f = 0; f < count; ++f)
-        list.push_back(triangles.row(f).transpose());
-    const Vec3 d(0, 0, -1);
-    for (const Eigen::Vector3i& t : list) {
-        const Vec3 a = v.row(t[0]).transpose(), b = v.row(t[1]).transpose(),
-                   c = v.row(t[2]).transpose();
-        const Vec3 e1 = b - a, e2 = c - a, h = d.cross(e2);
-        const float det = e1.dot(h);
-        if (std::abs(det) < 1e-9f)
-            continue;
-        const Vec3 s = p - a;
-        const float u = s.dot(h) / det, w = d.dot(s.cross(e1)) / det;
-        if (u >= 0 && w >= 0 && u + w <= 1 && e2.dot(s.cross(e1)) / det > 0)
+bool skin_behind(const Vec3& p, const MatrixX3f& v, const MatrixX3i& triangles,
+                 Eigen::Index count) {
+    for (Eigen::Index f = 0; f < count; ++f) {
+        if (ray_distance(p, Vec3(0, 0, -1), corner(v, triangles(f, 0)), corner(v, triangles(f, 1)),
+                         corner(v, triangles(f, 2))) > 0)
             return true;
     }
     return false;
@@ -313,40 +359,24 @@ bool skin_behind(const Vec3& p, const MatrixX3f& v, const MatrixX3i& triangles, 
 /// Pixel positions of `vertices` rows in a size x size picture of `view` (as id_buffer and the
 /// renderer place them).
 std::vector<Eigen::Vector2f> projected(const MatrixX3f& vertices, const std::vector<int>& rows,
-                                       const render::View& view, const Framing& framing,
-                                       int size) {
+                                       const render::View& view, const Framing& framing, int size) {
     const Eigen::Matrix4f m = render::view_from_model(view, framing);
     const float scale = float(size) / (2 * framing.radius);
     std::vector<Eigen::Vector2f> out;
     for (int v : rows) {
-        const Eigen::Vector4f q = m * Eigen::Vector4f(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
+        const Eigen::Vector4f q =
+            m * Eigen::Vector4f(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
         out.emplace_back((q.x() + framing.radius) * scale, (framing.radius - q.y()) * scale);
     }
     return out;
 }
 
-/// Distance from p to the polygon's edges, positive inside.
-float signed_distance(const Eigen::Vector2f& p, const std::vector<Eigen::Vector2f>& polygon) {
-    bool in = false;
-    float nearest = 1e30f;
-    for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
-        const Eigen::Vector2f &a = polygon[i], &b = polygon[j];
-        if ((a.y() > p.y()) != (b.y() > p.y()) &&
-            p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
-            in = !in;
-        const Eigen::Vector2f ab = b - a;
-        const float t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-9f), 0.0f, 1.0f);
-        nearest = std::min(nearest, (p - (a + t * ab)).norm());
-    }
-    return in ? nearest : -nearest;
-}
-
 /// What the front view at t = 1 shows between the lips and on them.
 struct MouthFigures {
     double open_grey = 0, lips_grey = 0;  ///< mean grey inside the opening, on the lips
-    double ratio = 0;          ///< the opening's detail: gradient energy across / along
-    double open_detail = 0;    ///< mean squared detail gradient inside the opening
-    double lips_detail = 0;    ///< the same on the lips
+    double ratio = 0;                     ///< the opening's detail: gradient energy across / along
+    double open_detail = 0;               ///< mean squared detail gradient inside the opening
+    double lips_detail = 0;               ///< the same on the lips
     int open_pixels = 0;
 };
 
@@ -394,7 +424,8 @@ MouthFigures measure_open_mouth(const io::Scene& scene) {
             return true;
         for (int dy = -6; dy <= 6; ++dy) {
             for (int dx = -6; dx <= 6; ++dx) {
-                const int xx = std::clamp(x + dx, 0, size - 1), yy = std::clamp(y + dy, 0, size - 1);
+                const int xx = std::clamp(x + dx, 0, size - 1),
+                          yy = std::clamp(y + dy, 0, size - 1);
                 const int f = ids[std::size_t(yy) * size + xx];
                 if (f < wall->first_triangle || f >= wall->first_triangle + wall->triangle_count)
                     return false;
@@ -436,7 +467,7 @@ MouthFigures measure_open_mouth(const io::Scene& scene) {
     for (int y = 1; y + 1 < size; ++y) {
         for (int x = 1; x + 1 < size; ++x) {
             const Eigen::Vector2f p(float(x) + 0.5f, float(y) + 0.5f);
-            const float d = signed_distance(p, inner);
+            const float d = polygon_signed_distance(p, inner);
             const double gx = 0.5 * (detail(x + 1, y) - detail(x - 1, y));
             const double gy = 0.5 * (detail(x, y + 1) - detail(x, y - 1));
             const double value = luminance[std::size_t(y) * size + x];
@@ -445,7 +476,7 @@ MouthFigures measure_open_mouth(const io::Scene& scene) {
                 m.open_detail += gx * gx + gy * gy;
                 tensor += Eigen::Matrix2d{{gx * gx, gx * gy}, {gx * gy, gy * gy}};
                 ++m.open_pixels;
-            } else if (d < -2 && signed_distance(p, outer) > 2) {
+            } else if (d < -2 && polygon_signed_distance(p, outer) > 2) {
                 m.lips_grey += value;
                 m.lips_detail += gx * gx + gy * gy;
                 ++lips_pixels;
@@ -471,10 +502,10 @@ TEST(FaceParts, TheOpenMouthIsDarkAndWithoutStreaks) {
     const MouthFigures before = measure_open_mouth(
         prepare_pair("yale_s01_normal.gif", "yale_s01_surprised.gif", cap).scene);
     for (const auto& [name, m] : {std::pair{"mouth", now}, std::pair{"flat cap", before}})
-        std::printf("open mouth at t = 1, %s: %d pixels, grey %.1f (lips %.1f), detail %.2f "
-                    "(lips %.2f), across / along %.2f\n",
-                    name, m.open_pixels, m.open_grey, m.lips_grey, m.open_detail, m.lips_detail,
-                    m.ratio);
+        std::printf(
+            "open mouth at t = 1, %s: %d pixels, grey %.1f (lips %.1f), detail %.2f "
+            "(lips %.2f), across / along %.2f\n",
+            name, m.open_pixels, m.open_grey, m.lips_grey, m.open_detail, m.lips_detail, m.ratio);
     ASSERT_GT(now.open_pixels, 100) << "the mouth at t = 1 is open";
     EXPECT_LT(now.open_grey, now.lips_grey);
     // No streaks: the detail has no main direction, or there is next to none of it (a quarter of
@@ -525,7 +556,8 @@ TEST_P(LondonSmiles, TeethStayInTheCavityAndBehindTheLips) {
                 ++teeth;
             }
         }
-        EXPECT_EQ(outside, 0) << "of " << teeth << " teeth vertices outside the cavity, the first at "
+        EXPECT_EQ(outside, 0) << "of " << teeth
+                              << " teeth vertices outside the cavity, the first at "
                               << first_outside.transpose();
         EXPECT_EQ(in_front, 0) << "of " << teeth << " teeth vertices in front of the skin";
     }

@@ -38,10 +38,9 @@ struct Manifest {
 /// `facetween morph` flag of the same name takes (identity_prior: --identity-prior; refine:
 /// true/false, the opposite of --no-refine; outputs: the batch's --outputs list for this row).
 inline constexpr std::array<const char*, 16> manifest_option_columns = {
-    "identity", "frames",  "fps",       "size",    "texture_size",
-    "views",    "easing",  "ping_pong", "refine",  "identity_prior",
-    "outputs",  "shading", "light",     "transfer", "eyes",
-    "mouth"};
+    "identity", "frames",    "fps",    "size",           "texture_size", "views",
+    "easing",   "ping_pong", "refine", "identity_prior", "outputs",      "shading",
+    "light",    "transfer",  "eyes",   "mouth"};
 
 /// Reads and checks the whole manifest at `path` before any work: CSV with a header row that
 /// names the columns (name, a, b and any of manifest_option_columns; RFC 4180 quoting), or JSON
