@@ -45,15 +45,22 @@ TEST(MorphCli, WritesTheOutputFolder) {
     EXPECT_EQ(report["animation"]["frames"], 6);
     EXPECT_EQ(report["fit"]["identity_prior_weight"].get<double>(), 3.0);
     EXPECT_EQ(report["fit"]["refine"], true);
+    EXPECT_EQ(report["parts"].size(), 8u);
+    EXPECT_EQ(report["inputs"][0]["eyes"].size(), 2u);
+    EXPECT_TRUE(report["inputs"][1].contains("mouth"));
     // Run again: OUT exists, refused with exit 6 and kept; --force replaces it.
     auto again =
         run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3"});
     EXPECT_EQ(again.exit_code, 6);
     expect_one_error_line(again, "--force");
     again = run_cli({"morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames", "3",
-                     "--size", "128", "--texture-size", "256", "--force", "--quiet"});
+                     "--size", "128", "--texture-size", "256", "--force", "--quiet", "--no-eyes",
+                     "--no-mouth"});
     EXPECT_EQ(again.exit_code, 0) << again.err;
     EXPECT_TRUE(again.err.empty()) << again.err;
+    const auto plain = nlohmann::json::parse(test::read_bytes(dir / "out" / "report.json"));
+    EXPECT_TRUE(plain["parts"].empty());
+    EXPECT_FALSE(plain["inputs"][0].contains("eyes"));
 }
 
 TEST(MorphCli, NoFaceInBIsExit4WithNoOutput) {
