@@ -289,8 +289,9 @@ void add_face_parts(Resources& resources, PairResult& pair) {
         }
         model::shape_mouth_opening(layout->mouth, smoothstep(0.15f, 0.4f, look[0].open), scene.a);
         model::shape_mouth_opening(layout->mouth, smoothstep(0.15f, 0.4f, look[1].open), scene.b);
-        for (const model::PartMesh& part :
-             model::build_mouth(layout->mouth, neutral.vertices, scene.a, scene.b))
+        const std::vector<model::PartMesh> mouth =
+            model::build_mouth(layout->mouth, neutral.vertices, scene.a, scene.b);
+        for (const model::PartMesh& part : mouth)
             append(scene, part, mouth_rect);
         std::array<Vec3, 2> gain;
         for (int i = 0; i < 2; ++i)
@@ -298,13 +299,26 @@ void add_face_parts(Resources& resources, PairResult& pair) {
                 scene.has_albedo() ? light_gain(*textures[std::size_t(i)], *albedos[std::size_t(i)],
                                                 *uv[std::size_t(i)], 48, 67)
                                    : Vec3::Ones();
-        // The teeth's colour from a photo that shows them, in albedo terms.
+        // The teeth's colour from a photo that shows them, in albedo terms, and where it shows
+        // them, its teeth themselves.
+        int teeth_photo = -1;
+        for (int i = 0; i < 2 && teeth_photo < 0; ++i)
+            teeth_photo = look[std::size_t(i)].teeth ? i : -1;
         std::optional<Vec3> teeth;
-        for (int i = 0; i < 2 && !teeth; ++i) {
-            if (const auto& c = look[std::size_t(i)].teeth)
-                teeth = Vec3(c->cwiseQuotient(gain[std::size_t(i)]));
+        if (teeth_photo >= 0)
+            teeth = Vec3(look[std::size_t(teeth_photo)].teeth->cwiseQuotient(
+                gain[std::size_t(teeth_photo)]));
+        Image painted = mouth_patch(side, teeth);
+        if (teeth_photo >= 0) {
+            const PhotoResult& p = pair.photos[std::size_t(teeth_photo)];
+            for (const model::PartMesh& part : mouth) {
+                if (part.name == "teeth_upper" || part.name == "teeth_lower")
+                    paint_photo_teeth(painted, part, teeth_photo == 0 ? part.a : part.b, p.photo,
+                                      p.fit.camera, p.landmarks, look[std::size_t(teeth_photo)],
+                                      gain[std::size_t(teeth_photo)].cwiseInverse());
+            }
         }
-        const Image patch = matching(mouth_patch(side, teeth), scene.texture_a);
+        const Image patch = matching(std::move(painted), scene.texture_a);
         for (int i = 0; i < 2; ++i) {
             paste(*textures[std::size_t(i)], patch, size - side, gain[std::size_t(i)]);
             if (scene.has_albedo())

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "facetween/core/polygon.hpp"
 #include "facetween/model/face_parts.hpp"
 #include "facetween/pipeline/face_parts.hpp"
@@ -43,6 +45,14 @@ std::vector<Vec2> landmark_polygon(const FaceLandmarks& landmarks, int first_ibu
     for (int k = 0; k < count; ++k)
         polygon.push_back(landmarks.points[ibug(first_ibug + k)]);
     return polygon;
+}
+
+/// Whether colour `c` looks like a tooth beside lips of luminance `lip`: brighter, of low
+/// saturation and not reddish.
+bool tooth_like(const Vec3& c, float lip) {
+    const float top = c.maxCoeff(), bottom = c.minCoeff();
+    return luminance(c) > 1.1f * lip && top > 0 && (top - bottom) / top < 0.2f &&
+           c.x() - c.y() < 0.1f * c.x();
 }
 
 void put(Image& image, int x, int y, const Vec3& c) {
@@ -169,12 +179,11 @@ MouthLook look_at_mouth(const Image& photo, const FaceLandmarks& landmarks) {
     const float lip = lips[lips.size() / 2];
     std::array<std::vector<float>, 3> teeth;
     std::size_t dark = 0;
+    look.lip_luminance = lip;
     for (const Vec3& c : opening) {
-        const float top = c.maxCoeff(), bottom = c.minCoeff();
         if (luminance(c) < 0.6f * lip) {
             ++dark;
-        } else if (luminance(c) > 1.1f * lip && top > 0 && (top - bottom) / top < 0.2f &&
-                   c.x() - c.y() < 0.1f * c.x()) {
+        } else if (tooth_like(c, lip)) {
             for (int k = 0; k < 3; ++k)
                 teeth[std::size_t(k)].push_back(c[k]);
         }
@@ -292,6 +301,54 @@ Image eye_patch(int size, const Image& photo, const FaceLandmarks& landmarks, in
         }
     }
     return out;
+}
+
+void paint_photo_teeth(Image& patch, const model::PartMesh& teeth, const MatrixX3f& positions,
+                       const Image& photo, const ScaledOrthoCamera& camera,
+                       const FaceLandmarks& landmarks, const MouthLook& look,
+                       const Eigen::Vector3f& to_albedo) {
+    const std::vector<Vec2> inner = landmark_polygon(landmarks, 61, 8);
+    const int size = patch.width;
+    for (Eigen::Index f = 0; f < teeth.triangles.rows(); ++f) {
+        std::array<Vec2, 3> uv;
+        std::array<Vec3, 3> p;
+        for (int k = 0; k < 3; ++k) {
+            uv[std::size_t(k)] = teeth.uvs.row(teeth.triangles(f, k)).transpose() * float(size);
+            p[std::size_t(k)] = positions.row(teeth.triangles(f, k)).transpose();
+        }
+        const float area =
+            (uv[1] - uv[0]).x() * (uv[2] - uv[0]).y() - (uv[1] - uv[0]).y() * (uv[2] - uv[0]).x();
+        if (std::abs(area) < 1e-6f)
+            continue;
+        // Only the crowns' front faces: they face the camera of a frontal photo.
+        const Vec3 normal = (p[1] - p[0]).cross(p[2] - p[0]);
+        if ((camera.rotation * normal).z() <= 0)
+            continue;
+        const Vec2 low = uv[0].cwiseMin(uv[1]).cwiseMin(uv[2]);
+        const Vec2 high = uv[0].cwiseMax(uv[1]).cwiseMax(uv[2]);
+        for (int y = std::max(0, int(low.y())); y <= std::min(size - 1, int(high.y())); ++y) {
+            for (int x = std::max(0, int(low.x())); x <= std::min(size - 1, int(high.x())); ++x) {
+                const Vec2 q(float(x) + 0.5f, float(y) + 0.5f);
+                const float w1 = ((q - uv[0]).x() * (uv[2] - uv[0]).y() -
+                                  (q - uv[0]).y() * (uv[2] - uv[0]).x()) /
+                                 area;
+                const float w2 = ((uv[1] - uv[0]).x() * (q - uv[0]).y() -
+                                  (uv[1] - uv[0]).y() * (q - uv[0]).x()) /
+                                 area;
+                if (w1 < 0 || w2 < 0 || w1 + w2 > 1)
+                    continue;
+                const Vec3 point = (1 - w1 - w2) * p[0] + w1 * p[1] + w2 * p[2];
+                const Vec2 pixel = camera.project(point).head<2>();
+                if (polygon_signed_distance(pixel, inner) < 1.0f)
+                    continue;  // behind a lip in this photo
+                // The photo's teeth, or its dark beyond them where the fitted teeth reach further
+                // than the person's: the opening shows what the photo shows there.
+                const Vec3 c = sample(photo, pixel);
+                if (tooth_like(c, look.lip_luminance) || luminance(c) < 0.6f * look.lip_luminance)
+                    put(patch, x, y, c.cwiseProduct(to_albedo));
+            }
+        }
+    }
 }
 
 Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth) {

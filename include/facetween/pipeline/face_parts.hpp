@@ -10,8 +10,10 @@
 
 #include <Eigen/Core>
 
+#include "facetween/core/camera.hpp"
 #include "facetween/core/image.hpp"
 #include "facetween/core/landmarks.hpp"
+#include "facetween/model/face_parts.hpp"
 #include "facetween/pipeline/prepare.hpp"
 
 namespace facetween::pipeline {
@@ -36,6 +38,7 @@ Iris find_iris(const Image& photo, const FaceLandmarks& landmarks, int eye);
 struct MouthLook {
     float open = 0;
     std::optional<Eigen::Vector3f> teeth;
+    float lip_luminance = 0;  ///< the lips' median luminance (0..255)
 };
 MouthLook look_at_mouth(const Image& photo, const FaceLandmarks& landmarks);
 
@@ -50,6 +53,18 @@ Image eye_patch(int size, const Image& photo, const FaceLandmarks& landmarks, in
 /// cavity's walls darkening towards the back; `teeth` the crowns' colour (a generic ivory when
 /// none).
 Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth);
+
+/// Paints `photo`'s teeth into the mouth's patch (an albedo, size x size) over the generic ones
+/// where the photo shows them: each texel of a front face of `teeth` (a teeth part of
+/// model::build_mouth, at `positions`, its vertices at the photo's end) seen through the
+/// photo's camera takes the photo's colour (times `to_albedo`) where that pixel lies between the
+/// inner lips and looks like a tooth (brighter than the lips, of low saturation, not reddish) or
+/// like the dark inside (darker than 0.6 x the lips: the fitted teeth reach further there than
+/// the person's).
+void paint_photo_teeth(Image& patch, const model::PartMesh& teeth, const MatrixX3f& positions,
+                       const Image& photo, const ScaledOrthoCamera& camera,
+                       const FaceLandmarks& landmarks, const MouthLook& look,
+                       const Eigen::Vector3f& to_albedo);
 
 /// Adds the eyes (pair.options.eyes) and the mouth (pair.options.mouth) to pair.scene, which
 /// make_textures has filled: cuts the eyes' openings from the skin's triangles (shaped at each
