@@ -94,6 +94,38 @@ private:
     tinygltf::Model& model_;
 };
 
+/// The one material, "face": matte (metallic 0, roughness 0.8), its base colour `texture`
+/// embedded as PNG with a mipmapped, clamped sampler, or a skin tone when there is none.
+void add_material(tinygltf::Model& model, GlbBuilder& builder, const Image* texture) {
+    tinygltf::Material material;
+    material.name = "face";
+    material.pbrMetallicRoughness.metallicFactor = 0.0;
+    material.pbrMetallicRoughness.roughnessFactor = 0.8;
+    if (texture) {
+        const std::vector<std::uint8_t> png = encode_png(*texture);
+        tinygltf::Image image;
+        image.name = "face_texture";
+        image.mimeType = "image/png";
+        image.bufferView = builder.view(png.data(), png.size(), 0);
+        model.bufferViews.back().target = 0;  // image data: no GPU buffer target
+        model.images.push_back(image);
+        tinygltf::Sampler sampler;
+        sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+        sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+        sampler.wrapS = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
+        sampler.wrapT = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
+        model.samplers.push_back(sampler);
+        tinygltf::Texture base_colour;
+        base_colour.source = 0;
+        base_colour.sampler = 0;
+        model.textures.push_back(base_colour);
+        material.pbrMetallicRoughness.baseColorTexture.index = 0;
+    } else {
+        material.pbrMetallicRoughness.baseColorFactor = {0.85, 0.7, 0.62, 1.0};
+    }
+    model.materials.push_back(material);
+}
+
 }  // namespace
 
 void write_glb(const fs::path& path, const GlbInput& input) {
@@ -146,34 +178,8 @@ void write_glb(const fs::path& path, const GlbInput& input) {
     model.asset.generator = std::string("facetween ") + version_string;
     GlbBuilder builder(model);
 
-    tinygltf::Material material;
-    material.name = "face";
-    material.pbrMetallicRoughness.metallicFactor = 0.0;
-    material.pbrMetallicRoughness.roughnessFactor = 0.8;
     const bool textured = a.uvs.rows() == n && !input.texture.empty();
-    if (textured) {
-        const std::vector<std::uint8_t> png = encode_png(input.texture);
-        tinygltf::Image image;
-        image.name = "face_texture";
-        image.mimeType = "image/png";
-        image.bufferView = builder.view(png.data(), png.size(), 0);
-        model.bufferViews.back().target = 0;  // image data: no GPU buffer target
-        model.images.push_back(image);
-        tinygltf::Sampler sampler;
-        sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
-        sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
-        sampler.wrapS = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
-        sampler.wrapT = TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE;
-        model.samplers.push_back(sampler);
-        tinygltf::Texture texture;
-        texture.source = 0;
-        texture.sampler = 0;
-        model.textures.push_back(texture);
-        material.pbrMetallicRoughness.baseColorTexture.index = 0;
-    } else {
-        material.pbrMetallicRoughness.baseColorFactor = {0.85, 0.7, 0.62, 1.0};
-    }
-    model.materials.push_back(material);
+    add_material(model, builder, textured ? &input.texture : nullptr);
 
     // One glTF mesh and node per part (the face: the rows before every part's), each with its
     // morph target "B" and the same material (the parts' texels are in the face's texture).

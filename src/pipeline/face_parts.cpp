@@ -101,6 +101,12 @@ Vec3 light_gain(const Image& texture, const Image& albedo, const std::vector<Vec
     return gain;
 }
 
+/// light_gain of both textures around uv landmarks [first, last] (ones without albedos).
+std::array<Vec3, 2> light_gains(const io::Scene& scene, int first, int last) {
+    return {light_gain(scene.texture_a, scene.albedo_a, scene.uv_landmarks_a, first, last),
+            light_gain(scene.texture_b, scene.albedo_b, scene.uv_landmarks_b, first, last)};
+}
+
 /// Copies `patch` (in the scale of `from`, e.g. an albedo) scaled by `gain` into `texture` at
 /// texel (x0, y0).
 void paste(Image& texture, const Image& patch, int x0, const Vec3& gain) {
@@ -137,6 +143,18 @@ Image matching(Image patch, const Image& texture) {
     return patch;
 }
 
+/// `patch` (an albedo, times `to_albedo`) at texel column x0 of the top row: into each texture in
+/// its own light (`gains`), into each albedo as it is.
+void paste_patch(io::Scene& scene, const Image& patch, int x0, const Vec3& to_albedo,
+                 const std::array<Vec3, 2>& gains) {
+    paste(scene.texture_a, patch, x0, to_albedo.cwiseProduct(gains[0]));
+    paste(scene.texture_b, patch, x0, to_albedo.cwiseProduct(gains[1]));
+    if (scene.has_albedo()) {
+        paste(scene.albedo_a, patch, x0, to_albedo);
+        paste(scene.albedo_b, patch, x0, to_albedo);
+    }
+}
+
 /// Appends `part`, its uvs mapped into `patch`, to the scene's rows.
 void append(io::Scene& scene, const model::PartMesh& part, const Rect& patch) {
     io::ScenePart p;
@@ -167,9 +185,13 @@ void append(io::Scene& scene, const model::PartMesh& part, const Rect& patch) {
 }
 
 /// The eyes: the openings cut and shaped at each end, the balls placed and turned to each
-/// photo's gaze. Returns the photo and eye whose iris the patch is unwrapped from (photo -1:
-/// none).
-std::array<int, 2> add_eyes(const model::PartsLayout& layout, PairResult& pair, const Rect& patch) {
+/// photo's gaze. Returns the photo and eye whose iris the patch is unwrapped from, and that
+/// iris (photo -1 and no iris: none).
+struct EyeSource {
+    int photo = -1, eye = 0;
+    Iris iris;
+};
+EyeSource add_eyes(const model::PartsLayout& layout, PairResult& pair, const Rect& patch) {
     io::Scene& scene = pair.scene;
     std::vector<bool> cut(std::size_t(scene.triangles.rows()), false);
     for (const model::EyeLayout& eye : layout.eyes) {
@@ -185,8 +207,7 @@ std::array<int, 2> add_eyes(const model::PartsLayout& layout, PairResult& pair, 
     skin.conservativeResize(kept, 3);
     scene.triangles = skin;
 
-    std::array<int, 2> source{-1, 0};
-    float best_radius = 0;
+    EyeSource source;
     std::vector<model::PartMesh> balls;
     for (int e = 0; e < 2; ++e) {
         const model::EyeLayout& eye = layout.eyes[std::size_t(e)];
@@ -203,8 +224,8 @@ std::array<int, 2> add_eyes(const model::PartsLayout& layout, PairResult& pair, 
             if (!iris.found)
                 continue;
             gaze[std::size_t(i)] = gaze_through(p.fit, iris.centre, centre);
-            if (iris.radius > best_radius)
-                best_radius = iris.radius, source = {i, e};
+            if (iris.radius > source.iris.radius)
+                source = {i, e, iris};
         }
         model::EyeInput input;
         for (std::size_t i = 0; i < 2; ++i) {
@@ -247,34 +268,18 @@ void add_face_parts(Resources& resources, PairResult& pair) {
     }
     const float s = float(side) / float(size);
     const Rect eye_rect{0, 0, s, s}, mouth_rect{1 - s, 0, s, s};
-    const std::array<Image*, 2> textures{&scene.texture_a, &scene.texture_b};
-    const std::array<Image*, 2> albedos{&scene.albedo_a, &scene.albedo_b};
-    const std::array<const std::vector<Vec2>*, 2> uv{&scene.uv_landmarks_a, &scene.uv_landmarks_b};
-
     if (options.eyes) {
-        const std::array<int, 2> source = add_eyes(*layout, pair, eye_rect);
+        const EyeSource source = add_eyes(*layout, pair, eye_rect);
         // The patch in the light of the photo it comes from, then in each texture's own.
-        std::array<Vec3, 2> gain;
-        for (int i = 0; i < 2; ++i)
-            gain[std::size_t(i)] =
-                scene.has_albedo() ? light_gain(*textures[std::size_t(i)], *albedos[std::size_t(i)],
-                                                *uv[std::size_t(i)], 36, 47)
-                                   : Vec3::Ones();
-        const int from = std::max(source[0], 0);
-        const PhotoResult& photo = pair.photos[std::size_t(from)];
-        const Iris iris =
-            source[0] < 0 ? Iris{} : find_iris(photo.photo, photo.landmarks, source[1]);
-        const Image patch = matching(eye_patch(side, photo.photo, photo.landmarks, source[1], iris),
-                                     scene.texture_a);
+        const std::array<Vec3, 2> gain = light_gains(scene, 36, 47);
+        const PhotoResult& photo = pair.photos[std::size_t(std::max(source.photo, 0))];
+        const Image patch =
+            matching(eye_patch(side, photo.photo, photo.landmarks, source.eye, source.iris),
+                     scene.texture_a);
         // A generic eye is an albedo; one from a photo carries that photo's light.
         const Vec3 to_albedo =
-            iris.found ? Vec3(gain[std::size_t(from)].cwiseInverse()) : Vec3::Ones();
-        for (int i = 0; i < 2; ++i) {
-            paste(*textures[std::size_t(i)], patch, 0,
-                  to_albedo.cwiseProduct(gain[std::size_t(i)]));
-            if (scene.has_albedo())
-                paste(*albedos[std::size_t(i)], patch, 0, to_albedo);
-        }
+            source.iris.found ? Vec3(gain[std::size_t(source.photo)].cwiseInverse()) : Vec3::Ones();
+        paste_patch(scene, patch, 0, to_albedo, gain);
     }
     if (options.mouth) {
         const model::FaceModel& face = resources.face_model();
@@ -293,12 +298,7 @@ void add_face_parts(Resources& resources, PairResult& pair) {
             model::build_mouth(layout->mouth, neutral.vertices, scene.a, scene.b);
         for (const model::PartMesh& part : mouth)
             append(scene, part, mouth_rect);
-        std::array<Vec3, 2> gain;
-        for (int i = 0; i < 2; ++i)
-            gain[std::size_t(i)] =
-                scene.has_albedo() ? light_gain(*textures[std::size_t(i)], *albedos[std::size_t(i)],
-                                                *uv[std::size_t(i)], 48, 67)
-                                   : Vec3::Ones();
+        const std::array<Vec3, 2> gain = light_gains(scene, 48, 67);
         // The teeth's colour from a photo that shows them, in albedo terms, and where it shows
         // them, its teeth themselves.
         int teeth_photo = -1;
@@ -318,12 +318,8 @@ void add_face_parts(Resources& resources, PairResult& pair) {
                                       gain[std::size_t(teeth_photo)].cwiseInverse());
             }
         }
-        const Image patch = matching(std::move(painted), scene.texture_a);
-        for (int i = 0; i < 2; ++i) {
-            paste(*textures[std::size_t(i)], patch, size - side, gain[std::size_t(i)]);
-            if (scene.has_albedo())
-                paste(*albedos[std::size_t(i)], patch, size - side, Vec3::Ones());
-        }
+        paste_patch(scene, matching(std::move(painted), scene.texture_a), size - side, Vec3::Ones(),
+                    gain);
     }
 }
 

@@ -5,6 +5,7 @@
 // of the drawn triangles in the renderer's own view transform (render::view_from_model).
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -92,12 +93,18 @@ std::vector<int> id_buffer(const MatrixX3f& vertices, const MatrixX3i& triangles
     return id;
 }
 
+/// The iris's edge in the eye's patch: its distance from the centre over the patch's width
+/// (model::build_eye's mapping).
+float iris_patch_radius() {
+    return 0.5f * std::asin(model::iris_radius / model::eyeball_radius) /
+           model::eyeball_patch_angle;
+}
+
 /// Cells of `ids` whose triangle lies in `part`, and of those the ones in the iris (every corner
 /// of the triangle within the iris's radius of the eye patch's centre) when `iris`.
 int count_cells(const std::vector<int>& ids, const MeshPart& part, const io::Scene& scene,
                 const Rect& patch, bool iris, const MatrixX3i& triangles) {
-    const float iris_rho =
-        0.5f * std::asin(model::iris_radius / model::eyeball_radius) / model::eyeball_patch_angle;
+    const float iris_rho = iris_patch_radius();
     int count = 0;
     for (const int f : ids) {
         if (f < part.first_triangle || f >= part.first_triangle + part.triangle_count)
@@ -145,14 +152,18 @@ TEST(FaceParts, EyeballsShowWhereTheLidsAreOpenAndHideWhereTheyClose) {
     }
 }
 
+/// The pairs the eyes' tests look at: eyes that close, and a neutral face against a smile.
+constexpr std::array<std::pair<const char*, const char*>, 2> eye_pairs{
+    {{"webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg"},
+     {"london_001_neutral.jpg", "london_001_smile.jpg"}}};
+
 double grey(const std::uint8_t* p) {
     return 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2];
 }
 
 TEST(FaceParts, TheIrisKeepsThePhotosColour) {
     FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "webcam_A_eyes_closed.jpg");
-    for (const auto& [a, b] : {std::pair{"webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg"},
-                               std::pair{"london_001_neutral.jpg", "london_001_smile.jpg"}}) {
+    for (const auto& [a, b] : eye_pairs) {
         SCOPED_TRACE(a);
         const pipeline::PairResult pair = prepare_pair(a, b);
         const io::Scene& scene = pair.scene;
@@ -176,9 +187,7 @@ TEST(FaceParts, TheIrisKeepsThePhotosColour) {
                     const Eigen::Vector2f centre(patch.left + 0.5f * patch.width,
                                                  patch.top + 0.5f * patch.height);
                     const float rho = (uv - centre).norm() / patch.width;
-                    const float iris_rho = 0.5f *
-                                           std::asin(model::iris_radius / model::eyeball_radius) /
-                                           model::eyeball_patch_angle;
+                    const float iris_rho = iris_patch_radius();
                     if (rho > 0.9f * iris_rho)
                         continue;
                     const int x = std::clamp(int(uv.x() * scene.texture_a.width), 0,
@@ -289,8 +298,7 @@ std::pair<Vec3, float> fit_sphere(const MatrixX3f& points) {
 
 TEST(FaceParts, EyeballsNeverPokeThroughTheLids) {
     FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs" / "webcam_A_eyes_closed.jpg");
-    for (const auto& [a, b] : {std::pair{"webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg"},
-                               std::pair{"london_001_neutral.jpg", "london_001_smile.jpg"}}) {
+    for (const auto& [a, b] : eye_pairs) {
         SCOPED_TRACE(a);
         const pipeline::PairResult pair = prepare_pair(a, b);
         const io::Scene& scene = pair.scene;
