@@ -32,7 +32,7 @@ struct Scene {
     model::FaceModel face;
     Mesh mean;
     Image photo;
-    ScaledOrthoCamera camera;
+    PhotoCamera camera;
 };
 
 const Scene& scene() {
@@ -79,7 +79,7 @@ void BM_FuseTextures(benchmark::State& state) {
     const Scene& s = scene();
     const texture::UvRaster raster = texture::build_uv_raster(s.mean, 1024);
     const texture::ExtractedTexture a = texture::extract_texture(s.photo, s.mean, s.camera, raster);
-    ScaledOrthoCamera turned = s.camera;
+    PhotoCamera turned = s.camera;
     turned.rotation = Eigen::AngleAxisf(0.4f, Eigen::Vector3f::UnitY()).toRotationMatrix();
     const texture::ExtractedTexture b = texture::extract_texture(s.photo, s.mean, turned, raster);
     const std::vector<int> symmetry = texture::build_symmetry_map(s.mean);

@@ -3,6 +3,7 @@
 // blendshapes archive (../shared/models/sfm/FORMAT.md layout), and small landmark-mapping,
 // contour and edge-topology texts. Usage: make_seeds OUT_DIR (writes OUT_DIR/<fuzzer>/).
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -83,6 +84,61 @@ Bytes tiny_blendshapes() {
     return a.bytes;
 }
 
+/// `jpeg` with an APP1 Exif segment right after SOI that describes a lens (little-endian): IFD0
+/// holds orientation 6 and the Exif sub-IFD pointer; the sub-IFD holds FocalLength 4.25 mm,
+/// FocalLengthIn35mmFilm 26, the focal plane resolution (7143 pixels per cm) and the picture's
+/// size, its RATIONAL values after it.
+Bytes with_lens_exif(const Bytes& jpeg) {
+    struct Entry {
+        std::uint16_t tag, type;
+        std::uint32_t value;  // SHORT / LONG value, or a RATIONAL's numerator (denominator 100)
+    };
+    const Entry exif[] = {{0x920A, 5, 425},    {0xA002, 4, 4032},   {0xA003, 4, 3024},
+                          {0xA20E, 5, 714300}, {0xA20F, 5, 714300}, {0xA210, 3, 3},
+                          {0xA405, 3, 26}};
+    constexpr std::size_t n = sizeof exif / sizeof exif[0];
+    constexpr std::size_t exif_ifd = 8 + 2 + 2 * 12 + 4, rationals = exif_ifd + 2 + n * 12 + 4;
+    Bytes tiff(rationals + 3 * 8, 0);
+    const auto put = [&](std::size_t at, std::uint32_t v, int size) {
+        for (int k = 0; k < size; ++k)
+            tiff[at + std::size_t(k)] = static_cast<std::uint8_t>(v >> (8 * k));
+    };
+    const auto entry = [&](std::size_t at, std::uint16_t tag, std::uint16_t type, std::uint32_t v) {
+        put(at, tag, 2);
+        put(at + 2, type, 2);
+        put(at + 4, 1, 4);
+        put(at + 8, v, type == 3 ? 2 : 4);
+    };
+    tiff[0] = tiff[1] = 'I';
+    put(2, 42, 2);
+    put(4, 8, 4);
+    put(8, 2, 2);
+    entry(10, 0x0112, 3, 6);
+    entry(22, 0x8769, 4, exif_ifd);
+    put(exif_ifd, n, 2);
+    std::size_t data = rationals;
+    for (std::size_t k = 0; k < n; ++k) {
+        const Entry& e = exif[k];
+        if (e.type == 5) {
+            put(data, e.value, 4);
+            put(data + 4, 100, 4);
+        }
+        entry(exif_ifd + 2 + 12 * k, e.tag, e.type,
+              e.type == 5 ? static_cast<std::uint32_t>(data) : e.value);
+        data += e.type == 5 ? 8 : 0;
+    }
+    const std::size_t length = 2 + 6 + tiff.size();
+    Bytes out(jpeg.size() + 2 + length);
+    const auto high = static_cast<std::uint8_t>(length >> 8);
+    const auto low = static_cast<std::uint8_t>(length & 0xFF);
+    const std::uint8_t head[] = {0xFF, 0xE1, high, low, 'E', 'x', 'i', 'f', 0, 0};
+    std::copy(jpeg.begin(), jpeg.begin() + 2, out.begin());
+    std::copy(std::begin(head), std::end(head), out.begin() + 2);
+    std::copy(tiff.begin(), tiff.end(), out.begin() + 2 + sizeof head);
+    std::copy(jpeg.begin() + 2, jpeg.end(), out.begin() + long(2 + sizeof head + tiff.size()));
+    return out;
+}
+
 Bytes with_selector(std::uint8_t selector, const Bytes& body) {
     Bytes out{selector};
     out.insert(out.end(), body.begin(), body.end());
@@ -140,6 +196,7 @@ int main(int argc, char** argv) {
     put(images / "progressive.jpg", encode_cv(bgr, ".jpg", {cv::IMWRITE_JPEG_PROGRESSIVE, 1}));
     put(images / "exif6.jpg", with_exif_orientation(jpeg, 6));
     put(images / "exif8_mm.jpg", with_exif_orientation(jpeg, 8, true));
+    put(images / "lens.jpg", with_lens_exif(jpeg));
     put(images / "cmyk.jpg", cmyk_jpeg(8, 8, std::vector<std::uint8_t>(8 * 8 * 4, 100)));
     put(images / "rgb.png", encode_cv(bgr, ".png"));
     put(images / "grey.png", encode_cv(grey, ".png"));

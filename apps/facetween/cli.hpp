@@ -86,6 +86,18 @@ inline void add_identity_prior_option(CLI::App& app, double& weight) {
         ->capture_default_str();
 }
 
+/// --camera auto|orthographic|perspective and --focal-mm F of `fit` and `morph` (the word is
+/// parsed by fit::parse_camera_choice; F goes to FitOptions::focal_35mm).
+inline void add_camera_options(CLI::App& app, std::string& camera, double& focal_mm) {
+    app.add_option("--camera", camera,
+                   "the photos' camera: auto (a pinhole where the fit puts a face nearer than "
+                   "35 cm, else orthographic), orthographic (as eos), perspective (a pinhole)")
+        ->capture_default_str();
+    app.add_option("--focal-mm", focal_mm,
+                   "the lens's focal length, 35 mm equivalent, for every photo (default: the "
+                   "photo's EXIF, else estimated with the fit)");
+}
+
 /// A library option's field and the flag of this command line that sets it.
 struct FlagName {
     std::string_view field, flag;

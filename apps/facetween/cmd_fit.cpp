@@ -23,6 +23,8 @@ struct FitArgs {
     std::string model;
     bool no_refine = false;
     double identity_prior = fit::FitOptions{}.identity_prior_weight;
+    std::string camera = "auto";
+    double focal_mm = 0;
     bool overwrite = false;
 };
 
@@ -30,13 +32,17 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
     pipeline::FitJobOptions options;
     options.fit.refine = !args.no_refine;
     options.fit.identity_prior_weight = args.identity_prior;
+    validate_as_flags([&] { options.fit.camera = fit::parse_camera_choice(args.camera); },
+                      {{"camera", "--camera"}});
+    options.fit.focal_35mm = args.focal_mm;
     options.landmarks = {args.landmarks.begin(), args.landmarks.end()};
     options.model_dir = args.model;
     options.force = args.overwrite;
     const std::vector<fs::path> photos(args.images.begin(), args.images.end());
-    validate_as_flags(
-        [&] { options.validate(photos.size()); },
-        {{"landmarks", "--landmarks"}, {"fit: identity_prior_weight", "--identity-prior"}});
+    validate_as_flags([&] { options.validate(photos.size()); },
+                      {{"landmarks", "--landmarks"},
+                       {"fit: identity_prior_weight", "--identity-prior"},
+                       {"fit: focal_35mm", "--focal-mm"}});
     const pipeline::FitJobResult result =
         pipeline::run_fit(photos, args.output, options, interruption_token());
     detail(global, "{}", model::describe(result.integrity));
@@ -47,6 +53,10 @@ int run_fit(const FitArgs& args, const GlobalOptions& global) {
         detail(global, "{}: nme {:.4f} (model only {:.4f}), yaw {:.1f} pitch {:.1f} roll {:.1f}",
                args.images[i], photo.nme, photo.nme_model, photo.pose.yaw_deg, photo.pose.pitch_deg,
                photo.pose.roll_deg);
+        if (photo.camera.perspective())
+            detail(global, "{}: pinhole at {:.0f} mm, focal length {:.0f} px ({})", args.images[i],
+                   photo.camera.distance(), photo.camera.focal_px(),
+                   fit::focal_source_name(photo.focal_source));
     }
     return 0;
 }
@@ -69,6 +79,7 @@ std::function<int()> setup_fit(CLI::App& app, const GlobalOptions& global) {
     app.add_flag("--no-refine", args->no_refine,
                  "keep the pure model meshes (no refinement onto the landmarks)");
     add_identity_prior_option(app, args->identity_prior);
+    add_camera_options(app, args->camera, args->focal_mm);
     app.add_flag(
         "--force,--overwrite", args->overwrite,
         "replace OUT when it exists (only a folder facetween wrote, holding nothing else)");

@@ -21,6 +21,7 @@ struct MorphArgs {
     std::string views = "front,side";
     std::string shading;  ///< empty: relit, or photo with --no-light
     std::string transfer = "auto";
+    std::string camera = "auto";
     pipeline::MorphOptions options;
     bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false,
          no_light = false, no_eyes = false, no_mouth = false;
@@ -39,6 +40,8 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     pipeline::MorphOptions& options = args.options;
     validate_as_flags([&] { options.identity = pipeline::parse_identity_mode(args.identity); },
                       {{"identity", "--identity"}});
+    validate_as_flags([&] { options.fit.camera = fit::parse_camera_choice(args.camera); },
+                      {{"camera", "--camera"}});
     options.easing = animate::parse_easing(args.easing);
     options.views = parse_views(args.views);
     options.video = !args.no_video;
@@ -64,7 +67,8 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
                        {"texture size", "--texture-size"},
                        {"views", "--views"},
                        {"shading", "--shading"},
-                       {"fit: identity_prior_weight", "--identity-prior"}});
+                       {"fit: identity_prior_weight", "--identity-prior"},
+                       {"fit: focal_35mm", "--focal-mm"}});
 
     // A bad OUT is refused before the models load (run_morph checks it again, and claims it).
     io::OutputFolderOptions folder;
@@ -135,6 +139,7 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
                    "far better by values proportional to light), srgb or linear (machine-vision "
                    "and scientific cameras)");
     add_identity_prior_option(app, args->options.fit.identity_prior_weight);
+    add_camera_options(app, args->camera, args->options.fit.focal_35mm);
     app.add_option("--model", args->model_dir,
                    "folder with the Surrey Face Model files (default: the lookup in README)");
     app.add_flag("--force", args->options.force,

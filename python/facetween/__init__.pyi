@@ -86,7 +86,12 @@ class PhotoFit:
     @property
     def camera_scale(self) -> float: ...
     @property
-    def image_from_model(self) -> npt.NDArray[np.float32]: ...  # (3, 4)
+    def camera_model(self) -> str: ...  # 'orthographic' or 'perspective'
+    @property
+    def focal_px(self) -> float: ...
+    @property
+    def distance(self) -> float: ...
+    def project(self, points: npt.ArrayLike) -> npt.NDArray[np.float32]: ...  # (N, 3)
     @property
     def landmarks(self) -> npt.NDArray[np.float32]: ...  # (68, 2)
     @property

@@ -231,7 +231,7 @@ read-only views of the fit's buffers (they keep it alive).)doc")
                         out.mutable_at(i, j) = r.fit->camera.rotation(i, j);
                 return out;
             },
-            "(3, 3) float32 camera_from_model rotation of the scaled orthographic camera.")
+            "(3, 3) float32 camera_from_model rotation of the photo's camera.")
         .def_property_readonly(
             "camera_translation",
             [](const PhotoFitRef& r) {
@@ -242,16 +242,39 @@ read-only views of the fit's buffers (they keep it alive).)doc")
             "camera_scale", [](const PhotoFitRef& r) { return r.fit->camera.scale; },
             "Pixels per model unit.")
         .def_property_readonly(
-            "image_from_model",
+            "camera_model",
             [](const PhotoFitRef& r) {
-                const Eigen::Matrix<float, 3, 4> p = r.fit->camera.image_from_model();
-                py::array_t<float> out({3, 4});
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 4; ++j)
-                        out.mutable_at(i, j) = p(i, j);
+                return r.fit->camera.perspective() ? "perspective" : "orthographic";
+            },
+            "'orthographic' (scaled orthographic) or 'perspective' (a pinhole).")
+        .def_property_readonly(
+            "focal_px", [](const PhotoFitRef& r) { return r.fit->camera.focal_px(); },
+            "A pinhole's focal length in pixels (0 for an orthographic camera).")
+        .def_property_readonly(
+            "distance", [](const PhotoFitRef& r) { return r.fit->camera.distance(); },
+            "A pinhole's distance to the model's origin in model units, mm (0 for an "
+            "orthographic camera).")
+        .def(
+            "project",
+            [](const PhotoFitRef& r,
+               const py::array_t<float, py::array::c_style | py::array::forcecast>& points) {
+                if (points.ndim() != 2 || points.shape(1) != 3)
+                    throw py::value_error("project: expected an (N, 3) array of model points");
+                const py::ssize_t n = points.shape(0);
+                py::array_t<float> out({n, py::ssize_t(3)});
+                const auto in = points.unchecked<2>();
+                auto o = out.mutable_unchecked<2>();
+                for (py::ssize_t i = 0; i < n; ++i) {
+                    const Eigen::Vector3f q =
+                        r.fit->camera.project(Eigen::Vector3f(in(i, 0), in(i, 1), in(i, 2)));
+                    for (int c = 0; c < 3; ++c)
+                        o(i, c) = q(c);
+                }
                 return out;
             },
-            "(3, 4) float32: (pixel_x, pixel_y, depth) = P @ (x, y, z, 1).")
+            py::arg("points"),
+            "(N, 3) float32 (pixel_x, pixel_y, depth; larger depth is closer) of (N, 3) model "
+            "points through the photo's camera.")
         .def_property_readonly(
             "landmarks", [](const PhotoFitRef& r) { return points_array(r.landmarks.points); },
             "(68, 2) float32: the landmarks fitted to, 0-based pixels.")

@@ -81,12 +81,11 @@ Image draw_fit_overlay(const Image& photo, const fit::PhotoFit& fit,
         projected[std::size_t(v)] = at(p);
     }
     cv::Mat wire = canvas.clone();
-    const Eigen::Vector3f view = fit.camera.rotation.row(2).transpose();
     for (Eigen::Index f = 0; f < mesh.triangle_count(); ++f) {
         const int a = mesh.triangles(f, 0), b = mesh.triangles(f, 1), c = mesh.triangles(f, 2);
         const Eigen::Vector3f pa = mesh.vertices.row(a), pb = mesh.vertices.row(b),
                               pc = mesh.vertices.row(c);
-        if ((pb - pa).cross(pc - pa).dot(view) <= 0)
+        if ((pb - pa).cross(pc - pa).dot(fit.camera.towards_camera(pa)) <= 0)
             continue;
         const cv::Point corners[3] = {projected[std::size_t(a)], projected[std::size_t(b)],
                                       projected[std::size_t(c)]};

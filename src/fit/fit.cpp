@@ -71,6 +71,18 @@ void FitOptions::validate() const {
         fail(ErrorKind::usage, "fit: refine_softness must be >= 0, got {}", refine_softness);
     if (!non_negative(handle_spacing))
         fail(ErrorKind::usage, "fit: handle_spacing must be >= 0, got {}", handle_spacing);
+    if (!(focal_35mm == 0 || (focal_35mm >= 5 && focal_35mm <= 2000)))
+        fail(ErrorKind::usage, "fit: focal_35mm must be 0 (not given) or in [5, 2000] mm, got {}",
+             focal_35mm);
+    if (!(focal_prior_35mm >= 5 && focal_prior_35mm <= 2000))
+        fail(ErrorKind::usage, "fit: focal_prior_35mm must be in [5, 2000] mm, got {}",
+             focal_prior_35mm);
+    if (!(focal_prior_sigma > 0.01 && focal_prior_sigma <= 10))
+        fail(ErrorKind::usage, "fit: focal_prior_sigma must be in (0.01, 10], got {}",
+             focal_prior_sigma);
+    if (!positive(auto_perspective_distance))
+        fail(ErrorKind::usage, "fit: auto_perspective_distance must be > 0, got {}",
+             auto_perspective_distance);
 }
 
 PhotoInput make_photo_input(const std::vector<Eigen::Vector2f>& points, int image_width,
@@ -83,6 +95,42 @@ PhotoInput make_photo_input(const std::vector<Eigen::Vector2f>& points, int imag
     input.image_width = image_width;
     input.image_height = image_height;
     return input;
+}
+
+CameraChoice parse_camera_choice(const std::string& name) {
+    if (name == "auto")
+        return CameraChoice::automatic;
+    if (name == "orthographic")
+        return CameraChoice::orthographic;
+    if (name == "perspective")
+        return CameraChoice::perspective;
+    fail(ErrorKind::usage, "camera {}: expected 'auto', 'orthographic' or 'perspective'", name);
+}
+
+const char* camera_choice_name(CameraChoice choice) noexcept {
+    switch (choice) {
+        case CameraChoice::orthographic:
+            return "orthographic";
+        case CameraChoice::perspective:
+            return "perspective";
+        case CameraChoice::automatic:
+            break;
+    }
+    return "auto";
+}
+
+const char* focal_source_name(FocalSource source) noexcept {
+    switch (source) {
+        case FocalSource::option:
+            return "option";
+        case FocalSource::photo:
+            return "exif";
+        case FocalSource::estimated:
+            return "estimated";
+        case FocalSource::none:
+            break;
+    }
+    return "none";
 }
 
 Pose pose_from_rotation(const Eigen::Matrix3f& r) {
@@ -101,7 +149,7 @@ Eigen::Matrix3f rotation_from_pose(const Pose& pose) {
     return r.cast<float>();
 }
 
-ReprojectionError reprojection_error(const MatrixX3f& vertices, const ScaledOrthoCamera& camera,
+ReprojectionError reprojection_error(const MatrixX3f& vertices, const PhotoCamera& camera,
                                      const FaceLandmarks& landmarks, const Correspondences& c) {
     if (c.landmark.empty() || c.landmark.size() != c.vertex.size())
         fail(ErrorKind::input, "reprojection error: {} landmarks for {} vertices",
@@ -157,10 +205,22 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos, const FitOptions& op
         fail(ErrorKind::usage, "fit: no photo given");
     for (std::size_t i = 0; i < photos.size(); ++i)
         detail::check_photo(photos[i], i);
-    detail::FitState state(impl_->prepared, options, photos);
-    detail::start(state);
-    detail::solve(state);
-    return detail::make_result(state);
+    const auto run = [&](CameraModel camera) {
+        detail::FitState state(impl_->prepared, options, photos, camera);
+        detail::start(state);
+        detail::solve(state);
+        return detail::make_result(state);
+    };
+    if (options.camera == CameraChoice::orthographic)
+        return run(CameraModel::orthographic);
+    JointFit perspective = run(CameraModel::perspective);
+    if (options.camera == CameraChoice::perspective)
+        return perspective;
+    const bool close = std::any_of(
+        perspective.photos.begin(), perspective.photos.end(), [&](const PhotoFit& photo) {
+            return photo.camera.distance() < options.auto_perspective_distance;
+        });
+    return close ? perspective : run(CameraModel::orthographic);
 }
 
 JointFit fit_photos(const model::FaceModel& model, const std::vector<PhotoInput>& photos,

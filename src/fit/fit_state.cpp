@@ -1,6 +1,8 @@
 // The start of a fit: the photos' checks, the fit state, the model rows of the correspondences
 // and the cameras of the mean face.
 
+#include <cmath>
+
 #include <Eigen/Eigenvalues>
 
 #include "facetween/core/error.hpp"
@@ -9,15 +11,15 @@
 namespace facetween::fit::detail {
 
 FitState::FitState(const Prepared& prepared, const FitOptions& options,
-                   const std::vector<PhotoInput>& photo_inputs)
+                   const std::vector<PhotoInput>& photo_inputs, CameraModel camera_model)
     : im(prepared),
       opt(options),
       photos(photo_inputs),
+      camera(camera_model),
       k_id(prepared.identity_count),
       k_ex(prepared.expression_count),
       regions(Eigen::Index(prepared.region_vertex.size())),
       n_mapped(Eigen::Index(prepared.mapped_row.size())),
-      per_photo(Projection::parameter_count + prepared.expression_count),
       alpha(VectorXd::Zero(prepared.identity_count)),
       states(photo_inputs.size()),
       weight(photo_inputs.size()),
@@ -27,13 +29,32 @@ FitState::FitState(const Prepared& prepared, const FitOptions& options,
     for (PhotoState& s : states)
         s.params.psi = VectorXd::Zero(k_ex);
     region_neutral = Eigen::Map<const Eigen::VectorXf>(im.region_mean.data(), 3 * regions);
-    const Eigen::Index unknowns = k_id + Eigen::Index(photos.size()) * per_photo;
+    Eigen::Index unknowns = k_id;
+    for (const PhotoInput& photo : photos) {
+        kinds.push_back(camera_kind(photo, options, camera));
+        cams.push_back(camera == CameraModel::perspective && kinds.back().focal_px == 0 ? 7 : 6);
+        base.push_back(unknowns);
+        unknowns += cams.back() + k_ex;
+    }
     normal.resize(unknowns, unknowns);
     gradient.resize(unknowns);
     for (std::size_t p = 0; p < photos.size(); ++p) {
         current[p] = &states[p].params;
         trying[p] = &trial[p];
     }
+}
+
+CameraKind camera_kind(const PhotoInput& photo, const FitOptions& options, CameraModel camera) {
+    CameraKind kind;
+    kind.model = camera;
+    // The principal point: the photo's centre (0-based pixel centres).
+    kind.centre = Vec2(0.5 * (photo.image_width - 1), 0.5 * (photo.image_height - 1));
+    const double diagonal = std::hypot(double(photo.image_width), double(photo.image_height));
+    kind.focal_px =
+        options.focal_35mm > 0 ? options.focal_35mm * diagonal / film_diagonal_mm : photo.focal_px;
+    kind.prior.log_focal_px = std::log(options.focal_prior_35mm * diagonal / film_diagonal_mm);
+    kind.prior.sigma = options.focal_prior_sigma;
+    return kind;
 }
 
 void check_photo(const PhotoInput& photo, std::size_t index) {
@@ -70,6 +91,16 @@ void check_photo(const PhotoInput& photo, std::size_t index) {
              "photo {}: the 68 landmarks lie on one line or one point (not a face)", number);
     if ((photo.landmarks.points[ibug(37)] - photo.landmarks.points[ibug(46)]).norm() <= 0)
         fail(ErrorKind::input, "photo {}: the outer eye corners (ibug 37, 46) coincide", number);
+    // A focal length is a lens's: from a fisheye's (a tenth of the diagonal) to a long
+    // telephoto's (a hundred diagonals).
+    const double diagonal = std::hypot(double(photo.image_width), double(photo.image_height));
+    if (!(photo.focal_px == 0 ||
+          (photo.focal_px >= 0.1 * diagonal && photo.focal_px <= 100 * diagonal)))
+        fail(ErrorKind::input,
+             "photo {}: focal length {} px is not a lens's for a {} x {} photo (expected 0, not "
+             "known, or {:.0f} to {:.0f} px)",
+             number, photo.focal_px, photo.image_width, photo.image_height, 0.1 * diagonal,
+             100 * diagonal);
 }
 
 void update_region_neutral(FitState& f) {
@@ -125,7 +156,7 @@ void update_points(const FitState& f, const Rows& r, const VectorXd& a, PhotoPar
 namespace {
 
 /// The camera that best maps the photo's correspondence points onto its landmarks.
-void estimate_pose(PhotoState& s) {
+void estimate_pose(PhotoState& s, const CameraKind& kind) {
     const Eigen::Index n = s.target.cols();
     std::vector<Vec3> model_points(static_cast<std::size_t>(n));
     std::vector<Vec2> image_points(static_cast<std::size_t>(n));
@@ -133,7 +164,7 @@ void estimate_pose(PhotoState& s) {
         model_points[std::size_t(i)] = s.params.points.col(i);
         image_points[std::size_t(i)] = s.target.col(i);
     }
-    s.params.camera = Projection::estimate(model_points, image_points);
+    s.params.camera = Projection::estimate(model_points, image_points, kind);
 }
 
 }  // namespace
@@ -144,7 +175,7 @@ void start(FitState& f) {
         match_contour(f, s, f.photos[p]);
         gather(f, s, f.photos[p]);
         update_points(f, s.rows, f.alpha, s.params);
-        estimate_pose(s);
+        estimate_pose(s, f.kinds[p]);
     }
 }
 

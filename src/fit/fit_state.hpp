@@ -101,15 +101,23 @@ struct Candidate {
 /// slot, residual, normal, gradient, jac, trial) are reused across the iterations so that the
 /// steps do not allocate.
 struct FitState {
+    /// The state of a fit with the cameras `camera` (orthographic or perspective).
     FitState(const Prepared& prepared, const FitOptions& options,
-             const std::vector<PhotoInput>& photos);
+             const std::vector<PhotoInput>& photos, CameraModel camera);
+    /// Unknowns of photo p: its camera parameters and its expression.
+    Eigen::Index photo_unknowns(std::size_t p) const { return cams[p] + k_ex; }
 
     const Prepared& im;
     const FitOptions& opt;
     const std::vector<PhotoInput>& photos;
+    CameraModel camera;
     int k_id = 0, k_ex = 0;
     Eigen::Index regions = 0, n_mapped = 0;
-    int per_photo = 0;  // unknowns of one photo: camera parameters, then the expression
+    // Per photo: its camera's kind, the number of its camera parameters and the first of its
+    // unknowns (camera parameters, then the expression) after the identity's.
+    std::vector<CameraKind> kinds;
+    std::vector<int> cams;
+    std::vector<Eigen::Index> base;
 
     VectorXd alpha;  // identity coefficients (standard deviations), shared by the photos
     std::vector<PhotoState> states;
@@ -133,9 +141,13 @@ struct FitState {
     std::vector<PhotoParams*> current, trying;
     double damping = 1e-3;
     int iterations = 0;
+    double cost = 0;  // of the parameters solve() leaves
 };
 
 // Start (fit_state.cpp).
+/// The camera of a photo in a fit with `camera` cameras: its principal point (the photo's
+/// centre), its fixed focal length (photo.focal_px) or the prior of an estimated one.
+CameraKind camera_kind(const PhotoInput& photo, const FitOptions& options, CameraModel camera);
 /// Error(input) naming the photo (1-based) when its size or landmarks cannot be fitted.
 void check_photo(const PhotoInput& photo, std::size_t index);
 /// Region positions for the current identity into region_neutral.

@@ -1,6 +1,7 @@
 #include "projection.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
@@ -14,7 +15,7 @@ using Mat3 = Eigen::Matrix3d;
 
 // [eos: estimate_orthographic_projection_linear]
 Projection Projection::estimate(const std::vector<Vec3>& model_points,
-                                const std::vector<Vec2>& image_points) {
+                                const std::vector<Vec2>& image_points, const CameraKind& kind) {
     const std::size_t n = model_points.size();
     Vec3 mc = Vec3::Zero();
     Vec2 ic = Vec2::Zero();
@@ -53,6 +54,14 @@ Projection Projection::estimate(const std::vector<Vec3>& model_points,
     cam.scale_ = den > 0 ? std::max(num / den, 1e-9) : 1.0;
     const Vec3 r = cam.rotation_ * mc;
     cam.translation_ = ic - cam.scale_ * Vec2(r.x(), -r.y());
+    if (kind.model == CameraModel::perspective) {
+        cam.kind_perspective_ = true;
+        cam.centre_ = kind.centre;
+        cam.focal_px_ = kind.focal_px;
+        cam.prior_ = kind.prior;
+        const double focal = kind.focal_px > 0 ? kind.focal_px : std::exp(kind.prior.log_focal_px);
+        cam.kappa_ = cam.scale_ / focal;
+    }
     return cam;
 }
 
@@ -63,24 +72,52 @@ Projection::PointJacobian Projection::linear() const {
     return m;
 }
 
+Vec2 Projection::project_camera(const Vec3& y) const {
+    const double w = w_of(y);
+    return centre_ + (translation_ - centre_ + scale_ * Vec2(y.x(), -y.y())) / w;
+}
+
 Vec2 Projection::project(const Vec3& point) const {
-    return linear() * point + translation_;
+    if (kappa_ == 0)
+        return linear() * point + translation_;
+    return project_camera(rotation_ * point);
 }
 
 Eigen::Matrix2Xd Projection::project(const Eigen::MatrixXd& points) const {
-    return (linear() * points).colwise() + translation_;
+    if (kappa_ == 0)
+        return (linear() * points).colwise() + translation_;
+    Eigen::Matrix2Xd out(2, points.cols());
+    for (Eigen::Index i = 0; i < points.cols(); ++i)
+        out.col(i) = project_camera(rotation_ * Vec3(points.col(i)));
+    return out;
 }
 
 void Projection::residuals(const Eigen::MatrixXd& targets, const Eigen::MatrixXd& points,
                            Eigen::MatrixXd& out) const {
+    if (kappa_ != 0) {
+        out.noalias() = targets - project(points);
+        return;
+    }
     // Subtracting the translation last (not projecting first) keeps the cost's figures as they
     // were before the camera had its own class: fits stay bit-identical.
     out.noalias() = targets - linear() * points;
     out.colwise() -= translation_;
 }
 
-Projection::PointJacobian Projection::point_jacobian(const Vec3&) const {
-    return linear();
+Projection::PointJacobian Projection::point_jacobian(const Vec3& point) const {
+    if (kappa_ == 0)
+        return linear();
+    // d pixel / d y for y = R X: (s / w) P + (offset / w^2) kappa e_z^T, offset = t - c + s P y.
+    const Vec3 y = rotation_ * point;
+    const double w = w_of(y);
+    return camera_jacobian(w, translation_ - centre_ + scale_ * Vec2(y.x(), -y.y())) * rotation_;
+}
+
+Projection::PointJacobian Projection::camera_jacobian(double w, const Vec2& offset) const {
+    PointJacobian d;
+    d << scale_ / w, 0, offset.x() * kappa_ / (w * w), 0, -scale_ / w,
+        offset.y() * kappa_ / (w * w);
+    return d;
 }
 
 Mat3 Projection::weighted_point_gram(double weight) const {
@@ -100,10 +137,24 @@ Projection::ParameterJacobian Projection::parameter_jacobian(const Vec3& point) 
     const Vec3 y = rotation_ * point;
     Mat3 cross;
     cross << 0, -y.z(), y.y(), y.z(), 0, -y.x(), -y.y(), y.x(), 0;  // [y]x
-    ParameterJacobian j;
-    j.leftCols<3>() = -scale_ * p_rows * cross;
-    j.col(3) = p_rows * y;
-    j.rightCols<2>().setIdentity();
+    ParameterJacobian j = ParameterJacobian::Zero();
+    if (kappa_ == 0) {
+        j.leftCols<3>() = -scale_ * p_rows * cross;
+        j.col(3) = p_rows * y;
+        j.block<2, 2>(0, 4).setIdentity();
+        return j;
+    }
+    const double w = w_of(y);
+    const Vec2 offset = translation_ - centre_ + scale_ * Vec2(y.x(), -y.y());
+    // d pixel / d kappa = offset * y.z / w^2.
+    const Vec2 d_kappa = offset * (y.z() / (w * w));
+    j.leftCols<3>() = camera_jacobian(w, offset) * (-cross);
+    j.col(3) = p_rows * y / w;
+    if (!free_focal())
+        j.col(3) += d_kappa / focal_px_;  // kappa = s / f moves with the scale
+    j.block<2, 2>(0, 4) = Eigen::Matrix2d::Identity() / w;
+    if (free_focal())
+        j.col(6) = d_kappa * kappa_;  // the parameter is log kappa
     return j;
 }
 
@@ -115,28 +166,62 @@ Projection Projection::updated(const Eigen::Ref<const Eigen::VectorXd>& step) co
             Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix() * rotation_;
     q.scale_ = std::max(scale_ + step(3), 1e-3 * scale_);
     q.translation_ += step.segment<2>(4);
+    if (free_focal())
+        q.kappa_ = kappa_ * std::exp(std::clamp(step(6), -2.0, 2.0));
+    else if (kind_perspective_)
+        q.kappa_ = q.scale_ / focal_px_;
     return q;
+}
+
+double Projection::prior_cost() const {
+    if (!free_focal())
+        return 0;
+    const double r = (std::log(scale_ / kappa_) - prior_.log_focal_px) / prior_.sigma;
+    return prior_.weight * r * r;
+}
+
+void Projection::add_prior(Eigen::Ref<Eigen::MatrixXd> normal,
+                           Eigen::Ref<Eigen::VectorXd> gradient) const {
+    if (!free_focal())
+        return;
+    // r = (log s - log kappa - log f0) / sigma over the parameters s (column 3), log kappa (6).
+    const double r = (std::log(scale_ / kappa_) - prior_.log_focal_px) / prior_.sigma;
+    Eigen::Matrix<double, 1, 7> j = Eigen::Matrix<double, 1, 7>::Zero();
+    j(3) = 1.0 / (scale_ * prior_.sigma);
+    j(6) = -1.0 / prior_.sigma;
+    normal.topLeftCorner<7, 7>().noalias() += prior_.weight * j.transpose() * j;
+    gradient.head<7>() -= prior_.weight * r * j.transpose();
 }
 
 bool Projection::faces_camera(const Eigen::Vector3f& a, const Eigen::Vector3f& b,
                               const Eigen::Vector3f& c) const {
-    const Eigen::Vector3f view = rotation_.row(2).transpose().cast<float>();
-    return (b - a).cross(c - a).dot(view) > 0;
+    const Eigen::Vector3f normal = (b - a).cross(c - a);
+    if (kappa_ == 0)
+        return normal.dot(rotation_.row(2).transpose().cast<float>()) > 0;
+    return normal.dot(centre_in_model().cast<float>() - a) > 0;
 }
 
-Vec2 Projection::model_offset(const Vec2& pixels) const {
-    return Vec2(pixels.x() / scale_, -pixels.y() / scale_);
+Vec3 Projection::centre_in_model() const {
+    const Vec2 offset = (translation_ - centre_) / scale_;
+    return rotation_.transpose() * Vec3(-offset.x(), offset.y(), 1.0 / kappa_);
+}
+
+Vec2 Projection::model_offset(const Vec2& pixels, const Vec3& point) const {
+    const double w = kappa_ == 0 ? 1.0 : w_of(rotation_ * point);
+    return Vec2(pixels.x() * w / scale_, -pixels.y() * w / scale_);
 }
 
 Eigen::Matrix<float, 2, 3> Projection::camera_plane_axes() const {
     return rotation_.topRows<2>().cast<float>();
 }
 
-ScaledOrthoCamera Projection::to_public() const {
-    ScaledOrthoCamera out;
+PhotoCamera Projection::to_public() const {
+    PhotoCamera out;
     out.rotation = rotation_.cast<float>();
     out.translation = translation_.cast<float>();
     out.scale = static_cast<float>(scale_);
+    out.inverse_distance = static_cast<float>(kappa_);
+    out.principal_point = centre_.cast<float>();
     return out;
 }
 

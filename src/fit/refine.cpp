@@ -26,7 +26,8 @@ void refine(const FitState& f, const Projection& camera, const FaceLandmarks& ma
         const Eigen::Vector3f proj = out.camera.project(out.model_mesh.vertices.row(v).transpose());
         const Vec2 r = (marks.points[std::size_t(out.correspondences.landmark[i])] - proj.head<2>())
                            .cast<double>();
-        const Vec2 offset = camera.model_offset(r);
+        const Vec2 offset =
+            camera.model_offset(r, out.model_mesh.vertices.row(v).transpose().cast<double>());
         // Two landmarks on one vertex: the vertex goes to their mean.
         const auto same = std::find(vertices.begin(), vertices.end(), v);
         if (same != vertices.end()) {
@@ -69,6 +70,10 @@ PhotoFit photo_result(const FitState& f, const PhotoState& s, const Eigen::Vecto
     const model::MorphableModel& m = f.im.face->model;
     PhotoFit out;
     out.camera = s.params.camera.to_public();
+    if (out.camera.perspective())
+        out.focal_source = f.opt.focal_35mm > 0 ? FocalSource::option
+                           : photo.focal_px > 0 ? FocalSource::photo
+                                                : FocalSource::estimated;
     out.pose = pose_from_rotation(out.camera.rotation);
     out.expression = s.params.psi.cast<float>();
     out.model_mesh.triangles = m.triangles;
@@ -104,6 +109,8 @@ JointFit make_result(const FitState& f) {
     JointFit result;
     result.identity = f.alpha.cast<float>();
     result.iterations = f.iterations;
+    result.camera = f.camera;
+    result.cost = f.cost;
     const model::MorphableModel& m = f.im.face->model;
     // The shared neutral shape once; each photo adds its expression.
     Eigen::VectorXf neutral_shape = m.mean;

@@ -40,7 +40,7 @@ double total_cost(FitState& f, const VectorXd& a, const std::vector<PhotoParams*
     double cost = f.opt.identity_prior_weight * a.squaredNorm();
     for (std::size_t p = 0; p < f.photos.size(); ++p)
         cost += f.weight[p] * data_cost(f, f.states[p], *q[p]) +
-                f.opt.expression_prior_weight * q[p]->psi.squaredNorm();
+                f.opt.expression_prior_weight * q[p]->psi.squaredNorm() + q[p]->camera.prior_cost();
     return cost;
 }
 
@@ -53,12 +53,14 @@ void set_weights(FitState& f) {
 
 /// Residuals (rows 0..n-1 the x, rows n..2n-1 the y of each point) and their Jacobian (f.jac:
 /// identity, camera parameters, expression) of photo `s`, the contour points' in their frames.
-VectorXd photo_residuals(FitState& f, const PhotoState& s) {
+VectorXd photo_residuals(FitState& f, std::size_t p) {
+    const PhotoState& s = f.states[p];
+    const int cams = f.cams[p];
     const Projection& cam = s.params.camera;
     const Eigen::Index n = s.target.cols();
     const Rows& r = s.rows;
     const int k_id = f.k_id, k_ex = f.k_ex;
-    f.jac.resize(2 * n, k_id + f.per_photo);
+    f.jac.resize(2 * n, k_id + f.photo_unknowns(p));
     VectorXd res(2 * n);
     const Eigen::Matrix2Xd projected = cam.project(s.params.points);
     res.head(n) = (s.target.row(0) - projected.row(0)).transpose();
@@ -86,7 +88,7 @@ VectorXd photo_residuals(FitState& f, const PhotoState& s) {
     for (Eigen::Index i = 0; i < n; ++i) {
         const Projection::ParameterJacobian j = cam.parameter_jacobian(s.params.points.col(i));
         for (int d = 0; d < 2; ++d)
-            f.jac.block<1, Projection::parameter_count>(d * n + i, k_id) = j.row(d);
+            f.jac.block(d * n + i, k_id, 1, cams) = j.row(d).head(cams);
     }
     for (std::size_t c = 0; c < s.frame.size(); ++c) {
         const Eigen::Index i = f.n_mapped + Eigen::Index(c);
@@ -104,11 +106,12 @@ VectorXd photo_residuals(FitState& f, const PhotoState& s) {
 /// Adds photo p's blocks to the normal equations (the identity block's lower triangle only).
 void add_photo(FitState& f, std::size_t p) {
     const PhotoState& s = f.states[p];
-    const int k_id = f.k_id, per_photo = f.per_photo;
+    const int k_id = f.k_id;
+    const Eigen::Index per_photo = f.photo_unknowns(p);
     const double w = f.weight[p];
-    const Eigen::Index base = k_id + Eigen::Index(p) * per_photo;
+    const Eigen::Index base = f.base[p];
     const Eigen::Index n = s.target.cols();
-    const VectorXd res = photo_residuals(f, s);
+    const VectorXd res = photo_residuals(f, p);
     const auto j_id = f.jac.leftCols(k_id);
     const auto j_local = f.jac.rightCols(per_photo);
     auto id_block = f.normal.topLeftCorner(k_id, k_id);
@@ -136,18 +139,20 @@ void add_photo(FitState& f, std::size_t p) {
     f.normal.block(base, base, per_photo, per_photo).noalias() = w * j_local.transpose() * j_local;
     f.gradient.head(k_id).noalias() += w * j_id.transpose() * res;
     f.gradient.segment(base, per_photo).noalias() = w * j_local.transpose() * res;
+    s.params.camera.add_prior(f.normal.block(base, base, f.cams[p], f.cams[p]),
+                              f.gradient.segment(base, f.cams[p]));
 }
 
 /// The normal equations of the current state: photo blocks, priors, and the expression bounds.
 void build_normal_equations(FitState& f) {
-    const int k_id = f.k_id, k_ex = f.k_ex, per_photo = f.per_photo;
-    constexpr int cams = Projection::parameter_count;
+    const int k_id = f.k_id, k_ex = f.k_ex;
     f.normal.setZero();
     f.gradient.setZero();
     for (std::size_t p = 0; p < f.photos.size(); ++p)
         add_photo(f, p);
     for (std::size_t p = 0; p < f.photos.size(); ++p) {
-        const Eigen::Index base = k_id + Eigen::Index(p) * per_photo;
+        const Eigen::Index base = f.base[p], per_photo = f.photo_unknowns(p);
+        const int cams = f.cams[p];
         f.normal.block(base, 0, per_photo, k_id) =
             f.normal.block(0, base, k_id, per_photo).transpose();
         if (k_ex > 0) {
@@ -166,7 +171,7 @@ void build_normal_equations(FitState& f) {
     // fixed this iteration (active set), so the bound does not stall the steps.
     for (std::size_t p = 0; p < f.photos.size(); ++p)
         for (int j = 0; j < k_ex; ++j) {
-            const Eigen::Index u = k_id + Eigen::Index(p) * per_photo + cams + j;
+            const Eigen::Index u = f.base[p] + f.cams[p] + j;
             const double value = f.states[p].params.psi(j);
             if ((value <= 0.0 && f.gradient(u) < 0) ||
                 (value >= f.opt.max_expression_weight && f.gradient(u) > 0)) {
@@ -198,11 +203,11 @@ bool lm_step(FitState& f, double& decrease) {
         for (std::size_t p = 0; p < f.photos.size(); ++p) {
             const PhotoParams& from = f.states[p].params;
             PhotoParams& q = f.trial[p];
-            const Eigen::Index base = k_id + Eigen::Index(p) * f.per_photo;
-            q.camera = from.camera.updated(step.segment<Projection::parameter_count>(base));
+            const Eigen::Index base = f.base[p];
+            q.camera = from.camera.updated(step.segment(base, f.cams[p]));
             q.psi = from.psi;
             if (k_ex > 0)
-                q.psi = (from.psi + step.segment(base + Projection::parameter_count, k_ex))
+                q.psi = (from.psi + step.segment(base + f.cams[p], k_ex))
                             .cwiseMax(0.0)
                             .cwiseMin(f.opt.max_expression_weight);
             update_points(f, f.states[p].rows, new_alpha, q);
@@ -332,6 +337,7 @@ void solve(FitState& f) {
         best.keep_if_best(f, total_cost(f, f.alpha, f.current));
     }
     best.restore(f);
+    f.cost = best.cost;
 }
 
 }  // namespace facetween::fit::detail

@@ -8,9 +8,11 @@
 #include <array>
 #include <cerrno>
 #include <climits>
+#include <cmath>
 #include <cstring>
 #include <iostream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include <opencv2/core/utils/logger.hpp>
@@ -91,45 +93,184 @@ ImageFormat sniff(Bytes bytes) {
     return ImageFormat::unknown;
 }
 
+/// One 12-byte entry of a TIFF directory: tag, field type, value count, and where the entry
+/// starts in the block (its value field is 8 bytes further).
+struct TiffEntry {
+    std::uint32_t tag = 0, type = 0, count = 0;
+    std::size_t at = 0;
+};
+
+/// A TIFF-structured block (TIFF files, EXIF payloads), read in place: nothing is allocated,
+/// every read is checked against the block's size, and no offset is followed unless the caller
+/// asks, so a hostile block can neither crash the reader nor make it loop.
+class TiffBlock {
+public:
+    explicit TiffBlock(Bytes tiff) : tiff_(tiff) {
+        if (tiff.size() < 8)
+            return;
+        little_ = tiff[0] == 'I' && tiff[1] == 'I';
+        valid_ = (little_ || (tiff[0] == 'M' && tiff[1] == 'M')) && u16(2) == 42;
+    }
+
+    /// Whether the block starts with a TIFF header ("II" or "MM", then 42).
+    bool valid() const noexcept { return valid_; }
+    /// The offset of IFD0 (valid blocks only).
+    std::size_t first_ifd() const { return u32(4); }
+
+    /// Calls visit(entry) for every entry of the directory at `offset`. Returns false, having
+    /// visited nothing, when the directory does not fit in the block.
+    template <typename Visit>
+    bool for_each_entry(std::size_t offset, Visit&& visit) const {
+        if (offset > tiff_.size() || tiff_.size() - offset < 2)
+            return false;
+        const std::size_t count = u16(offset);
+        if ((tiff_.size() - offset - 2) / 12 < count)
+            return false;
+        for (std::size_t k = 0; k < count; ++k) {
+            const std::size_t at = offset + 2 + k * 12;
+            visit(TiffEntry{u16(at), u16(at + 2), u32(at + 4), at});
+        }
+        return true;
+    }
+
+    /// The value of a single SHORT (3) or LONG (4) entry; nullopt for any other entry.
+    std::optional<std::uint32_t> integer(const TiffEntry& entry) const {
+        if (entry.count != 1)
+            return std::nullopt;
+        if (entry.type == 3)
+            return u16(entry.at + 8);
+        if (entry.type == 4)
+            return u32(entry.at + 8);
+        return std::nullopt;
+    }
+
+    /// The value of a single RATIONAL (5: numerator and denominator LONGs at the offset in the
+    /// value field) when it lies inside the block and is positive; nullopt otherwise (a zero
+    /// denominator included).
+    std::optional<double> positive_rational(const TiffEntry& entry) const {
+        if (entry.type != 5 || entry.count != 1)
+            return std::nullopt;
+        const std::size_t offset = u32(entry.at + 8);
+        if (offset > tiff_.size() || tiff_.size() - offset < 8)
+            return std::nullopt;
+        const std::uint32_t numerator = u32(offset), denominator = u32(offset + 4);
+        if (numerator == 0 || denominator == 0)
+            return std::nullopt;
+        return double(numerator) / double(denominator);
+    }
+
+private:
+    std::uint32_t u16(std::size_t i) const { return little_ ? le16(tiff_, i) : be16(tiff_, i); }
+    std::uint32_t u32(std::size_t i) const { return little_ ? le32(tiff_, i) : be32(tiff_, i); }
+
+    Bytes tiff_;
+    bool little_ = false, valid_ = false;
+};
+
 /// Reads a TIFF-structured block (TIFF files, EXIF payloads): calls `visit(tag, value)` for the
 /// single-valued SHORT / LONG entries of IFD0. Returns false when the structure is malformed.
 template <typename Visit>
 bool read_tiff_ifd0(Bytes tiff, Visit&& visit) {
-    if (tiff.size() < 8)
+    const TiffBlock block(tiff);
+    if (!block.valid())
         return false;
-    const bool little = tiff[0] == 'I' && tiff[1] == 'I';
-    if (!little && !(tiff[0] == 'M' && tiff[1] == 'M'))
-        return false;
-    auto u16 = [&](std::size_t i) { return little ? le16(tiff, i) : be16(tiff, i); };
-    auto u32 = [&](std::size_t i) { return little ? le32(tiff, i) : be32(tiff, i); };
-    if (u16(2) != 42)
-        return false;
-    const std::size_t ifd = u32(4);
-    if (ifd > tiff.size() || tiff.size() - ifd < 2)
-        return false;
-    const std::size_t count = u16(ifd);
-    if ((tiff.size() - ifd - 2) / 12 < count)
-        return false;
-    for (std::size_t k = 0; k < count; ++k) {
-        const std::size_t entry = ifd + 2 + k * 12;
-        const std::uint32_t tag = u16(entry), type = u16(entry + 2), n = u32(entry + 4);
-        if (n != 1)
-            continue;
-        if (type == 3)
-            visit(tag, u16(entry + 8));  // SHORT
-        else if (type == 4)
-            visit(tag, u32(entry + 8));  // LONG
-    }
-    return true;
+    return block.for_each_entry(block.first_ifd(), [&](const TiffEntry& entry) {
+        if (const std::optional<std::uint32_t> value = block.integer(entry))
+            visit(entry.tag, *value);
+    });
 }
 
-int orientation_from_tiff(Bytes tiff) {
-    int orientation = 1;
-    read_tiff_ifd0(tiff, [&](std::uint32_t tag, std::uint32_t value) {
-        if (tag == 274 && value >= 1 && value <= 8)
-            orientation = static_cast<int>(value);
+/// Sensor pixels per mm for a focal plane resolution of 1 in FocalPlaneResolutionUnit `unit`;
+/// 0 for a unit that is not a length.
+double pixels_per_mm_per_unit(std::uint32_t unit) {
+    switch (unit) {
+        case 2:  // inch
+            return 1.0 / 25.4;
+        case 3:  // cm
+            return 0.1;
+        case 4:  // mm
+            return 1.0;
+        case 5:  // um
+            return 1000.0;
+        default:
+            return 0.0;
+    }
+}
+
+/// The lens tags of the Exif sub-IFD at `offset` of `block`; empty when the directory does not
+/// fit in the block (none of its entries is visited then).
+LensInfo lens_from_exif_ifd(const TiffBlock& block, std::size_t offset) {
+    LensInfo lens;
+    std::optional<double> x_resolution, y_resolution;
+    std::uint32_t unit = 2;  // the tag's default
+    const auto positive_int = [](std::optional<std::uint32_t> value) -> std::optional<int> {
+        if (!value || *value == 0 || *value > std::uint32_t(INT_MAX))
+            return std::nullopt;
+        return static_cast<int>(*value);
+    };
+    block.for_each_entry(offset, [&](const TiffEntry& entry) {
+        switch (entry.tag) {
+            case 0x920A:
+                lens.focal_length_mm = block.positive_rational(entry);
+                break;
+            case 0xA405:
+                lens.focal_length_35mm = positive_int(block.integer(entry));
+                break;
+            case 0xA20E:
+                x_resolution = block.positive_rational(entry);
+                break;
+            case 0xA20F:
+                y_resolution = block.positive_rational(entry);
+                break;
+            case 0xA210:
+                unit = block.integer(entry).value_or(0);
+                break;
+            case 0xA002:
+                lens.pixel_x_dimension = positive_int(block.integer(entry));
+                break;
+            case 0xA003:
+                lens.pixel_y_dimension = positive_int(block.integer(entry));
+                break;
+            default:
+                break;
+        }
     });
-    return orientation;
+    if (const double scale = pixels_per_mm_per_unit(unit); scale > 0) {
+        if (x_resolution)
+            lens.focal_plane_x_resolution = *x_resolution * scale;
+        if (y_resolution)
+            lens.focal_plane_y_resolution = *y_resolution * scale;
+    }
+    return lens;
+}
+
+/// What an EXIF block says: the orientation (IFD0's tag 0x0112) and the lens (the Exif sub-IFD's
+/// tags).
+struct Exif {
+    int orientation = 1;  ///< 1 when there is none
+    LensInfo lens;        ///< empty when there is none
+};
+
+/// Reads the EXIF (TIFF-structured) block `tiff`. Only IFD0 and the Exif sub-IFD it points to
+/// (tag 0x8769, one LONG) are read, no other offset is followed, so a hostile block cannot make
+/// it loop; a sub-IFD pointer to IFD0 itself is ignored. Never throws: what is malformed is
+/// left at its default.
+Exif read_exif(Bytes tiff) {
+    Exif exif;
+    const TiffBlock block(tiff);
+    if (!block.valid())
+        return exif;
+    std::optional<std::uint32_t> exif_ifd;
+    block.for_each_entry(block.first_ifd(), [&](const TiffEntry& entry) {
+        const std::optional<std::uint32_t> value = block.integer(entry);
+        if (entry.tag == 274 && value && *value >= 1 && *value <= 8)
+            exif.orientation = static_cast<int>(*value);
+        if (entry.tag == 0x8769 && entry.type == 4 && value)
+            exif_ifd = value;
+    });
+    if (exif_ifd && *exif_ifd != block.first_ifd())
+        exif.lens = lens_from_exif_ifd(block, *exif_ifd);
+    return exif;
 }
 
 Bytes strip_exif_prefix(Bytes payload) {
@@ -174,9 +315,14 @@ ImageInfo jpeg_info(Bytes b, const std::string& name) {
                 corrupt(name, info.format, "frame header declares {} x {} pixels", info.width,
                         info.height);
             have_size = true;
-        } else if (marker == 0xE1 && info.orientation == 1 && segment.size() > 6 &&
-                   std::memcmp(segment.data(), "Exif\0\0", 6) == 0) {
-            info.orientation = orientation_from_tiff(segment.subspan(6));
+        } else if (marker == 0xE1 && (info.orientation == 1 || info.lens.empty()) &&
+                   segment.size() > 6 && std::memcmp(segment.data(), "Exif\0\0", 6) == 0) {
+            // The first segment with an orientation sets it, the first with a lens the lens.
+            const Exif exif = read_exif(segment.subspan(6));
+            if (info.orientation == 1)
+                info.orientation = exif.orientation;
+            if (info.lens.empty())
+                info.lens = exif.lens;
         } else if (marker == 0xDA) {
             have_scan = true;
             i += 2 + length;
@@ -252,8 +398,11 @@ ImageInfo png_info(detail::ByteSource& source, const std::string& name) {
             truncated(name, info.format, source.offset(), "no IEND chunk");
         if (crc != be32(stored, 0))
             corrupt(name, info.format, "chunk {} at byte {} has a bad CRC", type_name, at);
-        if (keep)
-            info.orientation = orientation_from_tiff(exif);
+        if (keep) {
+            const Exif read = read_exif(exif);
+            info.orientation = read.orientation;
+            info.lens = read.lens;
+        }
         if (type_name == "IEND")
             break;
     }
@@ -313,6 +462,7 @@ ImageInfo tiff_info(Bytes b, const std::string& name) {
     });
     if (!ok)
         truncated(name, info.format, b.size(), "no complete first directory");
+    info.lens = read_exif(b).lens;
     if (w == 0 || h == 0 || w > INT32_MAX || h > INT32_MAX)
         corrupt(name, info.format, "header declares {} x {} pixels", w, h);
     info.width = static_cast<int>(w);
@@ -342,9 +492,11 @@ ImageInfo webp_info(Bytes b, const std::string& name) {
             const std::uint32_t length = le32(b, i + 4);
             if (length > b.size() - i - 8)
                 break;
-            if (starts_with(b, i, "EXIF"))
-                info.orientation =
-                    orientation_from_tiff(strip_exif_prefix(b.subspan(i + 8, length)));
+            if (starts_with(b, i, "EXIF")) {
+                const Exif exif = read_exif(strip_exif_prefix(b.subspan(i + 8, length)));
+                info.orientation = exif.orientation;
+                info.lens = exif.lens;
+            }
             i += 8 + std::size_t(length) + (length & 1);
             if (i > b.size())
                 break;
@@ -428,7 +580,7 @@ DecodedImage decode_pixels(Bytes bytes, const std::string& name, const ImageInfo
         case ImageFormat::tiff:
             return detail::decode_tiff(bytes, name, options.max_pixels);
         case ImageFormat::bmp:
-            return {decode_bmp(bytes, name), {}};
+            return {decode_bmp(bytes, name), {}, {}};
         case ImageFormat::unknown:
             break;
     }
@@ -456,6 +608,7 @@ DecodedImage finish(DecodedImage decoded, const ImageInfo& info, const std::stri
     }
     if (options.apply_orientation && info.orientation != 1)
         decoded.image = apply_exif_orientation(decoded.image, info.orientation);
+    decoded.lens = info.lens;
     return decoded;
 }
 
@@ -515,6 +668,31 @@ ImageInfo read_image_info(Bytes bytes, const std::string& name) {
     }
     fail(ErrorKind::input, "{} is not an image (expected JPEG, PNG, GIF, BMP, TIFF or WebP data)",
          name);
+}
+
+bool LensInfo::empty() const noexcept {
+    return !focal_length_mm && !focal_length_35mm && !focal_plane_x_resolution &&
+           !focal_plane_y_resolution && !pixel_x_dimension && !pixel_y_dimension;
+}
+
+std::optional<double> focal_length_px(const LensInfo& lens, int width, int height) {
+    if (width <= 0 || height <= 0)
+        return std::nullopt;
+    if (lens.focal_length_35mm) {
+        constexpr double frame_diagonal_mm = 43.2666;  // hypot(36, 24)
+        return *lens.focal_length_35mm * std::hypot(double(width), double(height)) /
+               frame_diagonal_mm;
+    }
+    const std::optional<double> resolution = lens.focal_plane_x_resolution
+                                                 ? lens.focal_plane_x_resolution
+                                                 : lens.focal_plane_y_resolution;
+    if (!lens.focal_length_mm || !resolution)
+        return std::nullopt;
+    double f = *lens.focal_length_mm * *resolution;
+    if (lens.pixel_x_dimension && lens.pixel_y_dimension)
+        f *= double(std::max(width, height)) /
+             double(std::max(*lens.pixel_x_dimension, *lens.pixel_y_dimension));
+    return f;
 }
 
 Image apply_exif_orientation(const Image& image, int orientation) {

@@ -44,11 +44,10 @@ int free_corner(const texture::UvRaster& raster, bool right) {
 /// Where the ray through `pixel` of photo `fit`'s camera meets the eyeball, as a gaze
 /// direction (model space); nothing when it misses.
 std::optional<Vec3> gaze_through(const fit::PhotoFit& fit, const Vec2& pixel, const Vec3& centre) {
-    const ScaledOrthoCamera& camera = fit.camera;
-    const Vec3 in_camera((pixel.x() - camera.translation.x()) / camera.scale,
-                         -(pixel.y() - camera.translation.y()) / camera.scale, 0.0f);
-    const Vec3 origin = camera.rotation.transpose() * in_camera;
-    const Vec3 towards = camera.rotation.row(2).transpose();  // to the camera, model space
+    const PhotoCamera& camera = fit.camera;
+    Vec3 origin, away;
+    camera.pixel_ray(pixel, origin, away);
+    const Vec3 towards = -away;  // to the camera, model space
     const Vec3 d = origin - centre;
     const float b = d.dot(towards),
                 c = d.squaredNorm() - model::eyeball_radius * model::eyeball_radius;

@@ -1,5 +1,7 @@
 #include "facetween/pipeline/fit_job.hpp"
 
+#include "camera_json.hpp"
+
 #include <memory>
 
 #include <nlohmann/json.hpp>
@@ -33,9 +35,7 @@ nlohmann::json photo_json(const fs::path& path, std::size_t faces_found, const s
     entry["pose"] = {{"yaw", photo.pose.yaw_deg},
                      {"pitch", photo.pose.pitch_deg},
                      {"roll", photo.pose.roll_deg}};
-    entry["camera"] = {
-        {"scale", photo.camera.scale},
-        {"translation", {photo.camera.translation.x(), photo.camera.translation.y()}}};
+    entry["camera"] = camera_json(photo, input.image_width, input.image_height);
     nlohmann::json expression = nlohmann::json::object();
     entry["expression"] = std::vector<float>(photo.expression.data(),
                                              photo.expression.data() + photo.expression.size());
@@ -80,9 +80,13 @@ FitJobResult run_fit(const std::vector<fs::path>& photos, const fs::path& out,
     io::StagedDirectory staged(out, folder);
     FitJobResult result;
     std::vector<Image> images;
+    std::vector<double> focal_px;
     for (const fs::path& path : photos) {
         cancel.check();
         io::DecodedImage decoded = io::load_image_with_warnings(path);
+        focal_px.push_back(
+            io::focal_length_px(decoded.lens, decoded.image.width, decoded.image.height)
+                .value_or(0.0));
         images.push_back(std::move(decoded.image));
         for (std::string& warning : decoded.warnings)
             result.warnings.push_back(std::move(warning));
@@ -98,6 +102,7 @@ FitJobResult run_fit(const std::vector<fs::path>& photos, const fs::path& out,
         const int w = images[i].width, h = images[i].height;
         if (!options.landmarks.empty()) {
             inputs.push_back(fit::make_photo_input(io::read_pts(options.landmarks[i]), w, h));
+            inputs.back().focal_px = focal_px[i];
             faces_found.push_back(1);
             continue;
         }
@@ -108,7 +113,7 @@ FitJobResult run_fit(const std::vector<fs::path>& photos, const fs::path& out,
         if (found.faces_found > 1)
             result.warnings.push_back(fmt::format("found {} faces in {}; using the largest",
                                                   found.faces_found, photos[i].string()));
-        inputs.push_back({found.landmarks, w, h});
+        inputs.push_back({found.landmarks, w, h, focal_px[i]});
         faces_found.push_back(found.faces_found);
     }
 

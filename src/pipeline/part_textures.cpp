@@ -304,7 +304,7 @@ Image eye_patch(int size, const Image& photo, const FaceLandmarks& landmarks, in
 }
 
 void paint_photo_teeth(Image& patch, const model::PartMesh& teeth, const MatrixX3f& positions,
-                       const Image& photo, const ScaledOrthoCamera& camera,
+                       const Image& photo, const PhotoCamera& camera,
                        const FaceLandmarks& landmarks, const MouthLook& look,
                        const Eigen::Vector3f& to_albedo) {
     const std::vector<Vec2> inner = landmark_polygon(landmarks, 61, 8);
@@ -322,7 +322,7 @@ void paint_photo_teeth(Image& patch, const model::PartMesh& teeth, const MatrixX
             continue;
         // Only the crowns' front faces: they face the camera of a frontal photo.
         const Vec3 normal = (p[1] - p[0]).cross(p[2] - p[0]);
-        if ((camera.rotation * normal).z() <= 0)
+        if (normal.dot(camera.towards_camera(p[0])) <= 0)
             continue;
         const Vec2 low = uv[0].cwiseMin(uv[1]).cwiseMin(uv[2]);
         const Vec2 high = uv[0].cwiseMax(uv[1]).cwiseMax(uv[2]);

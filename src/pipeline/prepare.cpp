@@ -59,6 +59,7 @@ void load_photos(PairResult& pair, const std::array<fs::path, 2>& paths,
     for (int i = 0; i < 2; ++i) {
         pair.photos[i].name = paths[i].string();
         pair.photos[i].photo = std::move(loaded[i].image);
+        pair.photos[i].lens = loaded[i].lens;
         for (std::string& warning : loaded[i].warnings)
             pair.warnings.push_back(std::move(warning));
     }
@@ -97,7 +98,8 @@ void fit_pair(const Resources& resources, PairResult& pair, const CancelToken& c
     std::array<fit::PhotoInput, 2> inputs;
     for (int i = 0; i < 2; ++i) {
         const PhotoResult& p = pair.photos[i];
-        inputs[i] = {p.landmarks, p.photo.width, p.photo.height};
+        inputs[i] = {p.landmarks, p.photo.width, p.photo.height,
+                     io::focal_length_px(p.lens, p.photo.width, p.photo.height).value_or(0.0)};
     }
     if (options.identity == IdentityMode::shared) {
         fit::JointFit joint = resources.fitter().fit({inputs[0], inputs[1]}, options.fit);

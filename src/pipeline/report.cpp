@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "camera_json.hpp"
 #include "facetween/core/version.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 
@@ -59,6 +60,7 @@ nlohmann::json input_json(const PhotoResult& p, IdentityMode identity, const io:
         in["landmarks"].push_back({q.x(), q.y()});
     in["pose"] = pose_json(p.fit.pose);
     in["scale_px_per_unit"] = p.fit.camera.scale;
+    in["camera"] = camera_json(p.fit, p.photo.width, p.photo.height);
     in["expression"] = to_vector(p.fit.expression);
     in["fit"] = {{"landmark_error_px", p.fit.landmark_error_px},
                  {"nme", p.fit.nme},

@@ -25,8 +25,7 @@ struct Projected {
     std::vector<float> x, y, z;
 };
 
-Projected project(const Mesh& mesh, const ScaledOrthoCamera& camera) {
-    const Eigen::Matrix<float, 3, 4> m = camera.image_from_model();
+Projected project(const Mesh& mesh, const PhotoCamera& camera) {
     const Eigen::Index n = mesh.vertices.rows();
     Projected p;
     p.x.resize(static_cast<std::size_t>(n));
@@ -34,7 +33,7 @@ Projected project(const Mesh& mesh, const ScaledOrthoCamera& camera) {
     p.z.resize(static_cast<std::size_t>(n));
     for (Eigen::Index i = 0; i < n; ++i) {
         const Eigen::Vector3f v = mesh.vertices.row(i).transpose();
-        const Eigen::Vector3f q = m.leftCols<3>() * v + m.col(3);
+        const Eigen::Vector3f q = camera.project(v);
         p.x[static_cast<std::size_t>(i)] = q.x();
         p.y[static_cast<std::size_t>(i)] = q.y();
         p.z[static_cast<std::size_t>(i)] = q.z();
@@ -44,7 +43,7 @@ Projected project(const Mesh& mesh, const ScaledOrthoCamera& camera) {
 
 /// Per vertex, the cosine of the angle between the (area-weighted) surface normal and the
 /// direction towards the camera (+depth).
-std::vector<float> facing_cosines(const Mesh& mesh, const ScaledOrthoCamera& camera) {
+std::vector<float> facing_cosines(const Mesh& mesh, const PhotoCamera& camera) {
     MatrixX3f normals = MatrixX3f::Zero(mesh.vertices.rows(), 3);
     for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
         const Eigen::Vector3f v0 = mesh.vertices.row(mesh.triangles(f, 0)).transpose();
@@ -54,12 +53,13 @@ std::vector<float> facing_cosines(const Mesh& mesh, const ScaledOrthoCamera& cam
         for (int k = 0; k < 3; ++k)
             normals.row(mesh.triangles(f, k)) += n.transpose();
     }
-    const Eigen::Vector3f towards_camera = camera.rotation.row(2).transpose();
     std::vector<float> cosines(static_cast<std::size_t>(mesh.vertices.rows()), 0.0f);
     for (Eigen::Index i = 0; i < normals.rows(); ++i) {
+        const Eigen::Vector3f towards =
+            camera.towards_camera(mesh.vertices.row(i).transpose()).normalized();
         const float length = normals.row(i).norm();
         if (length > 0)
-            cosines[static_cast<std::size_t>(i)] = normals.row(i).dot(towards_camera) / length;
+            cosines[static_cast<std::size_t>(i)] = normals.row(i).dot(towards) / length;
     }
     return cosines;
 }
@@ -485,9 +485,8 @@ void ExtractOptions::validate() const {
         fail(ErrorKind::usage, "texture silhouette fade {} is outside 0..0.5", silhouette_fade);
 }
 
-ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
-                                 const ScaledOrthoCamera& camera, const UvRaster& raster,
-                                 const ExtractOptions& options) {
+ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const PhotoCamera& camera,
+                                 const UvRaster& raster, const ExtractOptions& options) {
     check_inputs(photo, fitted, raster, options);
     const Projected p = project(fitted, camera);
     const FaceBox face = face_box(p, photo);
@@ -541,7 +540,7 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
 }
 
 std::vector<Eigen::Vector2f> landmarks_in_uv(const FaceLandmarks& landmarks, const Mesh& fitted,
-                                             const ScaledOrthoCamera& camera) {
+                                             const PhotoCamera& camera) {
     check_mesh(fitted, "landmarks in UV");
     if (fitted.uvs.rows() != fitted.vertices.rows())
         fail(ErrorKind::model, "landmarks in UV: the mesh has {} uvs for {} vertices",

@@ -321,13 +321,13 @@ void LightOptions::validate() const {
         fail(ErrorKind::usage, "light shadow_floor {}: expected 0.01..1", shadow_floor);
 }
 
-MatrixX3f camera_normals(const Mesh& fitted, const ScaledOrthoCamera& camera) {
+MatrixX3f camera_normals(const Mesh& fitted, const PhotoCamera& camera) {
     MatrixX3f normals;
     compute_vertex_normals(fitted.vertices, fitted.triangles, normals);
     return (normals * camera.rotation.transpose()).rowwise().normalized();
 }
 
-std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera& camera,
+std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camera,
                                     const Eigen::Vector3f& direction) {
     const Eigen::Index n = fitted.vertices.rows();
     const Eigen::Vector3f d = direction.normalized();
@@ -387,7 +387,7 @@ std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera&
 namespace {
 
 /// estimate_light's fit to gathered samples (their luminance read with `transfer`).
-LightEstimate fit_light(const Samples& s, const Mesh& fitted, const ScaledOrthoCamera& camera,
+LightEstimate fit_light(const Samples& s, const Mesh& fitted, const PhotoCamera& camera,
                         const UvRaster& raster, const LightOptions& options, Transfer transfer) {
     const Eigen::Index n = s.basis.rows();
     // 1. Direction and strengths with every surface facing the light lit.
@@ -454,8 +454,8 @@ LightEstimate fit_light(const Samples& s, const Mesh& fitted, const ScaledOrthoC
 }  // namespace
 
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                             const Mesh& fitted, const ScaledOrthoCamera& camera,
-                             const UvRaster& raster, const LightOptions& options) {
+                             const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
+                             const LightOptions& options) {
     options.validate();
     check_sizes(texture, normals, fitted, raster);
     const Transfer transfer =

@@ -14,122 +14,13 @@
 #include "facetween/io/image_io.hpp"
 #include "facetween/landmarks/detector.hpp"
 #include "facetween/model/face_model.hpp"
+#include "synthetic.hpp"
 #include "test_support.hpp"
 
 namespace facetween::fit {
 namespace {
 namespace fs = std::filesystem;
-
-const model::FaceModel& sfm() {
-    static const model::FaceModel model = model::load_face_model(test::model_dir());
-    return model;
-}
-const Fitter& fitter() {
-    static const Fitter f(sfm());
-    return f;
-}
-
-/// A synthetic photo: landmarks of a known face projected through a known camera.
-struct Synthetic {
-    Eigen::VectorXf alpha, psi;
-    Pose pose;
-    ScaledOrthoCamera camera;
-    Mesh truth;
-    PhotoInput input;
-};
-
-Synthetic make_synthetic(std::mt19937& rng, const Eigen::VectorXf& alpha, double noise_px) {
-    const model::FaceModel& face = sfm();
-    std::uniform_real_distribution<double> unit(-1.0, 1.0);
-    Synthetic s;
-    s.alpha = alpha;
-    s.psi = Eigen::VectorXf::Zero(face.model.expression_count());
-    for (Eigen::Index j = 0; j < s.psi.size(); ++j)
-        s.psi(j) = float(std::max(0.0, unit(rng)));
-    s.pose = {40.0 * unit(rng), 20.0 * unit(rng), 15.0 * unit(rng)};
-    s.camera.rotation = rotation_from_pose(s.pose);
-    s.camera.scale = float(2.5 + unit(rng));
-    s.camera.translation =
-        Eigen::Vector2f(400.0f + float(30 * unit(rng)), 420.0f + float(30 * unit(rng)));
-    s.truth = face.model.instance(s.alpha, s.psi);
-    std::normal_distribution<double> gauss(0.0, noise_px);
-    const auto put = [&](int landmark, int vertex) {
-        const Eigen::Vector3f p = s.camera.project(s.truth.vertices.row(vertex).transpose());
-        s.input.landmarks.points[std::size_t(landmark)] =
-            Eigen::Vector2f(p.x() + float(gauss(rng)), p.y() + float(gauss(rng)));
-    };
-    for (auto& p : s.input.landmarks.points)
-        p = Eigen::Vector2f(400, 400);
-    for (std::size_t i = 0; i < face.landmarks.landmark.size(); ++i)
-        put(face.landmarks.landmark[i], face.landmarks.vertex[i]);
-    // Contour points on every other model contour vertex, top to chin, as far as that vertex
-    // faces the camera. Where it is turned away, a detector marks the face's outline at that
-    // height instead: the outermost vertex (in the photo) of the true mesh's occluding
-    // silhouette within a few pixels of the vertex's row. (The nearest silhouette vertex would
-    // often be on the nose or the lips, which no detector takes for the jaw line.)
-    const Eigen::Vector3f view = s.camera.rotation.row(2).transpose();
-    const auto project = [&](int v) -> Eigen::Vector2f {
-        return s.camera.project(s.truth.vertices.row(v).transpose()).head<2>();
-    };
-    std::vector<int> silhouette;
-    for (std::size_t e = 0; e < face.edges.adjacent_faces.size(); ++e) {
-        const auto& f = face.edges.adjacent_faces[e];
-        if (f[0] < 0 || f[1] < 0)
-            continue;
-        const auto facing = [&](int t) {
-            const Eigen::Vector3f a = s.truth.vertices.row(s.truth.triangles(t, 0)),
-                                  b = s.truth.vertices.row(s.truth.triangles(t, 1)),
-                                  c = s.truth.vertices.row(s.truth.triangles(t, 2));
-            return (b - a).cross(c - a).dot(view) > 0;
-        };
-        if (facing(f[0]) != facing(f[1]))
-            for (int v : face.edges.adjacent_vertices[e])
-                silhouette.push_back(v);
-    }
-    Eigen::Vector2f centre = Eigen::Vector2f::Zero();
-    for (int v : face.landmarks.vertex)
-        centre += project(v);
-    centre /= float(face.landmarks.vertex.size());
-    for (int side = 0; side < 2; ++side)
-        for (std::size_t j = 0; j < face.landmarks.contour_right.size(); ++j) {
-            const int c = side == 0 ? face.contour.right[2 * j] : face.contour.left[2 * j];
-            int use = c;
-            if (s.truth.normals.row(c).dot(view) < 0.05f) {
-                const Eigen::Vector2f pc = project(c);
-                const float outward = pc.x() > centre.x() ? 1.0f : -1.0f;
-                float best = -std::numeric_limits<float>::infinity();
-                for (int v : silhouette) {
-                    const Eigen::Vector2f pv = project(v);
-                    if (std::abs(pv.y() - pc.y()) <= 10.0f && outward * pv.x() > best &&
-                        s.truth.vertices(v, 0) * s.truth.vertices(c, 0) >=
-                            0.25f * s.truth.vertices(c, 0) * s.truth.vertices(c, 0))
-                        best = outward * pv.x(), use = v;
-                }
-            }
-            put(side == 0 ? face.landmarks.contour_right[j] : face.landmarks.contour_left[j], use);
-        }
-    s.input.image_width = 800;
-    s.input.image_height = 840;
-    return s;
-}
-
-Eigen::VectorXf random_identity(std::mt19937& rng) {
-    std::normal_distribution<float> gauss(0.0f, 1.0f);
-    Eigen::VectorXf alpha(sfm().model.identity_count());
-    for (Eigen::Index k = 0; k < alpha.size(); ++k)
-        alpha(k) = std::clamp(gauss(rng), -2.0f, 2.0f);
-    return alpha;
-}
-
-/// Mean distance between corresponding vertices of two meshes (model units).
-double mean_vertex_distance(const MatrixX3f& a, const MatrixX3f& b) {
-    return (a - b).rowwise().norm().mean();
-}
-
-double angle_between(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b) {
-    const Eigen::AngleAxisf d(a * b.transpose());
-    return std::abs(d.angle()) * 180.0 / 3.14159265358979;
-}
+using namespace synthetic;
 
 TEST(Pose, AnglesRoundTrip) {
     for (const Pose p : {Pose{30, -10, 5}, Pose{-40, 20, -15}, Pose{0, 0, 0}, Pose{12, 3, -7}}) {
@@ -188,7 +79,7 @@ TEST(SyntheticFit, RecoversPoseAndShapeWithOnePixelNoise) {
     // The identity prior's weight is the landmark noise's variance in model units (mm^2): for
     // these photos' 1 px at about 2.5 px per mm, (1 / 2.5)^2 = 0.16. (The default, 2, is set for
     // a detector's few pixels.)
-    FitOptions options;
+    FitOptions options = fitter().options();
     options.identity_prior_weight = 0.16;
     const Fitter matched(sfm(), options);
     const int trials = 24;
@@ -314,7 +205,7 @@ TEST(SyntheticFit, RefinementKeepsTopologyAndMovesTheLandmarkVertices) {
     std::printf("triangles turned away by the refinement: %d\n", flipped);
     EXPECT_LE(flipped, 8);
     // Turning refinement off gives the pure model instance.
-    FitOptions options;
+    FitOptions options = fitter().options();
     options.refine = false;
     const JointFit plain = Fitter(sfm(), options).fit({s.input});
     EXPECT_EQ(plain.photos[0].mesh.vertices, plain.photos[0].model_mesh.vertices);
@@ -367,6 +258,45 @@ TEST_P(LondonPair, JointFitReachesTheNmeTargets) {
     }
     std::printf("london_%s: happiness %.2f neutral, %.2f smile\n", id.c_str(),
                 fit.photos[0].expression(3), fit.photos[1].expression(3));
+    // The automatic camera (the default) keeps these portraits orthographic: the same fit.
+    const JointFit automatic = Fitter(sfm()).fit({detect(neutral), detect(smile)});
+    EXPECT_EQ(automatic.camera, CameraModel::orthographic);
+    for (std::size_t i = 0; i < 2; ++i)
+        EXPECT_NEAR(automatic.photos[i].nme_model, fit.photos[i].nme_model, 0.001);
+}
+
+TEST(RealPhotos, ThePinholeAgreesOnWhoIsCloseToThePhone) {
+    // One person at about 30 and 45 cm from a phone: each photo fitted on its own.
+    const fs::path dir = test::faces_dir() / "distance";
+    FACETWEEN_REQUIRE_DATA(dir / "stim_zoom_30cm.jpg");
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    const PhotoInput near = detect(dir / "stim_zoom_30cm.jpg"),
+                     far = detect(dir / "stim_zoom_45cm.jpg");
+    const model::MorphableModel& m = sfm().model;
+    double gap[2] = {0, 0};
+    for (const CameraChoice camera : {CameraChoice::orthographic, CameraChoice::perspective}) {
+        FitOptions options;
+        options.camera = camera;
+        const Fitter f(sfm(), options);
+        const JointFit a = f.fit({near}), b = f.fit({far});
+        const double d = mean_vertex_distance(m.instance(a.identity, {}).vertices,
+                                              m.instance(b.identity, {}).vertices);
+        gap[camera == CameraChoice::perspective] = d;
+        std::printf("%s: the two identities %.2f mm apart (nme %.4f / %.4f)",
+                    camera_choice_name(camera), d, a.photos[0].nme_model, b.photos[0].nme_model);
+        if (camera == CameraChoice::perspective)
+            std::printf(", pinholes at %.0f and %.0f mm, focal %.0f / %.0f px",
+                        a.photos[0].camera.distance(), b.photos[0].camera.distance(),
+                        a.photos[0].camera.focal_px(), b.photos[0].camera.focal_px());
+        std::printf("\n");
+        EXPECT_LT(a.photos[0].nme_model, 0.03);
+        EXPECT_LT(b.photos[0].nme_model, 0.03);
+    }
+    EXPECT_LT(gap[1], gap[0]);
+    // The automatic camera takes the pinhole for both (the fit puts them within 35 cm).
+    const Fitter automatic(sfm());
+    EXPECT_EQ(automatic.fit({near}).camera, CameraModel::perspective);
+    EXPECT_EQ(automatic.fit({far}).camera, CameraModel::perspective);
 }
 
 INSTANTIATE_TEST_SUITE_P(Pairs, LondonPair,
@@ -433,7 +363,7 @@ double eye_opening(const PhotoFit& fit, const Mesh& mesh, std::array<int, 2> upp
 /// Grey shading of a mesh as the photo's camera sees it, with no photo pixels (for docs/): flat
 /// Lambert shading, z-buffered, orthographic. The photo-pixel box `box` (x0, y0, x1, y1) is
 /// scaled into the panel (px, py, pw, ph) of `image`. Returns the number of pixels drawn.
-int shade_mesh(const Mesh& mesh, const ScaledOrthoCamera& camera, const Eigen::Vector4f& box,
+int shade_mesh(const Mesh& mesh, const PhotoCamera& camera, const Eigen::Vector4f& box,
                Image& image, int px, int py, int pw, int ph) {
     const float zoom = std::min(float(pw) / (box[2] - box[0]), float(ph) / (box[3] - box[1]));
     const float cx = 0.5f * (box[0] + box[2]), cy = 0.5f * (box[1] + box[3]);
@@ -653,7 +583,7 @@ TEST(PerFitOptions, RefineCanBeTurnedOffPerFit) {
     // The solve itself does not depend on the refinement.
     EXPECT_EQ(unrefined.photos[0].model_mesh.vertices, refined.photos[0].model_mesh.vertices);
     // A refinement the Fitter did not prepare, or other precomputed options, are refused.
-    FitOptions no_refine;
+    FitOptions no_refine = fitter().options();
     no_refine.refine = false;
     const Fitter bare(sfm(), no_refine);
     FitOptions want = no_refine;

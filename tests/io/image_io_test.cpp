@@ -9,11 +9,14 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -500,6 +503,453 @@ TEST(ImageLoad, ApplyExifOrientationIsExact) {
         for (int i = 0; i < 6; ++i)
             EXPECT_EQ(out.at(i % 3, i / 3)[0], i) << "orientation " << o;
     }
+}
+
+// ---- EXIF lens -------------------------------------------------------------------------------
+
+/// One entry of a hand-made TIFF directory. A RATIONAL with `rational` set is stored after the
+/// directory, its offset in the value field; otherwise the value field holds `value` (a single
+/// SHORT in its first two bytes), whatever the type and count say.
+struct TiffTag {
+    std::uint16_t tag = 0, type = 0;
+    std::uint32_t count = 1, value = 0;
+    std::optional<std::array<std::uint32_t, 2>> rational = {};
+};
+TiffTag short_tag(std::uint16_t tag, std::uint32_t value) {
+    return {tag, 3, 1, value};
+}
+TiffTag long_tag(std::uint16_t tag, std::uint32_t value) {
+    return {tag, 4, 1, value};
+}
+TiffTag rational_tag(std::uint16_t tag, std::uint32_t numerator, std::uint32_t denominator) {
+    return {tag, 5, 1, 0, std::array<std::uint32_t, 2>{numerator, denominator}};
+}
+
+/// Appends TIFF directories to a block in either byte order (written into a pre-sized buffer).
+struct TiffWriter {
+    Bytes bytes;
+    bool big_endian = false;
+
+    void put(std::size_t at, std::uint32_t value, int size) {
+        for (int k = 0; k < size; ++k) {
+            const int shift = 8 * (big_endian ? size - 1 - k : k);
+            bytes[at + static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(value >> shift);
+        }
+    }
+    /// The bytes directory(tags) appends: count, entries, next-IFD offset, rationals.
+    static std::size_t size_of(const std::vector<TiffTag>& tags) {
+        std::size_t size = 2 + 12 * tags.size() + 4;
+        for (const TiffTag& t : tags)
+            size += t.rational ? 8 : 0;
+        return size;
+    }
+    /// Appends a directory of `tags` with no next directory; returns its offset.
+    std::size_t directory(const std::vector<TiffTag>& tags) {
+        const std::size_t at = bytes.size();
+        bytes.resize(at + size_of(tags), 0);
+        put(at, static_cast<std::uint32_t>(tags.size()), 2);
+        std::size_t data = at + 2 + 12 * tags.size() + 4;
+        for (std::size_t k = 0; k < tags.size(); ++k) {
+            const TiffTag& t = tags[k];
+            const std::size_t entry = at + 2 + 12 * k;
+            put(entry, t.tag, 2);
+            put(entry + 2, t.type, 2);
+            put(entry + 4, t.count, 4);
+            if (t.rational) {
+                put(entry + 8, static_cast<std::uint32_t>(data), 4);
+                put(data, (*t.rational)[0], 4);
+                put(data + 4, (*t.rational)[1], 4);
+                data += 8;
+            } else {
+                put(entry + 8, t.value, t.type == 3 && t.count == 1 ? 2 : 4);
+            }
+        }
+        return at;
+    }
+};
+
+/// A hand-made EXIF block: TIFF header, IFD0 at offset 8 holding `ifd0` and, when `exif` is not
+/// empty, an Exif pointer (0x8769) to the directory after it, which holds `exif`.
+Bytes exif_block(const std::vector<TiffTag>& ifd0, const std::vector<TiffTag>& exif,
+                 bool big_endian = false) {
+    TiffWriter w{Bytes(8, 0), big_endian};
+    w.bytes[0] = w.bytes[1] = big_endian ? 'M' : 'I';
+    w.put(2, 42, 2);
+    w.put(4, 8, 4);
+    std::vector<TiffTag> first = ifd0;
+    if (!exif.empty()) {
+        first.push_back(long_tag(0x8769, 0));
+        first.back().value = static_cast<std::uint32_t>(8 + TiffWriter::size_of(first));
+    }
+    w.directory(first);
+    if (!exif.empty())
+        w.directory(exif);
+    return w.bytes;
+}
+
+/// `jpeg` with an APP1 segment "Exif\0\0" + `tiff` inserted right after SOI.
+Bytes jpeg_with_exif(const Bytes& jpeg, const Bytes& tiff) {
+    const std::size_t length = 2 + 6 + tiff.size();
+    Bytes out(jpeg.size() + 2 + length);
+    const auto high = static_cast<std::uint8_t>(length >> 8);
+    const auto low = static_cast<std::uint8_t>(length & 0xFF);
+    const std::uint8_t head[] = {0xFF, 0xE1, high, low, 'E', 'x', 'i', 'f', 0, 0};
+    std::memcpy(out.data(), jpeg.data(), 2);
+    std::memcpy(out.data() + 2, head, sizeof head);
+    std::memcpy(out.data() + 2 + sizeof head, tiff.data(), tiff.size());
+    std::memcpy(out.data() + 2 + sizeof head + tiff.size(), jpeg.data() + 2, jpeg.size() - 2);
+    return out;
+}
+
+/// `png` with an eXIf chunk holding `tiff` right after IHDR.
+Bytes png_with_exif(const Bytes& png, const Bytes& tiff) {
+    const Bytes chunk = test::png_chunk("eXIf", tiff);
+    Bytes out(png.size() + chunk.size());
+    std::memcpy(out.data(), png.data(), 33);  // signature and IHDR
+    std::memcpy(out.data() + 33, chunk.data(), chunk.size());
+    std::memcpy(out.data() + 33 + chunk.size(), png.data() + 33, png.size() - 33);
+    return out;
+}
+
+/// A simple-format (lossy "VP8 ") `webp` of `width` x `height` rewritten in the extended format:
+/// a VP8X chunk with the EXIF flag, the image chunk, then an EXIF chunk holding `tiff`.
+Bytes webp_with_exif(const Bytes& webp, int width, int height, const Bytes& tiff) {
+    const Bytes image(webp.begin() + 12, webp.end());
+    const std::size_t pad = tiff.size() & 1;
+    TiffWriter w{Bytes(12 + 18 + image.size() + 8 + tiff.size() + pad, 0), false};
+    std::memcpy(w.bytes.data(), "RIFF", 4);
+    w.put(4, static_cast<std::uint32_t>(w.bytes.size() - 8), 4);
+    std::memcpy(w.bytes.data() + 8, "WEBPVP8X", 8);
+    w.put(16, 10, 4);
+    w.bytes[20] = 0x08;  // EXIF present
+    w.put(24, static_cast<std::uint32_t>(width - 1), 3);
+    w.put(27, static_cast<std::uint32_t>(height - 1), 3);
+    std::memcpy(w.bytes.data() + 30, image.data(), image.size());
+    const std::size_t at = 30 + image.size();
+    std::memcpy(w.bytes.data() + at, "EXIF", 4);
+    w.put(at + 4, static_cast<std::uint32_t>(tiff.size()), 4);
+    std::memcpy(w.bytes.data() + at + 8, tiff.data(), tiff.size());
+    return w.bytes;
+}
+
+/// A little-endian `tiff` file whose IFD0 is rewritten at its end with an Exif pointer (0x8769)
+/// added, followed by an Exif directory holding `exif`.
+Bytes tiff_with_exif(const Bytes& tiff, const std::vector<TiffTag>& exif) {
+    EXPECT_EQ(tiff[0], 'I');
+    const auto le = [&](std::size_t at, int size) {
+        std::uint32_t v = 0;
+        for (int k = size - 1; k >= 0; --k)
+            v = (v << 8) | tiff[at + static_cast<std::size_t>(k)];
+        return v;
+    };
+    const std::size_t ifd0 = le(4, 4);
+    std::vector<TiffTag> tags;
+    for (std::size_t k = 0; k < le(ifd0, 2); ++k) {
+        const std::size_t entry = ifd0 + 2 + 12 * k;
+        tags.push_back({static_cast<std::uint16_t>(le(entry, 2)),
+                        static_cast<std::uint16_t>(le(entry + 2, 2)), le(entry + 4, 4),
+                        le(entry + 8, 4)});
+    }
+    EXPECT_LT(tags.back().tag, 0x8769);  // entries stay in ascending tag order
+    TiffWriter w{tiff, false};
+    w.bytes.resize(w.bytes.size() + (w.bytes.size() & 1), 0);  // directories start on a word
+    const std::size_t new_ifd0 = w.bytes.size();
+    tags.push_back(long_tag(0x8769, 0));
+    tags.back().value = static_cast<std::uint32_t>(new_ifd0 + TiffWriter::size_of(tags));
+    w.directory(tags);
+    w.directory(exif);
+    w.put(4, static_cast<std::uint32_t>(new_ifd0), 4);
+    return w.bytes;
+}
+
+/// A phone camera's Exif sub-IFD: 4.25 mm lens, 7143 pixels per cm on the focal plane, a
+/// 4032 x 3024 picture.
+std::vector<TiffTag> phone_lens_tags() {
+    return {long_tag(0xA002, 4032),          short_tag(0xA003, 3024),
+            rational_tag(0x920A, 425, 100),  rational_tag(0xA20E, 71430, 10),
+            rational_tag(0xA20F, 71430, 10), short_tag(0xA210, 3)};
+}
+constexpr double phone_focal_px_at_4032 = 4.25 * 714.3;
+
+void expect_near_relative(std::optional<double> value, double expected) {
+    ASSERT_TRUE(value.has_value());
+    EXPECT_NEAR(*value, expected, 1e-12 * expected);
+}
+
+const Bytes& lens_test_jpeg() {
+    static const Bytes jpeg =
+        test::encode_cv(test::quadrant_pattern(64, 48), ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90});
+    return jpeg;
+}
+
+TEST(ImageLens, FocalLengthIn35mmFilmGivesPixelsFromTheDiagonal) {
+    EXPECT_TRUE(read_image_info(lens_test_jpeg(), "plain.jpg").lens.empty());
+    EXPECT_TRUE(decode_image_with_warnings(lens_test_jpeg(), "plain.jpg").lens.empty());
+    for (const bool big_endian : {false, true}) {
+        SCOPED_TRACE(big_endian ? "MM" : "II");
+        const Bytes jpeg =
+            jpeg_with_exif(lens_test_jpeg(), exif_block({}, {short_tag(0xA405, 26)}, big_endian));
+        const LensInfo header = read_image_info(jpeg, "f35.jpg").lens;
+        ASSERT_TRUE(header.focal_length_35mm.has_value());
+        EXPECT_EQ(*header.focal_length_35mm, 26.0);
+        EXPECT_FALSE(header.focal_length_mm || header.focal_plane_x_resolution ||
+                     header.focal_plane_y_resolution || header.pixel_x_dimension ||
+                     header.pixel_y_dimension);
+        const DecodedImage decoded = decode_image_with_warnings(jpeg, "f35.jpg");
+        EXPECT_TRUE(decoded.warnings.empty());
+        ASSERT_EQ(decoded.image.width, 64);
+        ASSERT_EQ(decoded.image.height, 48);
+        ASSERT_TRUE(decoded.lens.focal_length_35mm.has_value());
+        EXPECT_EQ(*decoded.lens.focal_length_35mm, 26.0);
+        // hypot(64, 48) = 80
+        expect_near_relative(focal_length_px(decoded.lens, 64, 48), 26.0 * 80.0 / 43.2666);
+    }
+}
+
+TEST(ImageLens, FocalLengthAndFocalPlaneResolutionGivePixels) {
+    for (const bool big_endian : {false, true}) {
+        SCOPED_TRACE(big_endian ? "MM" : "II");
+        // Without the picture's size: the photo is taken to be at the sensor's resolution.
+        const std::vector<TiffTag> tags = {rational_tag(0x920A, 425, 100),
+                                           rational_tag(0xA20E, 71430, 10), short_tag(0xA210, 3)};
+        const DecodedImage unsized = decode_image_with_warnings(
+            jpeg_with_exif(lens_test_jpeg(), exif_block({}, tags, big_endian)), "mm.jpg");
+        ASSERT_TRUE(unsized.lens.focal_length_mm.has_value());
+        EXPECT_DOUBLE_EQ(*unsized.lens.focal_length_mm, 4.25);
+        expect_near_relative(unsized.lens.focal_plane_x_resolution, 714.3);  // pixels per mm
+        EXPECT_FALSE(unsized.lens.focal_length_35mm || unsized.lens.focal_plane_y_resolution ||
+                     unsized.lens.pixel_x_dimension || unsized.lens.pixel_y_dimension);
+        expect_near_relative(focal_length_px(unsized.lens, 64, 48), phone_focal_px_at_4032);
+        // With it: the 4032 x 3024 picture was resized to 64 x 48.
+        const LensInfo lens =
+            read_image_info(
+                jpeg_with_exif(lens_test_jpeg(), exif_block({}, phone_lens_tags(), big_endian)),
+                "phone.jpg")
+                .lens;
+        EXPECT_EQ(lens.pixel_x_dimension, 4032);
+        EXPECT_EQ(lens.pixel_y_dimension, 3024);
+        expect_near_relative(lens.focal_plane_y_resolution, 714.3);
+        expect_near_relative(focal_length_px(lens, 64, 48), phone_focal_px_at_4032 * 64 / 4032);
+    }
+}
+
+TEST(ImageLens, FocalPlaneResolutionUnitIsApplied) {
+    const std::vector<std::pair<std::optional<std::uint32_t>, double>> units = {
+        {std::nullopt, 500 / 25.4},
+        {2, 500 / 25.4},
+        {3, 50.0},
+        {4, 500.0},
+        {5, 500'000.0},
+        {1, 0.0},  // no absolute unit
+        {7, 0.0}};
+    for (const auto& [unit, per_mm] : units) {
+        SCOPED_TRACE(unit ? std::to_string(*unit) : "no unit tag");
+        std::vector<TiffTag> tags = {rational_tag(0xA20E, 500, 1)};
+        if (unit)
+            tags.push_back(short_tag(0xA210, *unit));
+        const LensInfo lens =
+            read_image_info(jpeg_with_exif(lens_test_jpeg(), exif_block({}, tags)), "u.jpg").lens;
+        if (per_mm > 0)
+            expect_near_relative(lens.focal_plane_x_resolution, per_mm);
+        else
+            EXPECT_TRUE(lens.empty());
+    }
+}
+
+TEST(ImageLens, RotatedPhotoGivesTheSameFocalLengthInPixels) {
+    // Stored 48 x 64 by a camera whose picture was 3024 x 4032, to be turned upright (64 x 48).
+    const Bytes stored = test::encode_cv(stored_for(test::quadrant_pattern(64, 48), 6), ".jpg",
+                                         {cv::IMWRITE_JPEG_QUALITY, 90});
+    std::vector<TiffTag> tags = phone_lens_tags();
+    tags[0].value = 3024;
+    tags[1].value = 4032;
+    for (const bool use_35mm : {false, true}) {
+        SCOPED_TRACE(use_35mm ? "35 mm equivalent" : "focal plane resolution");
+        std::vector<TiffTag> exif = tags;
+        if (use_35mm)
+            exif.push_back(short_tag(0xA405, 26));
+        const Bytes jpeg = jpeg_with_exif(stored, exif_block({short_tag(274, 6)}, exif));
+        EXPECT_EQ(read_image_info(jpeg, "r.jpg").orientation, 6);
+        const DecodedImage upright = decode_image_with_warnings(jpeg, "r.jpg");
+        ASSERT_EQ(upright.image.width, 64);
+        ASSERT_EQ(upright.image.height, 48);
+        LoadImageOptions raw;
+        raw.apply_orientation = false;
+        const DecodedImage as_stored = decode_image_with_warnings(jpeg, "r.jpg", raw);
+        ASSERT_EQ(as_stored.image.width, 48);
+        const double expected =
+            use_35mm ? 26.0 * 80.0 / 43.2666 : phone_focal_px_at_4032 * 64 / 4032;
+        expect_near_relative(focal_length_px(upright.lens, 64, 48), expected);
+        expect_near_relative(focal_length_px(as_stored.lens, 48, 64), expected);
+    }
+}
+
+TEST(ImageLens, DamagedExifDecodesWithAnEmptyLens) {
+    const TiffTag upside_down = short_tag(274, 3);
+    // The undamaged block: the lens is read.
+    const Bytes good = exif_block({upside_down}, phone_lens_tags());
+    ASSERT_FALSE(read_image_info(jpeg_with_exif(lens_test_jpeg(), good), "g.jpg").lens.empty());
+    const std::size_t exif_ifd = 8 + 2 + 2 * 12 + 4;   // after IFD0's two entries
+    const std::size_t pointer_field = 8 + 2 + 12 + 8;  // the value of IFD0's second entry
+
+    std::vector<std::pair<std::string, Bytes>> cases;
+    cases.emplace_back("sub-IFD pointer past the end",
+                       exif_block({upside_down, long_tag(0x8769, 0xFFFFFFF0)}, {}));
+    Bytes at_end = exif_block({upside_down, long_tag(0x8769, 0)}, {});
+    ASSERT_EQ(at_end.size(), exif_ifd);
+    at_end[pointer_field] = static_cast<std::uint8_t>(exif_ifd - 1);  // its last byte
+    cases.emplace_back("sub-IFD pointer to the last byte", at_end);
+    cases.emplace_back("sub-IFD pointer to IFD0 itself",
+                       exif_block({upside_down, long_tag(0x8769, 8), short_tag(0xA405, 26)}, {}));
+    Bytes runs_off = good;
+    runs_off[exif_ifd] = runs_off[exif_ifd + 1] = 0xFF;  // 65535 entries
+    cases.emplace_back("sub-IFD longer than the block", runs_off);
+    cases.emplace_back(
+        "zero denominators",
+        exif_block({upside_down}, {rational_tag(0x920A, 425, 0), rational_tag(0xA20E, 71430, 0),
+                                   short_tag(0xA210, 3)}));
+    cases.emplace_back("zero values",
+                       exif_block({upside_down}, {rational_tag(0x920A, 0, 100),
+                                                  short_tag(0xA405, 0), long_tag(0xA002, 0)}));
+    cases.emplace_back("count 0xFFFFFFFF",
+                       exif_block({upside_down}, {TiffTag{0x920A, 5, 0xFFFFFFFF, 0, {{425, 100}}},
+                                                  TiffTag{0xA405, 3, 0xFFFFFFFF, 26},
+                                                  TiffTag{0xA002, 4, 0xFFFFFFFF, 4032}}));
+    // The last one's numerator is the block's last 4 bytes (the denominator of ExposureTime,
+    // which is not read), its denominator the JPEG data after the block.
+    Bytes straddle =
+        exif_block({upside_down}, {rational_tag(0x829A, 1, 100), TiffTag{0x920A, 5, 1, 0xFFFFFFFC},
+                                   TiffTag{0xA20E, 5, 1, 0}});
+    straddle[exif_ifd + 2 + 2 * 12 + 8] = static_cast<std::uint8_t>(straddle.size() - 4);
+    cases.emplace_back("rationals past the end", straddle);
+    Bytes short_pointer = good;
+    short_pointer[pointer_field - 6] = 3;  // SHORT (the low half of the offset, little-endian)
+    cases.emplace_back("sub-IFD pointer of the wrong type", short_pointer);
+    for (const auto& [what, tiff] : cases) {
+        SCOPED_TRACE(what);
+        const Bytes jpeg = jpeg_with_exif(lens_test_jpeg(), tiff);
+        const ImageInfo info = read_image_info(jpeg, "damaged.jpg");
+        EXPECT_EQ(info.orientation, 3);
+        EXPECT_TRUE(info.lens.empty());
+        DecodedImage decoded;
+        ASSERT_NO_THROW(decoded = decode_image_with_warnings(jpeg, "damaged.jpg"));
+        EXPECT_EQ(decoded.image.width, 64);
+        EXPECT_EQ(decoded.image.height, 48);
+        EXPECT_TRUE(decoded.lens.empty());
+        EXPECT_FALSE(focal_length_px(decoded.lens, 64, 48).has_value());
+    }
+}
+
+TEST(ImageLens, TwoExifSegmentsInAJpeg) {
+    // The first segment with an orientation sets it, the first with a lens the lens, as before
+    // lenses were read: a segment with orientation 1 does not stop the search for another.
+    const Bytes rotated_only = exif_block({short_tag(274, 6)}, {});
+    const Bytes lens_and_upside_down = exif_block({short_tag(274, 3)}, {short_tag(0xA405, 26)});
+    const Bytes lens_only = exif_block({short_tag(274, 1)}, {short_tag(0xA405, 28)});
+    const ImageInfo first = read_image_info(
+        jpeg_with_exif(jpeg_with_exif(lens_test_jpeg(), lens_and_upside_down), rotated_only),
+        "two.jpg");
+    EXPECT_EQ(first.orientation, 6);
+    EXPECT_EQ(first.lens.focal_length_35mm, 26.0);
+    const ImageInfo second = read_image_info(
+        jpeg_with_exif(jpeg_with_exif(lens_test_jpeg(), lens_and_upside_down), lens_only),
+        "two.jpg");
+    EXPECT_EQ(second.orientation, 3);
+    EXPECT_EQ(second.lens.focal_length_35mm, 28.0);
+}
+
+TEST(ImageLens, EveryByteOfTheExifCanBeDamaged) {
+    // Any value in any byte of the block: the image still decodes, and whatever lens is read
+    // is positive and finite.
+    const Bytes tiff = exif_block({short_tag(274, 1)}, phone_lens_tags());
+    std::mt19937 rng(11);
+    for (std::size_t at = 0; at < tiff.size(); ++at) {
+        for (const std::uint8_t value :
+             {std::uint8_t(0), std::uint8_t(0xFF), static_cast<std::uint8_t>(rng())}) {
+            Bytes damaged = tiff;
+            damaged[at] = value;
+            const Bytes jpeg = jpeg_with_exif(lens_test_jpeg(), damaged);
+            DecodedImage decoded;
+            ASSERT_NO_THROW(decoded = decode_image_with_warnings(jpeg, "d.jpg")) << at;
+            const LensInfo& lens = decoded.lens;
+            for (const std::optional<double>& v :
+                 {lens.focal_length_mm, lens.focal_length_35mm, lens.focal_plane_x_resolution,
+                  lens.focal_plane_y_resolution,
+                  focal_length_px(lens, decoded.image.width, decoded.image.height)}) {
+                if (v) {
+                    EXPECT_GT(*v, 0) << at;
+                    EXPECT_TRUE(std::isfinite(*v)) << at << ": " << *v;
+                }
+            }
+            for (const std::optional<int>& v : {lens.pixel_x_dimension, lens.pixel_y_dimension}) {
+                if (v) {
+                    EXPECT_GT(*v, 0) << at;
+                }
+            }
+        }
+    }
+}
+
+TEST(ImageLens, PngWebpAndTiffCarryTheLens) {
+    const cv::Mat bgr = test::quadrant_pattern(64, 48);
+    test::TempDir dir;
+    for (const bool big_endian : {false, true}) {
+        SCOPED_TRACE(big_endian ? "MM" : "II");
+        const Bytes tiff = exif_block({}, phone_lens_tags(), big_endian);
+        const Bytes png = png_with_exif(test::encode_cv(bgr, ".png"), tiff);
+        write(dir / "lens.png", png);
+        const std::vector<std::pair<std::string, DecodedImage>> decoded = {
+            {"png", decode_image_with_warnings(png, "lens.png")},
+            {"png file", load_image_with_warnings(dir / "lens.png")},  // streamed
+            {"webp",
+             decode_image_with_warnings(
+                 webp_with_exif(test::encode_cv(bgr, ".webp", {cv::IMWRITE_WEBP_QUALITY, 90}), 64,
+                                48, tiff),
+                 "lens.webp")},
+        };
+        for (const auto& [what, image] : decoded) {
+            SCOPED_TRACE(what);
+            EXPECT_TRUE(image.warnings.empty());
+            ASSERT_EQ(image.image.width, 64);
+            EXPECT_EQ(image.lens.focal_length_mm, 4.25);
+            EXPECT_EQ(image.lens.pixel_x_dimension, 4032);
+            expect_near_relative(focal_length_px(image.lens, 64, 48),
+                                 phone_focal_px_at_4032 * 64 / 4032);
+        }
+    }
+    // A TIFF file's own Exif sub-IFD.
+    const Bytes tiff = tiff_with_exif(test::encode_cv(bgr, ".tiff"), phone_lens_tags());
+    const DecodedImage decoded = decode_image_with_warnings(tiff, "lens.tiff");
+    EXPECT_TRUE(decoded.warnings.empty()) << decoded.warnings[0];
+    ASSERT_EQ(decoded.image.width, 64);
+    EXPECT_LE(max_abs_diff(decoded.image, bgr), 0);
+    EXPECT_EQ(decoded.lens.focal_length_mm, 4.25);
+    expect_near_relative(focal_length_px(decoded.lens, 64, 48), phone_focal_px_at_4032 * 64 / 4032);
+}
+
+TEST(ImageLens, FocalLengthPxPrefersThe35mmEquivalentAndNeedsAResolution) {
+    LensInfo lens;
+    EXPECT_TRUE(lens.empty());
+    EXPECT_FALSE(focal_length_px(lens, 64, 48).has_value());
+    lens.focal_length_mm = 4.25;
+    EXPECT_FALSE(lens.empty());
+    EXPECT_FALSE(focal_length_px(lens, 64, 48).has_value());  // no resolution
+    lens.focal_plane_y_resolution = 700.0;                    // the y resolution stands in
+    expect_near_relative(focal_length_px(lens, 64, 48), 4.25 * 700.0);
+    lens.focal_plane_x_resolution = 714.3;
+    expect_near_relative(focal_length_px(lens, 64, 48), 4.25 * 714.3);
+    lens.pixel_x_dimension = 4032;  // one dimension alone does not scale
+    expect_near_relative(focal_length_px(lens, 64, 48), 4.25 * 714.3);
+    lens.pixel_y_dimension = 3024;
+    expect_near_relative(focal_length_px(lens, 64, 48), 4.25 * 714.3 * 64 / 4032);
+    expect_near_relative(focal_length_px(lens, 48, 64), 4.25 * 714.3 * 64 / 4032);
+    lens.focal_length_35mm = 26.0;
+    expect_near_relative(focal_length_px(lens, 64, 48), 26.0 * 80.0 / 43.2666);
+    EXPECT_FALSE(focal_length_px(lens, 0, 48).has_value());
+    EXPECT_FALSE(focal_length_px(lens, 64, -1).has_value());
+    LensInfo one_dimension;
+    one_dimension.pixel_y_dimension = 1;
+    EXPECT_FALSE(one_dimension.empty());
 }
 
 // ---- files that are not images ---------------------------------------------------------------

@@ -60,7 +60,9 @@ def test_pair_arrays(pair):
     assert fit.expression.shape == (6,) and fit.vertices.shape == (3448, 3)  # the model's
     drawn = pair.drawn_triangles
     assert drawn.shape[1] == 3 and drawn.max() == v - 1 and drawn.flags["OWNDATA"]
-    assert fit.camera_rotation.shape == (3, 3) and fit.image_from_model.shape == (3, 4)
+    assert fit.camera_rotation.shape == (3, 3) and fit.camera_model == "orthographic"
+    projected = fit.project(fit.model_vertices[:5])
+    assert projected.shape == (5, 3) and np.all(np.isfinite(projected))
     assert np.isnan(fit.projected_landmarks).any(axis=1).sum() == 2
     assert 0 < fit.nme_model < 0.05
     assert set(pair.timings) >= {"load", "detect", "fit", "texture"}

@@ -71,9 +71,9 @@ Eigen::Vector3f surface_colour(Eigen::Vector2f uv, bool symmetric = false) {
 
 const Eigen::Vector3f background(0, 255, 0);
 
-ScaledOrthoCamera camera_with_yaw(float yaw_degrees, float scale = 150,
-                                  Eigen::Vector2f centre = {200, 200}) {
-    ScaledOrthoCamera camera;
+PhotoCamera camera_with_yaw(float yaw_degrees, float scale = 150,
+                            Eigen::Vector2f centre = {200, 200}) {
+    PhotoCamera camera;
     const float yaw = yaw_degrees * std::numbers::pi_v<float> / 180;
     camera.rotation = Eigen::AngleAxisf(yaw, Eigen::Vector3f::UnitY()).toRotationMatrix();
     camera.scale = scale;
@@ -90,7 +90,7 @@ Eigen::Vector3f skin_albedo(Eigen::Vector2f uv) {
 
 /// Ray-casts the exact hemisphere (front side only) into a width x height photo. With `light`,
 /// the surface is skin_albedo lit by it (linear albedo x shading at the camera-frame normal).
-Image photograph(const ScaledOrthoCamera& camera, bool symmetric = false, int width = 400,
+Image photograph(const PhotoCamera& camera, bool symmetric = false, int width = 400,
                  int height = 400, const ShLight* light = nullptr) {
     Image photo(width, height);
     for (int py = 0; py < height; ++py)
@@ -205,7 +205,7 @@ TEST(Light, RecoversAKnownLightAndAlbedo) {
     const ShLight truth = directional_light(d, {0.75f, 0.7f, 0.65f}, 0.25f);
     for (const float yaw : {0.0f, 30.0f}) {
         SCOPED_TRACE(testing::Message() << "yaw " << yaw);
-        const ScaledOrthoCamera camera = camera_with_yaw(yaw);
+        const PhotoCamera camera = camera_with_yaw(yaw);
         ExtractOptions extract;
         extract.size = texture_size;
         const ExtractedTexture t = extract_texture(photograph(camera, false, 400, 400, &truth),
@@ -295,7 +295,7 @@ TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
             ground.triangles.row(f++) << i + 1, i + n + 1, i + n;
         }
     const Eigen::Vector3f light = Eigen::Vector3f(1, 0, 1).normalized();
-    const std::vector<float> v = light_visibility(ground, ScaledOrthoCamera{}, light);
+    const std::vector<float> v = light_visibility(ground, PhotoCamera{}, light);
     const auto at = [&](float px, float py) {
         const int x = int(std::lround((px + 2) * (n - 1) / 4)),
                   y = int(std::lround((py + 2) * (n - 1) / 4));
@@ -309,8 +309,8 @@ TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
     EXPECT_GT(at(0.3f, 0), 0.5f) << "its lit face";
 
     const Mesh dome = hemisphere();
-    const std::vector<float> lit = light_visibility(
-        dome, ScaledOrthoCamera{}, Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized());
+    const std::vector<float> lit =
+        light_visibility(dome, PhotoCamera{}, Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized());
     const Eigen::Vector3f towards = Eigen::Vector3f(-0.6f, 0.3f, 0.74f).normalized();
     for (Eigen::Index i = 0; i < dome.vertices.rows(); ++i) {
         if (dome.vertices.row(i).dot(towards) > 0.3f) {
@@ -429,7 +429,7 @@ TEST(UvRaster, CoversTheUvDiskWithConsistentBarycentrics) {
 TEST(ExtractTexture, FrontalPhotoRoundTrip) {
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
-    const ScaledOrthoCamera camera = camera_with_yaw(0);
+    const PhotoCamera camera = camera_with_yaw(0);
     ExtractOptions options;
     options.size = texture_size;
     const ExtractedTexture t = extract_texture(photograph(camera), mesh, camera, raster, options);
@@ -447,7 +447,7 @@ TEST(ExtractTexture, FrontalPhotoRoundTrip) {
 TEST(ExtractTexture, TurnedAwaySideIsNotSeenAndConfidenceIsTheViewCosine) {
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
-    const ScaledOrthoCamera camera = camera_with_yaw(40);
+    const PhotoCamera camera = camera_with_yaw(40);
     ExtractOptions options;
     options.size = texture_size;
     const ExtractedTexture t = extract_texture(photograph(camera), mesh, camera, raster, options);
@@ -491,7 +491,7 @@ TEST(ExtractTexture, HiddenSurfaceIsRejectedByTheDepthBuffer) {
         0.55f, 0.95f, 0.95f, 0.95f, 0.95f, 0.05f, 0.55f, 0.05f;          // front: right half
     mesh.triangles.resize(4, 3);
     mesh.triangles << 0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7;
-    const ScaledOrthoCamera camera = camera_with_yaw(0, 100);
+    const PhotoCamera camera = camera_with_yaw(0, 100);
     Image photo(400, 400, 3, 0);
     for (int y = 0; y < 400; ++y)
         for (int x = 0; x < 400; ++x) {
@@ -536,7 +536,7 @@ TEST(ExtractTexture, TightCropLeavesWhatIsCutOffUnseen) {
     // off (as a tight face crop cuts off forehead and chin), but most of it is in the photo.
     const Mesh mesh = hemisphere();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
-    const ScaledOrthoCamera camera = camera_with_yaw(0, 150, {200, 130});
+    const PhotoCamera camera = camera_with_yaw(0, 150, {200, 130});
     ExtractOptions options;
     options.size = texture_size;
     const ExtractedTexture t =
@@ -579,7 +579,7 @@ TEST(ExtractTexture, AHoleInsideTheOutlineIsNoSilhouette) {
     for (std::size_t f = 0; f < kept.size(); ++f)
         mesh.triangles.row(static_cast<Eigen::Index>(f)) = kept[f].transpose();
     const UvRaster raster = build_uv_raster(mesh, texture_size);
-    const ScaledOrthoCamera camera = camera_with_yaw(0);
+    const PhotoCamera camera = camera_with_yaw(0);
     const Image photo = photograph(camera);
     ExtractOptions options, no_fade;
     options.size = no_fade.size = texture_size;
@@ -658,7 +658,7 @@ TEST(FuseTextures, TwoSideViewsFillEachOther) {
     const UvRaster raster = build_uv_raster(mesh, texture_size);
     ExtractOptions options;
     options.size = texture_size;
-    const ScaledOrthoCamera left = camera_with_yaw(-45), right = camera_with_yaw(45);
+    const PhotoCamera left = camera_with_yaw(-45), right = camera_with_yaw(45);
     const ExtractedTexture a = extract_texture(photograph(left), mesh, left, raster, options);
     const ExtractedTexture b = extract_texture(photograph(right), mesh, right, raster, options);
     const FusedTextures fused = fuse_textures(a, b, raster, build_symmetry_map(mesh), mesh);
@@ -678,7 +678,7 @@ TEST(FuseTextures, WeakSamplesThatDisagreeWithTheirSurroundingsAreDropped) {
     const UvRaster raster = build_uv_raster(mesh, texture_size);
     ExtractOptions options;
     options.size = texture_size;
-    const ScaledOrthoCamera camera = camera_with_yaw(0);
+    const PhotoCamera camera = camera_with_yaw(0);
     ExtractedTexture a = extract_texture(photograph(camera, true), mesh, camera, raster, options);
     const FuseOptions defaults;
     std::vector<std::size_t> painted;
@@ -746,7 +746,7 @@ TEST_P(FuseHoleFill, MirrorAndInpaintingFillWhatNoPhotoSaw) {
     const UvRaster raster = build_uv_raster(mesh, texture_size);
     ExtractOptions options;
     options.size = texture_size;
-    const ScaledOrthoCamera camera = camera_with_yaw(50);
+    const PhotoCamera camera = camera_with_yaw(50);
     const ExtractedTexture a =
         extract_texture(photograph(camera, true), mesh, camera, raster, options);
     const FusedTextures fused = fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh, fill);
@@ -797,7 +797,7 @@ TEST(FuseTextures, OddSizeIsFilledEverywhere) {
     const UvRaster raster = build_uv_raster(mesh, size);
     ExtractOptions options;
     options.size = size;
-    const ScaledOrthoCamera camera = camera_with_yaw(50);
+    const PhotoCamera camera = camera_with_yaw(50);
     const ExtractedTexture a =
         extract_texture(photograph(camera, true), mesh, camera, raster, options);
     const FusedTextures fused = fuse_textures(a, a, raster, build_symmetry_map(mesh), mesh);
@@ -810,7 +810,7 @@ TEST(FuseTextures, OddSizeIsFilledEverywhere) {
 
 TEST(LandmarksInUv, RecoversTheUvOfProjectedSurfacePoints) {
     const Mesh mesh = hemisphere();
-    const ScaledOrthoCamera camera = camera_with_yaw(20);
+    const PhotoCamera camera = camera_with_yaw(20);
     FaceLandmarks landmarks;
     std::vector<Eigen::Vector2f> truth;
     for (std::size_t k = 0; k < landmark_count; ++k) {

@@ -7,6 +7,7 @@
 
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -17,6 +18,18 @@
 #include "facetween/model/face_model.hpp"
 
 namespace facetween::fit {
+
+/// The diagonal of the 35 mm film frame (36 x 24 mm): a 35 mm-equivalent focal length F is the
+/// focal length F * diagonal_px / film_diagonal_mm in pixels of a photo (EXIF's
+/// FocalLengthIn35mmFilm is defined by the angle of view over the diagonal).
+constexpr double film_diagonal_mm = 43.2666;
+
+/// The photos' camera in a fit: as eos (scaled orthographic), a pinhole (perspective), or chosen
+/// from the photos (automatic: see FitOptions::auto_perspective_distance).
+enum class CameraChoice { automatic, orthographic, perspective };
+/// "auto", "orthographic" or "perspective" (--camera); Error(usage) naming the word otherwise.
+CameraChoice parse_camera_choice(const std::string& name);
+const char* camera_choice_name(CameraChoice choice) noexcept;
 
 /// Options of fit_photos / Fitter. Data terms are measured in model units (reprojection error
 /// divided by the camera scale), so the prior weights do not depend on the photo's size.
@@ -55,6 +68,21 @@ struct FitOptions {
     /// one refinement handle (keeps the precomputation small on high-resolution models).
     double handle_spacing = 2.5;
 
+    /// The photos' camera. A pinhole takes each photo's PhotoInput::focal_px when given and
+    /// otherwise estimates the focal length with the fit, under a log-normal prior centred on
+    /// focal_prior_35mm (35 mm equivalent over the photo's diagonal) with focal_prior_sigma.
+    CameraChoice camera = CameraChoice::automatic;
+    /// The lens of every photo as a 35 mm-equivalent focal length (mm), in place of
+    /// PhotoInput::focal_px; 0: not given.
+    double focal_35mm = 0;
+    double focal_prior_35mm = 28.0;
+    double focal_prior_sigma = 0.35;
+    /// CameraChoice::automatic: the photos are fitted with pinholes first, and that fit is kept
+    /// when it puts a photo's camera nearer than this (model units: mm) to the model's origin;
+    /// otherwise they are fitted orthographically. (The landmarks of a farther face say little
+    /// about its distance: the estimate is then mostly the focal prior's.)
+    double auto_perspective_distance = 350.0;
+
     /// Throws Error(usage) naming the option when a value is out of range.
     void validate() const;
 };
@@ -64,6 +92,9 @@ struct PhotoInput {
     FaceLandmarks landmarks;
     int image_width = 0;
     int image_height = 0;
+    /// The lens's focal length in pixels when known (EXIF, an option); 0: not known (a
+    /// perspective fit estimates it).
+    double focal_px = 0;
 };
 
 /// A PhotoInput from a list of points (e.g. read from a .pts file): Error(input) unless there are
@@ -82,6 +113,16 @@ struct Pose {
 Pose pose_from_rotation(const Eigen::Matrix3f& rotation);
 Eigen::Matrix3f rotation_from_pose(const Pose& pose);
 
+/// Where a pinhole's focal length came from.
+enum class FocalSource {
+    none,       ///< an orthographic camera
+    option,     ///< FitOptions::focal_35mm
+    photo,      ///< PhotoInput::focal_px (the photo's EXIF)
+    estimated,  ///< fitted under the focal prior
+};
+/// "none", "option", "exif", "estimated" (report.json's and fit.json's words).
+const char* focal_source_name(FocalSource source) noexcept;
+
 /// Which landmark is matched to which vertex in a fit: parallel arrays of 0-based ibug indices
 /// and model vertex indices (the mapped points, then the contour points).
 struct Correspondences {
@@ -91,7 +132,8 @@ struct Correspondences {
 
 /// Result for one photo.
 struct PhotoFit {
-    ScaledOrthoCamera camera;         ///< image_from_model
+    PhotoCamera camera;  ///< image_from_model (orthographic or a pinhole)
+    FocalSource focal_source = FocalSource::none;
     Pose pose;                        ///< camera.rotation as angles
     Eigen::VectorXf expression;       ///< E blendshape weights
     Mesh mesh;                        ///< fitted + refined: model space, triangles, uvs, normals
@@ -107,6 +149,10 @@ struct JointFit {
     Eigen::VectorXf identity;      ///< K shape coefficients (in standard deviations), shared
     std::vector<PhotoFit> photos;  ///< one per input photo, same order
     int iterations = 0;            ///< alternations run
+    /// The cameras fitted (CameraChoice::automatic: the one chosen), and the cost of the fit
+    /// (model units squared: the weighted landmark residuals plus the priors).
+    CameraModel camera = CameraModel::orthographic;
+    double cost = 0;
 };
 
 /// The per-model precomputation of the fit (landmark rows of the basis, silhouette candidates,
@@ -158,7 +204,7 @@ struct ReprojectionError {
 /// Reprojection error of `vertices` (#V x 3, model space) through `camera` over
 /// `correspondences`, against `landmarks` (the NME of report.json). Throws Error(input) when
 /// the correspondences are empty or out of range or the eye corners coincide.
-ReprojectionError reprojection_error(const MatrixX3f& vertices, const ScaledOrthoCamera& camera,
+ReprojectionError reprojection_error(const MatrixX3f& vertices, const PhotoCamera& camera,
                                      const FaceLandmarks& landmarks,
                                      const Correspondences& correspondences);
 

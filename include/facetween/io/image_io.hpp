@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -19,12 +20,45 @@ enum class ImageFormat { unknown, jpeg, png, gif, bmp, tiff, webp };
 /// Name of a format ("JPEG", "PNG", ...).
 const char* format_name(ImageFormat format) noexcept;
 
+/// What a photo's EXIF says about the lens that took it, read from the Exif sub-IFD (the one
+/// IFD0's tag 0x8769 points to). Each field is set only when the file has it, well-formed
+/// (one value of the tag's type, inside the EXIF block, a non-zero denominator), positive and
+/// finite; a sub-IFD that is missing, out of range or IFD0 itself leaves every field unset.
+struct LensInfo {
+    std::optional<double> focal_length_mm;    ///< FocalLength (0x920A): the real focal length, mm
+    std::optional<double> focal_length_35mm;  ///< FocalLengthIn35mmFilm (0xA405), mm
+    /// FocalPlaneXResolution (0xA20E) in sensor pixels per mm, its unit FocalPlaneResolutionUnit
+    /// (0xA210: 2 inch, the default, 3 cm, 4 mm, 5 um) applied; unset for any other unit.
+    std::optional<double> focal_plane_x_resolution;
+    std::optional<double> focal_plane_y_resolution;  ///< FocalPlaneYResolution (0xA20F), the same
+    /// PixelXDimension / PixelYDimension (0xA002 / 0xA003): the size of the picture the camera
+    /// wrote, as stored (before the orientation is applied), which the focal plane resolution
+    /// refers to.
+    std::optional<int> pixel_x_dimension, pixel_y_dimension;
+
+    /// True when no field is set.
+    bool empty() const noexcept;
+};
+
+/// The focal length in pixels of a photo of `width` x `height` pixels (as decoded, upright) taken
+/// with `lens`: from focal_length_35mm when known, f_px = f35 * hypot(width, height) / 43.2666
+/// (43.2666 mm is the diagonal of the 36 x 24 mm frame); else from focal_length_mm and the focal
+/// plane resolution (x, else y), f_px = f_mm * resolution, scaled by the photo's long side over
+/// the long side of pixel_x_dimension x pixel_y_dimension when both are known (the photo was
+/// resized since; long sides, so that a rotation applied to the photo does not matter). Nullopt
+/// when neither is known or `width` or `height` is not positive.
+std::optional<double> focal_length_px(const LensInfo& lens, int width, int height);
+
 /// What the header says, read without decoding the pixels.
 struct ImageInfo {
     ImageFormat format = ImageFormat::unknown;
     int width = 0;  ///< as stored, before the EXIF orientation is applied
     int height = 0;
     int orientation = 1;  ///< EXIF orientation 1..8 (1 = upright), 1 when there is none
+    /// The lens from the EXIF (JPEG APP1 "Exif", PNG eXIf, WebP EXIF, TIFF's own Exif sub-IFD);
+    /// empty when there is none. The first Exif APP1 segment that has one wins in a JPEG, the last
+    /// eXIf / EXIF chunk in a PNG / WebP.
+    LensInfo lens = {};
 };
 
 struct LoadImageOptions {
@@ -52,6 +86,10 @@ struct DecodedImage {
     /// the decoder worked around, such as JPEG data that ends a few rows early. Empty for a
     /// clean file.
     std::vector<std::string> warnings;
+    /// What the EXIF says about the lens (ImageInfo::lens); empty when the file has no EXIF, no
+    /// lens tags, or a damaged EXIF block (which never makes the decode fail). Use with
+    /// focal_length_px(lens, image.width, image.height).
+    LensInfo lens = {};
 };
 
 /// Decodes JPEG (libjpeg), PNG (libpng), GIF (giflib; the first frame), WebP (libwebp), TIFF

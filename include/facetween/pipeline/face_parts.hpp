@@ -62,7 +62,7 @@ Image mouth_patch(int size, const std::optional<Eigen::Vector3f>& teeth);
 /// like the dark inside (darker than 0.6 x the lips: the fitted teeth reach further there than
 /// the person's).
 void paint_photo_teeth(Image& patch, const model::PartMesh& teeth, const MatrixX3f& positions,
-                       const Image& photo, const ScaledOrthoCamera& camera,
+                       const Image& photo, const PhotoCamera& camera,
                        const FaceLandmarks& landmarks, const MouthLook& look,
                        const Eigen::Vector3f& to_albedo);
 

@@ -15,6 +15,7 @@
 #include "facetween/core/image.hpp"
 #include "facetween/core/progress.hpp"
 #include "facetween/fit/fit.hpp"
+#include "facetween/io/image_io.hpp"
 #include "facetween/io/scene.hpp"
 #include "facetween/pipeline/resources.hpp"
 #include "facetween/texture/extract.hpp"
@@ -74,8 +75,9 @@ struct PhotoParts {
 
 /// One photo of the pair, through every stage of prepare().
 struct PhotoResult {
-    std::string name;  ///< the photo's path as given, for messages and the report
-    Image photo;       ///< RGB, as decoded (EXIF orientation applied)
+    std::string name;   ///< the photo's path as given, for messages and the report
+    Image photo;        ///< RGB, as decoded (EXIF orientation applied)
+    io::LensInfo lens;  ///< what the photo's EXIF says of its lens (the fit's focal length)
     std::size_t faces_found = 0;
     Rect face_box;  ///< the face used (the largest)
     FaceLandmarks landmarks;

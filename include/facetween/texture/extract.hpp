@@ -50,9 +50,8 @@ struct ExtractedTexture {
 /// than 8 pixels, or less than half of it is inside the photo (a fit that does not belong to this
 /// photo, or a photo smaller than the face). A tight crop that cuts off part of the mesh is fine:
 /// the texels outside the photo are unseen.
-ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
-                                 const ScaledOrthoCamera& camera, const UvRaster& raster,
-                                 const ExtractOptions& options = {});
+ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const PhotoCamera& camera,
+                                 const UvRaster& raster, const ExtractOptions& options = {});
 
 /// For each detected landmark, the uv (in [0, 1], image convention) of the fitted surface point
 /// under it: the front-most triangle of `fitted` (triangles, uvs) projected by `camera` that
@@ -61,6 +60,6 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted,
 /// landmarks is thus carried into the texture morph.
 /// Throws Error(model) when the mesh has no uvs or no front-facing triangle.
 std::vector<Eigen::Vector2f> landmarks_in_uv(const FaceLandmarks& landmarks, const Mesh& fitted,
-                                             const ScaledOrthoCamera& camera);
+                                             const PhotoCamera& camera);
 
 }  // namespace facetween::texture

@@ -82,13 +82,13 @@ struct LightEstimate {
 
 /// Unit vertex normals of `fitted` (#V x 3, model space) turned into the camera frame of
 /// `camera` (x right, y up, z towards the camera), the frame the light is estimated in.
-MatrixX3f camera_normals(const Mesh& fitted, const ScaledOrthoCamera& camera);
+MatrixX3f camera_normals(const Mesh& fitted, const PhotoCamera& camera);
 
 /// Per vertex of `fitted`, the fraction of a distant light from `direction` (unit, the frame
 /// of `camera`) that reaches it, from a depth map of the mesh seen from the light (256 cells
 /// across the face, 3 x 3 cells averaged, so shadow edges are soft over about a millimetre): 0
 /// where another part of the face is between the vertex and the light, 1 where nothing is.
-std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera& camera,
+std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camera,
                                     const Eigen::Vector3f& direction);
 
 /// Estimates the light of one photo from its extracted texture and the fitted mesh's camera
@@ -101,8 +101,8 @@ std::vector<float> light_visibility(const Mesh& fitted, const ScaledOrthoCamera&
 /// gives explained_linear. Throws Error(usage) for bad options or sizes that disagree with
 /// `raster`; Error(input) when fewer than 500 texels are seen well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                             const Mesh& fitted, const ScaledOrthoCamera& camera,
-                             const UvRaster& raster, const LightOptions& options = {});
+                             const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
+                             const LightOptions& options = {});
 
 /// The transfer of a pair of photos estimated under Transfer::automatic: linear when the light
 /// of at least one photo comes from linear_transfer_min_angle_deg or more off the camera's axis
