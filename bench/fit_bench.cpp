@@ -1,7 +1,9 @@
 // Benchmarks of the fitting stage: the joint fit of two photos (landmarks detected once from a
 // London pair) at the SFM's 3448 vertices and at 29587 vertices (model::subdivide, standing in
 // for the licensed 29587-vertex SFM), with and without the refinement, and the per-model
-// precomputation. Figures: docs/BENCHMARKS.md.
+// precomputation; at 3448 vertices also with each camera (orthographic, the pinhole with its
+// focal length estimated, automatic: a pinhole fit, then the orthographic one for these
+// portraits) and the pinhole on the phone photos at 30 and 45 cm. Figures: docs/BENCHMARKS.md.
 
 #include <benchmark/benchmark.h>
 
@@ -28,25 +30,35 @@ const model::FaceModel& large_model() {
     return m;
 }
 
+std::vector<fit::PhotoInput> detect_pair(const char* a, const char* b) {
+    const landmarks::LandmarkDetector detector;
+    std::vector<fit::PhotoInput> out;
+    for (const char* name : {a, b}) {
+        const Image photo = io::load_image(shared / "faces" / name);
+        out.push_back({detector.detect_largest(photo, name).landmarks, photo.width, photo.height});
+    }
+    return out;
+}
+
 const std::vector<fit::PhotoInput>& pair() {
-    static const std::vector<fit::PhotoInput> inputs = [] {
-        const landmarks::LandmarkDetector detector;
-        std::vector<fit::PhotoInput> out;
-        for (const char* name : {"london_001_neutral.jpg", "london_001_smile.jpg"}) {
-            const Image photo = io::load_image(shared / "faces" / "pairs" / name);
-            out.push_back(
-                {detector.detect_largest(photo, name).landmarks, photo.width, photo.height});
-        }
-        return out;
-    }();
+    static const std::vector<fit::PhotoInput> inputs =
+        detect_pair("pairs/london_001_neutral.jpg", "pairs/london_001_smile.jpg");
     return inputs;
 }
 
-void joint_fit(benchmark::State& state, const model::FaceModel& model, bool refine) {
+const std::vector<fit::PhotoInput>& close_pair() {
+    static const std::vector<fit::PhotoInput> inputs =
+        detect_pair("distance/stim_zoom_30cm.jpg", "distance/stim_zoom_45cm.jpg");
+    return inputs;
+}
+
+void joint_fit(benchmark::State& state, const model::FaceModel& model, bool refine,
+               fit::CameraChoice camera = fit::CameraChoice::orthographic,
+               const std::vector<fit::PhotoInput>& inputs = pair()) {
     fit::FitOptions options;
     options.refine = refine;
+    options.camera = camera;
     const fit::Fitter fitter(model, options);
-    const auto& inputs = pair();
     double nme = 0;
     int iterations = 0;
     for (auto _ : state) {
@@ -65,6 +77,18 @@ void BM_JointFit2_3448(benchmark::State& state) {
 }
 void BM_JointFit2_3448_NoRefine(benchmark::State& state) {
     joint_fit(state, base_model(), false);
+}
+void BM_JointFit2_3448_Perspective(benchmark::State& state) {
+    joint_fit(state, base_model(), true, fit::CameraChoice::perspective);
+}
+void BM_JointFit2_3448_Auto(benchmark::State& state) {
+    joint_fit(state, base_model(), true, fit::CameraChoice::automatic);
+}
+void BM_JointFit2_3448_Close_Orthographic(benchmark::State& state) {
+    joint_fit(state, base_model(), true, fit::CameraChoice::orthographic, close_pair());
+}
+void BM_JointFit2_3448_Close_Perspective(benchmark::State& state) {
+    joint_fit(state, base_model(), true, fit::CameraChoice::perspective, close_pair());
 }
 void BM_JointFit2_29587(benchmark::State& state) {
     joint_fit(state, large_model(), true);
@@ -89,6 +113,10 @@ void BM_FitterPrepare_29587(benchmark::State& state) {
 
 BENCHMARK(BM_JointFit2_3448)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_JointFit2_3448_NoRefine)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_JointFit2_3448_Perspective)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_JointFit2_3448_Auto)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_JointFit2_3448_Close_Orthographic)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_JointFit2_3448_Close_Perspective)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_JointFit2_29587)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_JointFit2_29587_NoRefine)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitterPrepare_3448)->Unit(benchmark::kMillisecond);

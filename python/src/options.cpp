@@ -62,6 +62,10 @@ void read_prepare_options(py::dict& kwargs, pipeline::PrepareOptions& options) {
     take(kwargs, "texture_size", options.texture_size);
     take(kwargs, "identity_prior", options.fit.identity_prior_weight);
     take(kwargs, "refine", options.fit.refine);
+    std::string camera = fit::camera_choice_name(options.fit.camera);
+    take(kwargs, "camera", camera);
+    options.fit.camera = fit::parse_camera_choice(camera);
+    take(kwargs, "focal_mm", options.fit.focal_35mm);
     take(kwargs, "light", options.light.enabled);
     take(kwargs, "eyes", options.eyes);
     take(kwargs, "mouth", options.mouth);

@@ -53,7 +53,8 @@ FitState fit_photos(PipelineState& pipe, const std::vector<PhotoArg>& photos,
 }
 
 py::object fit(const PipelinePtr& self, const py::sequence& photos, const py::object& landmarks,
-               double identity_prior, bool refine, int max_iterations) {
+               double identity_prior, bool refine, int max_iterations, const std::string& camera,
+               double focal_mm) {
     std::vector<PhotoArg> args;
     for (std::size_t i = 0; i < photos.size(); ++i)
         args.push_back(photo_arg(photos[i], fmt::format("photos[{}]", i)));
@@ -71,6 +72,8 @@ py::object fit(const PipelinePtr& self, const py::sequence& photos, const py::ob
     options.identity_prior_weight = identity_prior;
     options.refine = refine;
     options.max_iterations = max_iterations;
+    options.camera = fit::parse_camera_choice(camera);
+    options.focal_35mm = focal_mm;
     auto state = std::make_shared<FitState>(run_job([&](const CancelToken& cancel) {
         return fit_photos(*self, args, given, options, cancel);
     }));
@@ -380,13 +383,17 @@ a Face with its 68 landmarks; an empty list when there is none. upsample: 0..4 d
 detection (faces smaller than about 80 pixels). InputError for an unreadable file.)doc")
         .def("fit", &fit, py::arg("photos"), py::kw_only(), py::arg("landmarks") = py::none(),
              py::arg("identity_prior") = 2.0, py::arg("refine") = true,
-             py::arg("max_iterations") = 30, R"doc(
+             py::arg("max_iterations") = 30, py::arg("camera") = "auto", py::arg("focal_mm") = 0.0,
+             R"doc(
 The joint fit of photos of one person (paths or arrays): one identity, a pose and expression per
 photo (as `facetween fit`). landmarks: one (68, 2) array per photo to use instead of detecting
 them. identity_prior: the identity prior's weight (about the landmarks' noise variance in mm^2).
-refine: move the landmark regions onto the landmarks. Returns a Fit. NoFaceError, InputError.)doc")
+refine: move the landmark regions onto the landmarks. camera: "auto", "orthographic" or
+"perspective" (--camera); focal_mm: every photo's lens, 35 mm equivalent (0: the photo's EXIF,
+else estimated). Returns a Fit. NoFaceError, InputError, UsageError.)doc")
         .def("prepare", &prepare, py::arg("a"), py::arg("b"), R"doc(
-prepare(a, b, *, identity="shared", texture_size=1024, identity_prior=2.0, refine=True) -> Pair
+prepare(a, b, *, identity="shared", texture_size=1024, identity_prior=2.0, refine=True,
+        camera="auto", focal_mm=0) -> Pair
 
 The first half of `facetween morph` in memory: landmarks, the joint fit and the fused textures of
 photos a and b (paths or arrays). identity: "shared" (one person, two expressions) or

@@ -217,6 +217,10 @@ void apply_setting(MorphOptions& options, const std::string& column, const std::
         options.fit.refine = parse_bool(text);
     else if (column == "identity_prior")
         options.fit.identity_prior_weight = parse_number(text);
+    else if (column == "camera")
+        options.fit.camera = fit::parse_camera_choice(text);
+    else if (column == "focal_mm")
+        options.fit.focal_35mm = parse_number(text);
     else if (column == "outputs")
         select_outputs(options, text);
     else if (column == "shading")

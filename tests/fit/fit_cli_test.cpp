@@ -136,5 +136,52 @@ TEST(FitCli, ErrorPathsGiveTheDocumentedExitCodes) {
     EXPECT_NE(r.err.find("outside"), std::string::npos) << r.err;
 }
 
+TEST(FitCli, ThePhoneCloseUpIsFittedWithAPinhole) {
+    const fs::path photo = test::faces_dir() / "distance" / "stim_zoom_30cm.jpg";
+    FACETWEEN_REQUIRE_DATA(photo);
+    FACETWEEN_REQUIRE_DATA(test::model_dir() / "sfm_shape_3448.bin");
+    test::TempDir dir;
+    const std::string model = test::model_dir().string();
+    const auto camera_of = [&](const std::string& name, std::vector<std::string> extra) {
+        std::vector<std::string> args = {"fit",     photo.string(), "-o", (dir / name).string(),
+                                         "--model", model};
+        args.insert(args.end(), extra.begin(), extra.end());
+        const auto r = run_cli(args);
+        EXPECT_EQ(r.exit_code, 0) << r.err;
+        const nlohmann::json doc = nlohmann::json::parse(test::read_bytes(dir / name / "fit.json"));
+        return doc["inputs"][0]["camera"];
+    };
+    // The default (auto): a pinhole, the focal length estimated (no EXIF), the face within
+    // about 30 cm of the lens (measured 238 mm to the model's origin).
+    const nlohmann::json automatic = camera_of("auto", {});
+    EXPECT_EQ(automatic["model"], "perspective");
+    EXPECT_EQ(automatic["focal_source"], "estimated");
+    EXPECT_GT(automatic["distance_mm"].get<double>(), 150.0);
+    EXPECT_LT(automatic["distance_mm"].get<double>(), 350.0);
+    EXPECT_NEAR(automatic["focal_px"].get<double>() / automatic["distance_mm"].get<double>(),
+                automatic["scale"].get<double>(), 1e-3);
+    // As eos: no pinhole figures.
+    const nlohmann::json ortho = camera_of("ortho", {"--camera", "orthographic"});
+    EXPECT_EQ(ortho["model"], "orthographic");
+    EXPECT_FALSE(ortho.contains("focal_px"));
+    // A given lens is kept.
+    const nlohmann::json given =
+        camera_of("given", {"--camera", "perspective", "--focal-mm", "26"});
+    EXPECT_EQ(given["focal_source"], "option");
+    EXPECT_NEAR(given["focal_35mm"].get<double>(), 26.0, 1e-3);
+    // A camera or a lens that is none: 2, naming the flag, nothing written.
+    for (const std::vector<std::string>& bad : {std::vector<std::string>{"--camera", "fisheye"},
+                                                {"--focal-mm", "2"},
+                                                {"--focal-mm", "wide"}}) {
+        std::vector<std::string> args = {"fit",     photo.string(), "-o", (dir / "bad").string(),
+                                         "--model", model};
+        args.insert(args.end(), bad.begin(), bad.end());
+        const auto r = run_cli(args);
+        EXPECT_EQ(r.exit_code, 2) << bad[1] << ": " << r.err;
+        EXPECT_NE(r.err.find(bad[0]), std::string::npos) << r.err;
+        EXPECT_FALSE(fs::exists(dir / "bad"));
+    }
+}
+
 }  // namespace
 }  // namespace facetween
