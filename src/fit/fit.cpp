@@ -205,22 +205,23 @@ JointFit Fitter::fit(const std::vector<PhotoInput>& photos, const FitOptions& op
         fail(ErrorKind::usage, "fit: no photo given");
     for (std::size_t i = 0; i < photos.size(); ++i)
         detail::check_photo(photos[i], i);
-    const auto run = [&](CameraModel camera) {
-        detail::FitState state(impl_->prepared, options, photos, camera);
-        detail::start(state);
-        detail::solve(state);
-        return detail::make_result(state);
+    const auto solved = [&](CameraModel camera) {
+        auto state = std::make_unique<detail::FitState>(impl_->prepared, options, photos, camera);
+        detail::start(*state);
+        detail::solve(*state);
+        return state;
     };
     if (options.camera == CameraChoice::orthographic)
-        return run(CameraModel::orthographic);
-    JointFit perspective = run(CameraModel::perspective);
-    if (options.camera == CameraChoice::perspective)
-        return perspective;
-    const bool close = std::any_of(
-        perspective.photos.begin(), perspective.photos.end(), [&](const PhotoFit& photo) {
-            return photo.camera.distance() < options.auto_perspective_distance;
+        return detail::make_result(*solved(CameraModel::orthographic));
+    // Automatic: the pinholes are kept when one is close; only the kept fit's meshes are made.
+    const auto pinhole = solved(CameraModel::perspective);
+    const bool close =
+        std::any_of(pinhole->states.begin(), pinhole->states.end(), [&](const auto& s) {
+            return s.params.camera.to_public().distance() < options.auto_perspective_distance;
         });
-    return close ? perspective : run(CameraModel::orthographic);
+    if (options.camera == CameraChoice::perspective || close)
+        return detail::make_result(*pinhole);
+    return detail::make_result(*solved(CameraModel::orthographic));
 }
 
 JointFit fit_photos(const model::FaceModel& model, const std::vector<PhotoInput>& photos,

@@ -61,6 +61,7 @@ Projection Projection::estimate(const std::vector<Vec3>& model_points,
         cam.prior_ = kind.prior;
         const double focal = kind.focal_px > 0 ? kind.focal_px : std::exp(kind.prior.log_focal_px);
         cam.kappa_ = cam.scale_ / focal;
+        cam.eye_ = cam.centre_in_model().cast<float>();
     }
     return cam;
 }
@@ -170,6 +171,8 @@ Projection Projection::updated(const Eigen::Ref<const Eigen::VectorXd>& step) co
         q.kappa_ = kappa_ * std::exp(std::clamp(step(6), -2.0, 2.0));
     else if (kind_perspective_)
         q.kappa_ = q.scale_ / focal_px_;
+    if (q.kappa_ != 0)
+        q.eye_ = q.centre_in_model().cast<float>();
     return q;
 }
 
@@ -198,7 +201,7 @@ bool Projection::faces_camera(const Eigen::Vector3f& a, const Eigen::Vector3f& b
     const Eigen::Vector3f normal = (b - a).cross(c - a);
     if (kappa_ == 0)
         return normal.dot(rotation_.row(2).transpose().cast<float>()) > 0;
-    return normal.dot(centre_in_model().cast<float>() - a) > 0;
+    return normal.dot(eye_ - a) > 0;
 }
 
 Vec3 Projection::centre_in_model() const {

@@ -117,6 +117,7 @@ private:
     Eigen::Vector2d centre_ = Eigen::Vector2d::Zero();
     double focal_px_ = 0;  // fixed focal length (pixels), 0 when estimated or orthographic
     FocalPrior prior_;
+    Eigen::Vector3f eye_ = Eigen::Vector3f::Zero();  // centre_in_model() of a pinhole
 };
 
 }  // namespace facetween::fit::detail

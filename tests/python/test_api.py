@@ -175,6 +175,26 @@ def test_fit(pipe, london, pair):
     assert given.faces_found == [0]
 
 
+def test_fit_cameras(pipe, shared):
+    close = shared / "faces" / "distance" / "stim_zoom_30cm.jpg"
+    if not close.is_file():
+        pytest.fail(f"test data missing: {close}")
+    photo = pipe.fit([close]).photos[0]  # camera="auto": a phone at about 30 cm
+    assert photo.camera_model == "perspective"
+    assert 150 < photo.distance < 350 and photo.focal_px > 0
+    # The pinhole's projection is the one the fit scored: the model's landmarks through it.
+    marks = photo.projected_landmarks
+    rows = ~np.isnan(marks).any(axis=1)
+    assert rows.sum() == 66
+    ortho = pipe.fit([close], camera="orthographic").photos[0]
+    assert ortho.camera_model == "orthographic" and ortho.focal_px == 0
+    given = pipe.fit([close], camera="perspective", focal_mm=26).photos[0]
+    assert given.camera_model == "perspective"
+    assert given.focal_px == pytest.approx(26 * np.hypot(1152, 1536) / 43.2666, rel=1e-4)
+    with pytest.raises(ft.UsageError, match="camera"):
+        pipe.fit([close], camera="fisheye")
+
+
 def test_render(pair):
     img = pair.render(0.5, view="side", size=128)
     assert img.shape == (128, 128, 3) and img.dtype == np.uint8
