@@ -1,5 +1,6 @@
 // facetween morph A B -o OUT [options]: the main job.
 
+#include <chrono>
 #include <filesystem>
 #include <memory>
 
@@ -34,6 +35,22 @@ std::vector<render::View> parse_views(const std::string& text) {
     } catch (const Error& e) {
         fail(ErrorKind::usage, "--views {}: {}", text, e.what());
     }
+}
+
+/// -v: the job's own thread from start to end, what it waited on, and the other threads' work.
+void print_critical_path(const GlobalOptions& global, double resources_ms,
+                         const pipeline::Timings& t) {
+    const double prepare = t.load + t.detect + t.landmarks + t.fit + t.texture;
+    const double frames = t.total - prepare - t.encoder_tail - t.stills_tail;
+    detail(global,
+           "critical path (ms): model and predictor {:.0f} (before the job) -> load, detect, "
+           "landmarks, fit, texture {:.0f} -> the scene, its parts and the frames {:.0f} (render "
+           "{:.0f}, texture morph "
+           "{:.0f}, {:.0f} waiting for the encoder) -> the encoder finishing {:.0f} -> the stills "
+           "{:.0f} -> report.json and the file list {:.0f}; beside it the encoder and the stills "
+           "worked {:.0f}",
+           resources_ms, prepare, frames, t.render, t.morph, t.wait_encoder, t.encoder_tail,
+           t.stills_tail, t.report, t.encode);
 }
 
 int run_morph(MorphArgs& args, const GlobalOptions& global) {
@@ -77,7 +94,11 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
     io::check_output_folder(args.out, folder);
 
     TerminalProgress progress(global);
+    const auto resources_start = std::chrono::steady_clock::now();
     pipeline::Resources resources(args.model_dir, options.fit);
+    const double resources_ms = std::chrono::duration<double, std::milli>(
+                                    std::chrono::steady_clock::now() - resources_start)
+                                    .count();
     detail(global, "{}", model::describe(resources.face_model().integrity));
     const pipeline::MorphResult result = pipeline::run_morph(
         resources, args.a, args.b, args.out, options, progress, interruption_token());
@@ -94,6 +115,7 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
            "{:.0f}, morph {:.0f}, "
            "render {:.0f}, encode {:.0f}, total {:.0f}",
            t.load, t.detect, t.landmarks, t.fit, t.texture, t.morph, t.render, t.encode, t.total);
+    print_critical_path(global, resources_ms, t);
     return 0;
 }
 

@@ -121,6 +121,9 @@ py::dict timings_dict(const pipeline::Timings& t) {
     d["render"] = t.render;
     d["encode"] = t.encode;
     d["total"] = t.total;
+    d["wait_encoder"] = t.wait_encoder;
+    d["encoder_tail"] = t.encoder_tail;
+    d["stills_tail"] = t.stills_tail;
     return d;
 }
 

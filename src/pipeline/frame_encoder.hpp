@@ -40,14 +40,21 @@ public:
         return frame;
     }
 
+    /// Queues a frame, waiting while `capacity` frames wait already (waited_ms() adds it up).
     void push(Image frame) {
         std::unique_lock lock(mutex_);
-        changed_.wait(lock, [&] { return queue_.size() < capacity_ || error_; });
+        {
+            StageTimer timer(waited_ms_);
+            changed_.wait(lock, [&] { return queue_.size() < capacity_ || error_; });
+        }
         if (error_)
             std::rethrow_exception(error_);
         queue_.push_back(std::move(frame));
         changed_.notify_all();
     }
+
+    /// Milliseconds push() spent waiting for room in the queue.
+    double waited_ms() const noexcept { return waited_ms_; }
 
     /// Encodes what is queued, finishes the files; returns the milliseconds the encoder thread
     /// spent working.
@@ -108,6 +115,7 @@ private:
 
     std::vector<std::unique_ptr<exporter::FrameWriter>> writers_;
     const std::size_t capacity_;
+    double waited_ms_ = 0;  // the producer's, in push()
     std::mutex mutex_;
     std::condition_variable changed_;
     std::deque<Image> queue_;

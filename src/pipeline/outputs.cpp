@@ -199,7 +199,10 @@ void write_animation(const fs::path& dir, const MorphOptions& options, FrameDraw
         encoder.push(std::move(frame));
         drawer.frame_done();
     }
+    const auto last_frame = Clock::now();
     timings.encode += encoder.finish();
+    timings.wait_encoder += encoder.waited_ms();
+    timings.encoder_tail += ms_since(last_frame);
 }
 
 }  // namespace
@@ -248,11 +251,17 @@ MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
         write_animation(dir, options, drawer, timings);
     progress.end_stage();
     progress.begin_stage("encode");
-    stills.get();
+    {
+        StageTimer timer(timings.stills_tail);
+        stills.get();
+    }
     timings.encode += stills_ms;
     progress.end_stage();
     cancel.check();
 
+    // report.json cannot hold the time it takes to write: `report` (it and the list of the
+    // files) is in the returned timings only.
+    const auto report_start = Clock::now();
     timings.total += ms_since(start);
     io::write_text_atomic(dir / "report.json",
                           make_report(pair, options, model, timings, drawer.gl_renderer()));
@@ -260,6 +269,7 @@ MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
         if (entry.is_regular_file())
             result.files.push_back(fs::relative(entry.path(), dir).string());
     }
+    result.timings.report = ms_since(report_start);
     std::sort(result.files.begin(), result.files.end());
     result.warnings = pair.warnings;
     for (int i = 0; i < 2; ++i) {

@@ -107,10 +107,15 @@ void check_outputs(const fs::path& out, const pipeline::MorphOptions& options) {
         EXPECT_GE(report["texture"]["fill_detail_ratio"][i].get<double>(), 0.5) << i;
         EXPECT_LE(report["texture"]["fill_detail_ratio"][i].get<double>(), 2.0) << i;
     }
-    for (const char* key :
-         {"load", "detect", "landmarks", "fit", "texture", "morph", "render", "encode", "total"}) {
+    for (const char* key : {"load", "detect", "landmarks", "fit", "texture", "morph", "render",
+                            "encode", "total", "wait_encoder", "encoder_tail", "stills_tail"}) {
         EXPECT_GE(report["timings_ms"][key].get<double>(), 0.0) << key;
     }
+    // The job's thread's waits lie within its time.
+    const auto& timings = report["timings_ms"];
+    EXPECT_LE(timings["wait_encoder"].get<double>() + timings["encoder_tail"].get<double>() +
+                  timings["stills_tail"].get<double>(),
+              timings["total"].get<double>());
     EXPECT_TRUE(report.contains("version"));
 
     // The sheet: 11 columns of views, two rows.

@@ -132,10 +132,10 @@ struct Correspondences {
 
 /// Result for one photo.
 struct PhotoFit {
-    PhotoCamera camera;  ///< image_from_model (orthographic or a pinhole)
-    FocalSource focal_source = FocalSource::none;
-    Pose pose;                        ///< camera.rotation as angles
-    Eigen::VectorXf expression;       ///< E blendshape weights
+    PhotoCamera camera;  ///< model space -> the photo (orthographic or a pinhole)
+    FocalSource focal_source = FocalSource::none;  ///< where a pinhole's focal length came from
+    Pose pose;                                     ///< camera.rotation as angles
+    Eigen::VectorXf expression;                    ///< E blendshape weights
     Mesh mesh;                        ///< fitted + refined: model space, triangles, uvs, normals
     Mesh model_mesh;                  ///< before refinement (a pure model instance)
     Correspondences correspondences;  ///< final landmark -> vertex matches (66 for the SFM)

@@ -59,6 +59,10 @@ struct PrepareOptions {
 struct Timings {
     double load = 0, detect = 0, landmarks = 0, fit = 0, texture = 0, morph = 0, render = 0,
            encode = 0, total = 0;
+    /// The job's critical path: where its own thread waited on the others (the render loop for
+    /// room in the encoder's queue; after the last frame, for the encoder to finish its files,
+    /// then for the stills' thread) and what it spent on report.json and the folder's list.
+    double wait_encoder = 0, encoder_tail = 0, stills_tail = 0, report = 0;
 };
 
 /// What pipeline::add_face_parts read in one photo (report.json inputs[i].eyes and .mouth).
