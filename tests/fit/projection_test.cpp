@@ -12,8 +12,10 @@
 namespace facetween::fit::detail {
 namespace {
 
-/// A camera of `kind` estimated from points of a face-sized cloud seen from the front.
+/// A camera of `kind` estimated from points of a face-sized cloud seen from the front (the
+/// same 20 points every call, into `points`).
 Projection camera_of(const CameraKind& kind, std::vector<Eigen::Vector3d>& points) {
+    points.clear();
     std::vector<Eigen::Vector2d> pixels;
     std::srand(3);
     for (int i = 0; i < 20; ++i) {
