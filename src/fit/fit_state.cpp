@@ -49,10 +49,15 @@ CameraKind camera_kind(const PhotoInput& photo, const FitOptions& options, Camer
     kind.model = camera;
     // The principal point: the photo's centre (0-based pixel centres).
     kind.centre = Vec2(0.5 * (photo.image_width - 1), 0.5 * (photo.image_height - 1));
-    const double diagonal = std::hypot(double(photo.image_width), double(photo.image_height));
-    kind.focal_px =
-        options.focal_35mm > 0 ? options.focal_35mm * diagonal / film_diagonal_mm : photo.focal_px;
-    kind.prior.log_focal_px = std::log(options.focal_prior_35mm * diagonal / film_diagonal_mm);
+    const int w = photo.image_width, h = photo.image_height;
+    if (camera == CameraModel::perspective) {
+        kind.focal_px =
+            options.focal_35mm > 0 ? focal_px_from_35mm(options.focal_35mm, w, h) : photo.focal_px;
+        kind.source = options.focal_35mm > 0 ? FocalSource::option
+                      : photo.focal_px > 0   ? FocalSource::photo
+                                             : FocalSource::estimated;
+    }
+    kind.prior.log_focal_px = std::log(focal_px_from_35mm(options.focal_prior_35mm, w, h));
     kind.prior.sigma = options.focal_prior_sigma;
     return kind;
 }

@@ -141,7 +141,6 @@ struct FitState {
     std::vector<PhotoParams*> current, trying;
     double damping = 1e-3;
     int iterations = 0;
-    double cost = 0;  // of the parameters solve() leaves
 };
 
 // Start (fit_state.cpp).

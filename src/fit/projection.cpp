@@ -61,7 +61,7 @@ Projection Projection::estimate(const std::vector<Vec3>& model_points,
         cam.prior_ = kind.prior;
         const double focal = kind.focal_px > 0 ? kind.focal_px : std::exp(kind.prior.log_focal_px);
         cam.kappa_ = cam.scale_ / focal;
-        cam.eye_ = cam.centre_in_model().cast<float>();
+        cam.eye_ = cam.to_public().centre();
     }
     return cam;
 }
@@ -172,7 +172,7 @@ Projection Projection::updated(const Eigen::Ref<const Eigen::VectorXd>& step) co
     else if (kind_perspective_)
         q.kappa_ = q.scale_ / focal_px_;
     if (q.kappa_ != 0)
-        q.eye_ = q.centre_in_model().cast<float>();
+        q.eye_ = q.to_public().centre();
     return q;
 }
 
@@ -202,11 +202,6 @@ bool Projection::faces_camera(const Eigen::Vector3f& a, const Eigen::Vector3f& b
     if (kappa_ == 0)
         return normal.dot(rotation_.row(2).transpose().cast<float>()) > 0;
     return normal.dot(eye_ - a) > 0;
-}
-
-Vec3 Projection::centre_in_model() const {
-    const Vec2 offset = (translation_ - centre_) / scale_;
-    return rotation_.transpose() * Vec3(-offset.x(), offset.y(), 1.0 / kappa_);
 }
 
 Vec2 Projection::model_offset(const Vec2& pixels, const Vec3& point) const {

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 
 #include "facetween/core/camera.hpp"
+#include "facetween/fit/fit.hpp"
 
 namespace facetween::fit::detail {
 
@@ -25,6 +26,8 @@ struct CameraKind {
     CameraModel model = CameraModel::orthographic;
     Eigen::Vector2d centre = Eigen::Vector2d::Zero();  ///< principal point (pixels)
     double focal_px = 0;  ///< > 0: fixed; 0: estimated under `prior` (perspective only)
+    FocalSource source =
+        FocalSource::none;  ///< where focal_px comes from (or that it is estimated)
     FocalPrior prior;
 };
 
@@ -104,8 +107,6 @@ private:
     double w_of(const Eigen::Vector3d& y) const { return 1.0 - kappa_ * y.z(); }
     /// d pixel / d y at a camera-frame point with w = w_of(y) and offset = t - c + s P y.
     PointJacobian camera_jacobian(double w, const Eigen::Vector2d& offset) const;
-    /// The pinhole's centre in model space (kappa > 0).
-    Eigen::Vector3d centre_in_model() const;
     /// The pixel of camera-frame point y.
     Eigen::Vector2d project_camera(const Eigen::Vector3d& y) const;
 
@@ -117,7 +118,7 @@ private:
     Eigen::Vector2d centre_ = Eigen::Vector2d::Zero();
     double focal_px_ = 0;  // fixed focal length (pixels), 0 when estimated or orthographic
     FocalPrior prior_;
-    Eigen::Vector3f eye_ = Eigen::Vector3f::Zero();  // centre_in_model() of a pinhole
+    Eigen::Vector3f eye_ = Eigen::Vector3f::Zero();  // a pinhole's centre: to_public().centre()
 };
 
 }  // namespace facetween::fit::detail

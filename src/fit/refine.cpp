@@ -63,17 +63,15 @@ void refine(const FitState& f, const Projection& camera, const FaceLandmarks& ma
     compute_vertex_normals(out.mesh.vertices, out.mesh.triangles, out.mesh.normals);
 }
 
-/// The result of photo `s`: its model mesh on `neutral_shape` (the shared identity), then the
+/// The result of photo `p`: its model mesh on `neutral_shape` (the shared identity), then the
 /// refinement and the errors.
-PhotoFit photo_result(const FitState& f, const PhotoState& s, const Eigen::VectorXf& neutral_shape,
-                      const PhotoInput& photo) {
+PhotoFit photo_result(const FitState& f, std::size_t p, const Eigen::VectorXf& neutral_shape) {
+    const PhotoState& s = f.states[p];
+    const PhotoInput& photo = f.photos[p];
     const model::MorphableModel& m = f.im.face->model;
     PhotoFit out;
     out.camera = s.params.camera.to_public();
-    if (out.camera.perspective())
-        out.focal_source = f.opt.focal_35mm > 0 ? FocalSource::option
-                           : photo.focal_px > 0 ? FocalSource::photo
-                                                : FocalSource::estimated;
+    out.focal_source = f.kinds[p].source;
     out.pose = pose_from_rotation(out.camera.rotation);
     out.expression = s.params.psi.cast<float>();
     out.model_mesh.triangles = m.triangles;
@@ -110,14 +108,13 @@ JointFit make_result(const FitState& f) {
     result.identity = f.alpha.cast<float>();
     result.iterations = f.iterations;
     result.camera = f.camera;
-    result.cost = f.cost;
     const model::MorphableModel& m = f.im.face->model;
     // The shared neutral shape once; each photo adds its expression.
     Eigen::VectorXf neutral_shape = m.mean;
     neutral_shape.noalias() +=
         m.basis * (m.eigenvalues.array().sqrt() * result.identity.array()).matrix();
     for (std::size_t p = 0; p < f.photos.size(); ++p)
-        result.photos.push_back(photo_result(f, f.states[p], neutral_shape, f.photos[p]));
+        result.photos.push_back(photo_result(f, p, neutral_shape));
     return result;
 }
 

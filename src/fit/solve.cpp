@@ -337,7 +337,6 @@ void solve(FitState& f) {
         best.keep_if_best(f, total_cost(f, f.alpha, f.current));
     }
     best.restore(f);
-    f.cost = best.cost;
 }
 
 }  // namespace facetween::fit::detail

@@ -19,6 +19,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "facetween/core/camera.hpp"
 #include "facetween/core/error.hpp"
 #include "facetween/io/cv_image.hpp"
 #include "facetween/io/files.hpp"
@@ -678,11 +679,8 @@ bool LensInfo::empty() const noexcept {
 std::optional<double> focal_length_px(const LensInfo& lens, int width, int height) {
     if (width <= 0 || height <= 0)
         return std::nullopt;
-    if (lens.focal_length_35mm) {
-        constexpr double frame_diagonal_mm = 43.2666;  // hypot(36, 24)
-        return *lens.focal_length_35mm * std::hypot(double(width), double(height)) /
-               frame_diagonal_mm;
-    }
+    if (lens.focal_length_35mm)
+        return focal_px_from_35mm(*lens.focal_length_35mm, width, height);
     const std::optional<double> resolution = lens.focal_plane_x_resolution
                                                  ? lens.focal_plane_x_resolution
                                                  : lens.focal_plane_y_resolution;

@@ -19,9 +19,8 @@ inline nlohmann::json camera_json(const fit::PhotoFit& photo, int width, int hei
                           {"scale", c.scale},
                           {"translation", {c.translation.x(), c.translation.y()}}};
     if (c.perspective()) {
-        const double diagonal = std::hypot(double(width), double(height));
         out["focal_px"] = c.focal_px();
-        out["focal_35mm"] = c.focal_px() * fit::film_diagonal_mm / diagonal;
+        out["focal_35mm"] = focal_35mm_from_px(c.focal_px(), width, height);
         out["distance_mm"] = c.distance();
         out["principal_point"] = {c.principal_point.x(), c.principal_point.y()};
         out["focal_source"] = fit::focal_source_name(photo.focal_source);

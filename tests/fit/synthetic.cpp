@@ -39,8 +39,7 @@ Synthetic make_synthetic(std::mt19937& rng, const Eigen::VectorXf& alpha, double
     if (camera.distance_mm > 0) {
         s.input.image_width = camera.width;
         s.input.image_height = camera.height;
-        const double focal =
-            camera.focal_35mm * std::hypot(camera.width, camera.height) / film_diagonal_mm;
+        const double focal = focal_px_from_35mm(camera.focal_35mm, camera.width, camera.height);
         s.camera.principal_point =
             Eigen::Vector2f(0.5f * float(camera.width - 1), 0.5f * float(camera.height - 1));
         s.camera.inverse_distance = float(1.0 / camera.distance_mm);

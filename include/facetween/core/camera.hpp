@@ -1,9 +1,24 @@
 #pragma once
 // The camera that maps model space into a photo.
 
+#include <cmath>
+
 #include <Eigen/Core>
 
 namespace facetween {
+
+/// The diagonal of the 35 mm film frame (36 x 24 mm). A 35 mm-equivalent focal length F (EXIF's
+/// FocalLengthIn35mmFilm, defined by the angle of view over the diagonal) is F * diagonal_px /
+/// film_diagonal_mm pixels in a photo.
+constexpr double film_diagonal_mm = 43.2666;
+
+/// A 35 mm-equivalent focal length in pixels of a `width` x `height` photo, and back.
+inline double focal_px_from_35mm(double focal_35mm, int width, int height) {
+    return focal_35mm * std::hypot(double(width), double(height)) / film_diagonal_mm;
+}
+inline double focal_35mm_from_px(double focal_px, int width, int height) {
+    return focal_px * film_diagonal_mm / std::hypot(double(width), double(height));
+}
 
 /// How a photo's camera projects: scaled orthographic (weak perspective, as in eos: right for
 /// portraits taken from a metre or more) or a pinhole (a real lens at a real distance: selfies,
@@ -30,9 +45,6 @@ struct PhotoCamera {
     Eigen::Vector2f principal_point = Eigen::Vector2f::Zero();  ///< pixels (a pinhole's)
 
     bool perspective() const noexcept { return inverse_distance > 0.0f; }
-    CameraModel model() const noexcept {
-        return perspective() ? CameraModel::perspective : CameraModel::orthographic;
-    }
     /// A pinhole's focal length in pixels and its distance to the model's origin in model units
     /// (0 for an orthographic camera).
     float focal_px() const noexcept { return perspective() ? scale / inverse_distance : 0.0f; }
@@ -61,6 +73,17 @@ struct PhotoCamera {
         const Eigen::Vector2f offset = (translation - principal_point) / scale;
         const Eigen::Vector3f in_camera(-offset.x(), offset.y(), 1.0f / inverse_distance);
         return rotation.transpose() * in_camera;
+    }
+
+    /// The same camera for the photo resized by `factor` (pixel centres kept: a pixel p becomes
+    /// (p + 0.5) * factor - 0.5), e.g. to render into a smaller copy of the photo.
+    PhotoCamera resized(float factor) const {
+        PhotoCamera c = *this;
+        const Eigen::Vector2f half(0.5f, 0.5f);
+        c.translation = (translation + half) * factor - half;
+        c.principal_point = (principal_point + half) * factor - half;
+        c.scale = scale * factor;
+        return c;
     }
 
     /// The model-space ray of a pixel: a point on it at the model origin's depth and its

@@ -19,11 +19,6 @@
 
 namespace facetween::fit {
 
-/// The diagonal of the 35 mm film frame (36 x 24 mm): a 35 mm-equivalent focal length F is the
-/// focal length F * diagonal_px / film_diagonal_mm in pixels of a photo (EXIF's
-/// FocalLengthIn35mmFilm is defined by the angle of view over the diagonal).
-constexpr double film_diagonal_mm = 43.2666;
-
 /// The photos' camera in a fit: as eos (scaled orthographic), a pinhole (perspective), or chosen
 /// from the photos (automatic: see FitOptions::auto_perspective_distance).
 enum class CameraChoice { automatic, orthographic, perspective };
@@ -149,10 +144,8 @@ struct JointFit {
     Eigen::VectorXf identity;      ///< K shape coefficients (in standard deviations), shared
     std::vector<PhotoFit> photos;  ///< one per input photo, same order
     int iterations = 0;            ///< alternations run
-    /// The cameras fitted (CameraChoice::automatic: the one chosen), and the cost of the fit
-    /// (model units squared: the weighted landmark residuals plus the priors).
+    /// The cameras fitted (CameraChoice::automatic: the one chosen).
     CameraModel camera = CameraModel::orthographic;
-    double cost = 0;
 };
 
 /// The per-model precomputation of the fit (landmark rows of the basis, silhouette candidates,
