@@ -171,6 +171,39 @@ Stages measure_stages(pipeline::Resources& resources, pipeline::PairResult& pair
     return stages;
 }
 
+/// The photo view at the photo's own size (London 001: 1350 x 1350): the face rendered through
+/// photo A's camera, then composited into the photo (warp, matte, blend), for frames at t spread
+/// over [0, 1] whose mesh and texture are made beforehand (the per-frame work of every view).
+void measure_in_photo(const pipeline::PairResult& pair, const pipeline::MorphOptions& job, int reps,
+                      Stages& stages) {
+    const pipeline::FrameEngine engine(pair.scene, 0, job.texture_morph, job.render.shading);
+    pipeline::InPhotoView view(pair, engine, job.in_photo, job.still_render_options(), 0);
+    std::vector<pipeline::Frame> frames(8);
+    std::vector<Image> faces(frames.size());
+    std::vector<morph::ProjectedPoints> points(frames.size());
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+        engine.frame(float(i) / float(frames.size() - 1), frames[i]);
+        faces[i] = view.face(frames[i]);
+        view.project(frames[i], points[i]);
+    }
+    std::size_t next = 0;
+    Image out;
+    stages.emplace_back(fmt::format("in_photo_{}x{}", view.width(), view.height()),
+                        bench::time_calls(
+                            [&] {
+                                view.render(frames[next], out);
+                                next = (next + 1) % frames.size();
+                            },
+                            reps, batch_seconds));
+    stages.emplace_back("in_photo_composite", bench::time_calls(
+                                                  [&] {
+                                                      view.composite().frame(faces[next],
+                                                                             points[next], out);
+                                                      next = (next + 1) % frames.size();
+                                                  },
+                                                  reps, batch_seconds));
+}
+
 /// Table 1: every resolution, the same photos' identity and expressions, through the job's
 /// frame engine. The texture morph and the render are timed on the first.
 std::vector<Row> measure_rows(const pipeline::Resources& resources,
@@ -213,6 +246,7 @@ std::vector<Row> measure_rows(const pipeline::Resources& resources,
         rows.push_back(std::move(row));
     }
     stages.emplace_back("per_frame", rows.front().frame);
+    measure_in_photo(pair, job, reps, stages);
     return rows;
 }
 

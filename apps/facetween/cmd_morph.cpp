@@ -23,6 +23,7 @@ struct MorphArgs {
     std::string shading;  ///< empty: relit, or photo with --no-light
     std::string transfer = "auto";
     std::string camera = "auto";
+    std::string photo = "a";
     pipeline::MorphOptions options;
     bool no_video = false, no_gif = false, no_glb = false, no_meshes = false, no_refine = false,
          no_light = false, no_eyes = false, no_mouth = false;
@@ -61,6 +62,11 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
                       {{"camera", "--camera"}});
     options.easing = animate::parse_easing(args.easing);
     options.views = parse_views(args.views);
+    try {
+        options.in_photo.photo = pipeline::parse_photo_choice(args.photo);
+    } catch (const Error& e) {
+        fail(ErrorKind::usage, "--photo {}: {}", args.photo, e.what());
+    }
     options.video = !args.no_video;
     options.gif = !args.no_gif;
     options.glb = !args.no_glb;
@@ -139,7 +145,12 @@ std::function<int()> setup_morph(CLI::App& app, const GlobalOptions& global) {
     app.add_option("--easing", args->easing, "linear (as in the paper), smoothstep or ease-in-out");
     app.add_flag("--ping-pong", args->options.ping_pong, "animate A -> B -> A");
     app.add_option("--views", args->views,
-                   "views, comma-separated: front, side (yaw 60) or a yaw in degrees");
+                   "views, comma-separated: front, side (yaw 60), a yaw in degrees, or photo (the "
+                   "face in the photo itself, hair and background kept)");
+    app.add_option("--photo", args->photo,
+                   "the photo view's photo: a (default; its frame at t = 0 is photo A) or b");
+    app.add_flag("--photo-light-follows", args->options.in_photo.light_follows,
+                 "the photo view's light turns towards the other photo's with t (relit)");
     app.add_flag("--no-video", args->no_video, "do not write morph.mp4");
     app.add_flag("--no-gif", args->no_gif, "do not write morph.gif");
     app.add_flag("--no-glb", args->no_glb, "do not write morph.glb");

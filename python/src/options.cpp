@@ -33,8 +33,13 @@ render::View parse_view(py::handle view) {
             return render::front_view;
         if (name == "side")
             return render::side_view;
+        if (name == "photo") {
+            render::View photo;
+            photo.photo = true;
+            return photo;
+        }
         fail(ErrorKind::usage,
-             "view '{}': expected 'front', 'side', a yaw in degrees or (yaw, "
+             "view '{}': expected 'front', 'side', 'photo', a yaw in degrees or (yaw, "
              "pitch)",
              name);
     }
@@ -91,6 +96,9 @@ void read_write_options(py::dict& kwargs, pipeline::MorphOptions& options) {
     std::string shading = render::shading_name(options.render.shading);
     take(kwargs, "shading", shading);
     options.render.shading = render::parse_shading(shading);
+    std::string photo = options.in_photo.photo == 0 ? "a" : "b";
+    take(kwargs, "photo", photo);
+    options.in_photo.photo = pipeline::parse_photo_choice(photo);
     if (kwargs.contains("views")) {
         py::object views = kwargs["views"];
         PyDict_DelItemString(kwargs.ptr(), "views");

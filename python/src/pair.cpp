@@ -8,10 +8,13 @@
 
 namespace facetween::python {
 
-const pipeline::FrameEngine& PairState::engine() {
-    std::call_once(engine_once_,
-                   [this] { engine_ = std::make_unique<pipeline::FrameEngine>(result.scene); });
-    return *engine_;
+const pipeline::FrameEngine& PairState::engine(render::Shading shading) {
+    const auto i = static_cast<std::size_t>(shading);
+    std::call_once(engine_once_[i], [&] {
+        engines_[i] = std::make_unique<pipeline::FrameEngine>(
+            result.scene, 0, pipeline::MorphOptions{}.texture_morph, shading);
+    });
+    return *engines_[i];
 }
 
 namespace {
@@ -80,29 +83,46 @@ double time_frames(const PairPtr& self, int count, bool texture) {
     return elapsed.count() / count;
 }
 
-py::array render(const PairPtr& self, float t, const py::object& view_arg, int size, int samples) {
+py::array render(const PairPtr& self, float t, const py::object& view_arg, int size, int samples,
+                 const std::optional<std::string>& shading_arg, const std::string& photo_arg) {
     if (!(t >= 0.0f && t <= 1.0f))
         fail(ErrorKind::usage, "t {}: expected 0..1", t);
     const render::View view = parse_view(view_arg);
     render::RenderOptions options = pipeline::MorphOptions{}.render;
+    options.shading = shading_arg ? render::parse_shading(*shading_arg)
+                                  : pipeline::default_shading(self->result.scene.has_albedo());
     options.width = options.height = size;
     options.samples = samples;
     options.validate();
+    pipeline::InPhotoOptions in_photo;
+    in_photo.photo = pipeline::parse_photo_choice(photo_arg);
     Image out;
     {
         py::gil_scoped_release release;
-        const pipeline::FrameEngine& engine = self->engine();
+        const pipeline::FrameEngine& engine = self->engine(options.shading);
         std::lock_guard lock(self->render_mutex);
-        render::Renderer* renderer = self->renderer.get();
-        if (!renderer || renderer->options().width != size ||
-            renderer->options().samples != samples) {
-            self->renderer.reset();
-            self->renderer = std::make_unique<render::Renderer>(options);
-            renderer = self->renderer.get();
-            engine.set_topology(*renderer);
-        }
         engine.frame(t, self->render_frame);
-        engine.render(*renderer, self->render_frame, view, out);
+        if (view.photo) {
+            const std::array<int, 4> key{in_photo.photo, size, samples, int(options.shading)};
+            if (!self->in_photo || self->in_photo_key != key) {
+                self->in_photo.reset();
+                self->in_photo = std::make_unique<pipeline::InPhotoView>(self->result, engine,
+                                                                         in_photo, options, size);
+                self->in_photo_key = key;
+            }
+            self->in_photo->render(self->render_frame, out);
+        } else {
+            render::Renderer* renderer = self->renderer.get();
+            if (!renderer || renderer->options().width != size ||
+                renderer->options().samples != samples ||
+                renderer->options().shading != options.shading) {
+                self->renderer.reset();
+                self->renderer = std::make_unique<render::Renderer>(options);
+                renderer = self->renderer.get();
+                engine.set_topology(*renderer);
+            }
+            engine.render(*renderer, self->render_frame, view, out);
+        }
     }
     return image_array(std::move(out));
 }
@@ -259,9 +279,13 @@ frame); texture=False: the mesh only (faster).)doc")
              "reused frame, no Python in the loop (docs/BENCHMARKS.md compares pair.frame with "
              "it).")
         .def("render", &render, py::arg("t") = 0.5f, py::kw_only(), py::arg("view") = "front",
-             py::arg("size") = 512, py::arg("samples") = 4, R"doc(
+             py::arg("size") = 512, py::arg("samples") = 4, py::arg("shading") = py::none(),
+             py::arg("photo") = "a", R"doc(
 The face at t rendered offscreen (OpenGL through EGL; llvmpipe without a GPU): a (size, size, 3)
-uint8 RGB array. view: "front", "side" (yaw 60), a yaw in degrees or (yaw, pitch).
+uint8 RGB array. view: "front", "side" (yaw 60), a yaw in degrees or (yaw, pitch), or "photo":
+the face at t in the photo itself (photo "a" or "b"; hair, ears and background kept, the
+surroundings warped as the face's outline moves), size pixels high at the photo's aspect.
+shading: "relit" (the default where the pair has albedos), "studio" or "photo".
 InternalError when no OpenGL context can be made.)doc")
         .def("write", &write, py::arg("out"), R"doc(
 write(out, *, frames=60, fps=30, size=512, views=("front", "side"), easing="linear",

@@ -14,6 +14,7 @@
 #include "facetween/fit/fit.hpp"
 #include "facetween/model/face_model.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
+#include "facetween/pipeline/in_photo.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 #include "facetween/pipeline/prepare.hpp"
 #include "facetween/pipeline/resources.hpp"
@@ -34,16 +35,20 @@ struct PairState {
     std::vector<std::filesystem::path>
         photo_files;  ///< the photos that are files (kept out of OUT)
 
-    /// The frame engine over result.scene, made on first use (thread-safe).
-    const pipeline::FrameEngine& engine();
+    /// The frame engine over result.scene for `shading` (photo: the photos' textures, relit and
+    /// studio: the albedos), each made on first use (thread-safe).
+    const pipeline::FrameEngine& engine(render::Shading shading = render::Shading::photo);
 
     std::mutex render_mutex;
     std::unique_ptr<render::Renderer> renderer;
+    /// Pair.render's photo view: its photo (0, 1), height, samples and shading.
+    std::unique_ptr<pipeline::InPhotoView> in_photo;
+    std::array<int, 4> in_photo_key{-1, -1, -1, -1};
     pipeline::Frame render_frame;
 
 private:
-    std::once_flag engine_once_;
-    std::unique_ptr<pipeline::FrameEngine> engine_;
+    std::array<std::once_flag, 3> engine_once_;
+    std::array<std::unique_ptr<pipeline::FrameEngine>, 3> engines_;
 };
 
 /// A Frame: the buffers of one frame, reused by Pair.frame(t, out=frame).

@@ -122,6 +122,18 @@ void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const r
     }
 }
 
+void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const PhotoCamera& camera,
+                         float light_mix, Image& out) const {
+    renderer.set_texture(frame.texture);
+    const io::Scene& scene = impl_->scene;
+    if (renderer.options().shading == render::Shading::relit) {
+        const render::PhotoLights lights{scene.lights, scene.light_frames, light_mix};
+        renderer.render(frame.vertices, frame.normals, camera, out, &lights);
+    } else {
+        renderer.render(frame.vertices, frame.normals, camera, out);
+    }
+}
+
 const io::Scene& FrameEngine::scene() const noexcept {
     return impl_->scene;
 }

@@ -28,6 +28,7 @@ void MorphOptions::validate() const {
         fail(ErrorKind::usage, "sheet_frames {}: expected 2..21", sheet_frames);
     texture_morph.validate();
     gif_encoder.validate();
+    in_photo.validate();
     still_render_options().validate();
     if (render.shading != render::Shading::photo && !light.enabled)
         fail(ErrorKind::usage, "shading {}: needs the light stage (light.enabled is false)",

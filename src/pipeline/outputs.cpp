@@ -16,6 +16,7 @@
 #include "facetween/io/files.hpp"
 #include "facetween/morph/texture_morph.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
+#include "facetween/pipeline/in_photo.hpp"
 #include "facetween/pipeline/morph_job.hpp"
 #include "frame_encoder.hpp"
 #include "stage_timer.hpp"
@@ -25,16 +26,19 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// Frames of all views next to each other.
+/// Frames of all views next to each other (all as high as the first, their widths may differ).
 void place_side_by_side(const std::vector<Image>& views, Image& out) {
-    const int w = views[0].width, h = views[0].height, c = views[0].channels;
-    if (out.width != w * int(views.size()) || out.height != h || out.channels != c) {
-        out = Image(w * int(views.size()), h, c);
-    }
-    for (std::size_t v = 0; v < views.size(); ++v) {
-        for (int y = 0; y < h; ++y) {
-            std::copy_n(views[v].at(0, y), views[v].row_stride(), out.at(int(v) * w, y));
-        }
+    const int h = views[0].height, c = views[0].channels;
+    int w = 0;
+    for (const Image& view : views)
+        w += view.width;
+    if (out.width != w || out.height != h || out.channels != c)
+        out = Image(w, h, c);
+    int x = 0;
+    for (const Image& view : views) {
+        for (int y = 0; y < h; ++y)
+            std::copy_n(view.at(0, y), view.row_stride(), out.at(x, y));
+        x += view.width;
     }
 }
 
@@ -61,6 +65,11 @@ public:
           total_frames_(std::max(1, (options.needs_key_frames() ? options.sheet_frames : 0) +
                                         (animated_ ? options.frames : 0))) {
         engine_.set_topology(still_);
+        for (const render::View& view : options.views) {
+            if (view.photo)
+                in_photo_ = std::make_unique<InPhotoView>(
+                    pair, engine_, options.in_photo, options.still_render_options(), options.size);
+        }
         const render::RenderOptions still = options.still_render_options(),
                                     animation = options.animation_render_options();
         if (animated_ &&
@@ -84,8 +93,16 @@ public:
         StageTimer timer(timings_.render);
         engine_.mesh(t, frame.vertices, frame.normals);
         render::Renderer& renderer = animation && animation_ ? *animation_ : still_;
-        for (std::size_t v = 0; v < options_.views.size(); ++v)
-            engine_.render(renderer, frame, options_.views[v], views_[v]);
+        for (std::size_t v = 0; v < options_.views.size(); ++v) {
+            if (options_.views[v].photo)
+                in_photo_->render(frame, views_[v]);
+            else
+                engine_.render(renderer, frame, options_.views[v], views_[v]);
+        }
+    }
+    /// The width of view v's frames: the size, or the photo view's at the photo's aspect.
+    int view_width(std::size_t v) const {
+        return options_.views[v].photo ? in_photo_->width() : options_.size;
     }
     void frame_done() { progress_.update(double(++done_) / total_frames_); }
 
@@ -103,6 +120,7 @@ private:
     FrameEngine engine_;
     render::Renderer still_;
     std::unique_ptr<render::Renderer> animation_;
+    std::unique_ptr<InPhotoView> in_photo_;
     Frame still_frame_, animation_frame_;
     std::vector<Image> views_;
     const int total_frames_;
@@ -183,7 +201,9 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
 /// The animation into morph.mp4 / morph.gif, encoded on a thread of its own as the frames come.
 void write_animation(const fs::path& dir, const MorphOptions& options, FrameDrawer& drawer,
                      Timings& timings) {
-    const int width = options.size * int(options.views.size());
+    int width = 0;
+    for (std::size_t v = 0; v < options.views.size(); ++v)
+        width += drawer.view_width(v);
     std::vector<std::unique_ptr<exporter::FrameWriter>> writers;
     if (options.video)
         writers.push_back(std::make_unique<exporter::Mp4Writer>(

@@ -1,5 +1,6 @@
 #include "facetween/render/framing.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -84,6 +85,12 @@ std::vector<View> parse_views(const std::string& text) {
             views.push_back(front_view);
         } else if (item == "side") {
             views.push_back(side_view);
+        } else if (item == "photo") {
+            if (std::any_of(views.begin(), views.end(), [](const View& v) { return v.photo; }))
+                fail(ErrorKind::usage, "the view 'photo' is given twice");
+            View view;
+            view.photo = true;
+            views.push_back(view);
         } else {
             double yaw = 0;
             try {
@@ -95,7 +102,7 @@ std::vector<View> parse_views(const std::string& text) {
                 yaw = std::numeric_limits<double>::quiet_NaN();
             }
             if (!std::isfinite(yaw) || std::abs(yaw) > 180)
-                fail(ErrorKind::usage, "'{}' is not front, side or a yaw in degrees (-180..180)",
+                fail(ErrorKind::usage, "'{}' is not front, side, photo or a yaw in degrees (-180..180)",
                      item);
             views.push_back({yaw, 0.0});
         }

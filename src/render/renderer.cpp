@@ -1,6 +1,7 @@
 #include "facetween/render/renderer.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
 #include <string>
 
@@ -107,6 +108,47 @@ void Renderer::set_texture(const Image& texture) {
 
 void Renderer::render(const MatrixX3f& vertices, const MatrixX3f& normals, const View& view,
                       const Framing& framing, Image& out, const PhotoLights* lights) {
+    if (view.photo)
+        fail(ErrorKind::internal, "render: the photo view needs the photo's camera");
+    const RenderOptions& o = state_->options;
+    // Drawn upside down so that glReadPixels (bottom row first) delivers rows top first.
+    draw_and_read(vertices, normals, view_from_model(view, framing),
+                  clip_from_view(framing, o.width, o.height, true), out, lights);
+}
+
+void Renderer::render(const MatrixX3f& vertices, const MatrixX3f& normals,
+                      const PhotoCamera& camera, Image& out, const PhotoLights* lights) {
+    const RenderOptions& o = state_->options;
+    Eigen::Matrix4f view = Eigen::Matrix4f::Identity();
+    view.topLeftCorner<3, 3>() = camera.rotation;
+    // The camera's homogeneous pixel (x w, y w, depth w, w) of a camera-frame point Y, w = 1 -
+    // inverse_distance * Y.z (core/camera.hpp), then pixels to clip space. Image row y is drawn
+    // at window row y, so the readback (bottom row first) delivers rows top first.
+    const float s = camera.scale, k = camera.inverse_distance;
+    const Eigen::Vector2f c = camera.principal_point, t = camera.translation;
+    Eigen::Matrix4f pixel;
+    pixel << s, 0, -c.x() * k, t.x(),  //
+        0, -s, -c.y() * k, t.y(),      //
+        0, 0, s, 0,                    //
+        0, 0, -k, 1;
+    // Depth (larger = closer) into [-1, 1] over what this frame holds, with room to spare.
+    float depth = 1e-3f;
+    for (Eigen::Index i = 0; i < vertices.rows(); ++i)
+        depth = std::max(depth, std::abs(camera.project(vertices.row(i).transpose()).z()));
+    Eigen::Matrix4f clip = Eigen::Matrix4f::Zero();
+    clip(0, 0) = 2.0f / float(o.width);
+    clip(0, 3) = 1.0f / float(o.width) - 1.0f;
+    clip(1, 1) = 2.0f / float(o.height);
+    clip(1, 3) = 1.0f / float(o.height) - 1.0f;
+    clip(2, 2) = -1.0f / (2.0f * depth);
+    clip(3, 3) = 1.0f;
+    draw_and_read(vertices, normals, view, clip * pixel, out, lights);
+}
+
+void Renderer::draw_and_read(const MatrixX3f& vertices, const MatrixX3f& normals,
+                             const Eigen::Matrix4f& view_from_model,
+                             const Eigen::Matrix4f& clip_from_view, Image& out,
+                             const PhotoLights* lights) {
     State& s = *state_;
     const RenderOptions& o = s.options;
     const detail::EglContext::Scope current(s.egl);
@@ -129,9 +171,7 @@ void Renderer::render(const MatrixX3f& vertices, const MatrixX3f& normals, const
     glDepthMask(GL_TRUE);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
 
-    // Drawn upside down so that glReadPixels (bottom row first) delivers rows top first.
-    s.drawer->draw(vertices, normals, view_from_model(view, framing),
-                   clip_from_view(framing, o.width, o.height, true), o, true, lights);
+    s.drawer->draw(vertices, normals, view_from_model, clip_from_view, o, true, lights);
 
     if (s.samples > 1) {
         glBindFramebuffer(GL_READ_FRAMEBUFFER, s.msaa_framebuffer);

@@ -1,6 +1,7 @@
 // `facetween morph` as a user meets it: the exit codes of ARCHITECTURE.md, one error line, and
 // no OUT left behind by a failed run.
 
+#include <cstdio>
 #include <filesystem>
 #include <string>
 
@@ -63,6 +64,41 @@ TEST(MorphCli, WritesTheOutputFolder) {
     EXPECT_FALSE(plain["inputs"][0].contains("eyes"));
 }
 
+/// The width x height of a video's first stream, by ffprobe.
+std::string video_size(const fs::path& video) {
+    const std::string command =
+        "ffprobe -v error -select_streams v:0 -show_entries "
+        "stream=width,height -of csv=s=x:p=0 '" +
+        video.string() + "'";
+    std::string out;
+    if (FILE* pipe = ::popen(command.c_str(), "r")) {
+        char buffer[128];
+        while (std::fgets(buffer, sizeof buffer, pipe))
+            out += buffer;
+        ::pclose(pipe);
+    }
+    while (!out.empty() && (out.back() == '\n' || out.back() == '\r'))
+        out.pop_back();
+    return out;
+}
+
+TEST(MorphCli, ThePhotoViewIsThePhotoAtItsAspect) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg"), b = photo("pairs/webcam_C_smile.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    test::TempDir dir;
+    for (const char* base : {"a", "b"}) {
+        const fs::path out = dir / base;
+        const auto r =
+            run_cli({"morph", a.string(), b.string(), "-o", out.string(), "--frames", "4", "--size",
+                     "128", "--texture-size", "256", "--views", "front,photo", "--photo", base,
+                     "--no-gif", "--no-glb", "--no-meshes"});
+        ASSERT_EQ(r.exit_code, 0) << r.err;
+        // 128 for the front view, then the 200 x 250 photo at 128 high: 102 wide (even).
+        EXPECT_EQ(video_size(out / "morph.mp4"), "230x128");
+        EXPECT_TRUE(fs::exists(out / "sheet.png"));
+    }
+}
+
 TEST(MorphCli, NoFaceInBIsExit4WithNoOutput) {
     const fs::path a = photo("pairs/webcam_C_neutral.jpg"),
                    b = photo("bad/nofaces_faceapi_white.png");
@@ -109,6 +145,8 @@ TEST(MorphCli, BadOptionValuesAreExit2) {
                                                   {"--texture-size", "100"},
                                                   {"--easing", "bouncy"},
                                                   {"--views", "front,up"},
+                                                  {"--views", "photo,photo"},
+                                                  {"--photo", "c"},
                                                   {"--identity", "both"},
                                                   {"--shading", "flat"},
                                                   {"--transfer", "gamma"},

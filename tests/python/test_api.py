@@ -202,6 +202,24 @@ def test_render(pair):
     front = pair.render(0.5, size=128)
     assert np.abs(front.astype(int) - img.astype(int)).mean() > 1  # another view
     assert pair.render(0.0, view=(30, 10), size=64).shape == (64, 64, 3)
+    # The shading asked for: the photos' textures under Phong differ from the relit albedo.
+    photo_shaded = pair.render(0.5, size=128, shading="photo")
+    assert np.abs(front.astype(int) - photo_shaded.astype(int)).mean() > 0.2
+    with pytest.raises(ft.UsageError, match="shading"):
+        pair.render(0.5, shading="glossy")
+
+
+def test_render_in_photo(pair):
+    # The face in photo A (London 001 is square), the room kept as the face moves.
+    at_0 = pair.render(0.0, view="photo", size=256)
+    assert at_0.shape == (256, 256, 3)
+    at_1 = pair.render(1.0, view="photo", size=256)
+    assert np.abs(at_1.astype(int) - at_0.astype(int)).mean() > 0.2  # the expression moved
+    assert np.array_equal(at_1[:40, :40], at_0[:40, :40])  # the room did not
+    on_b = pair.render(1.0, view="photo", size=256, photo="b")
+    assert on_b.shape == (256, 256, 3)
+    with pytest.raises(ft.UsageError, match="photo"):
+        pair.render(0.5, view="photo", photo="c")
 
 
 def test_repr_and_help(pair, pipe):

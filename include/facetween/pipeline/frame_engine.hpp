@@ -61,6 +61,12 @@ public:
     void render(render::Renderer& renderer, const Frame& frame, const render::View& view,
                 Image& out) const;
 
+    /// Uploads frame.texture and renders frame's mesh through a photo's camera into `out` (see
+    /// render::Renderer), relit shading under the photos' lights mixed by `light_mix` (0: photo
+    /// A's, 1: photo B's) instead of the frame's t.
+    void render(render::Renderer& renderer, const Frame& frame, const PhotoCamera& camera,
+                float light_mix, Image& out) const;
+
     const io::Scene& scene() const noexcept;
     /// io::drawn_triangles(scene()) (normals come from the scene.s triangles: not the cap).
     const MatrixX3i& drawn_triangles() const noexcept;

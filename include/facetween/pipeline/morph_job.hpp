@@ -17,6 +17,7 @@
 #include "facetween/export/mp4.hpp"
 #include "facetween/io/files.hpp"
 #include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/in_photo.hpp"
 #include "facetween/pipeline/prepare.hpp"
 #include "facetween/pipeline/resources.hpp"
 #include "facetween/render/framing.hpp"
@@ -58,6 +59,9 @@ struct MorphOptions : PrepareOptions {
     int animation_samples = 1;
     exporter::Mp4Options mp4;
     exporter::GifOptions gif_encoder;
+    /// The photo view (render::View::photo): whose photo it is (0: A, 1: B) and how the face is
+    /// composited into it.
+    InPhotoOptions in_photo;
 
     /// Throws Error(usage) whose message names the field out of range ("frames 1: expected
     /// 2..10000"); the command line names its flags instead.

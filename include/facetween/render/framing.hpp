@@ -20,14 +20,17 @@ namespace facetween::render {
 struct View {
     double yaw_deg = 0;
     double pitch_deg = 0;
+    /// Not a turn around the face but the photo itself: the face rendered through the photo's
+    /// fitted camera into the photo (pipeline's in-photo frames; yaw and pitch unused).
+    bool photo = false;
 };
 
 /// The front view, and the default side view of the paper-style sheets (yaw 60 degrees).
 inline constexpr View front_view{0, 0};
 inline constexpr View side_view{60, 0};
 
-/// Views from their names, comma-separated: "front", "side" or a yaw in degrees (-180..180),
-/// 1 to 4 of them ("front,side", "0,30,-30"). Throws Error(usage) saying what is wrong with
+/// Views from their names, comma-separated: "front", "side", "photo" (the face in the photo, at
+/// most once) or a yaw in degrees (-180..180), 1 to 4 of them ("front,side", "0,30,-30"). Throws Error(usage) saying what is wrong with
 /// which item; the caller names where the text came from (a flag, a manifest column).
 std::vector<View> parse_views(const std::string& text);
 

@@ -5,6 +5,7 @@
 
 #include <memory>
 
+#include "facetween/core/camera.hpp"
 #include "facetween/core/geometry.hpp"
 #include "facetween/core/image.hpp"
 #include "facetween/render/framing.hpp"
@@ -44,6 +45,13 @@ public:
     void render(const MatrixX3f& vertices, const MatrixX3f& normals, const View& view,
                 const Framing& framing, Image& out, const PhotoLights* lights = nullptr);
 
+    /// The same through a photo's camera (core/camera.hpp: scaled orthographic or pinhole):
+    /// `out` is the photo's picture plane at the options' width x height (pixel (0, 0) the centre
+    /// of its top-left pixel), depth-tested, the normals in the camera's frame for the Phong and
+    /// studio lights. Render RGBA (options.transparent) to composite it over the photo.
+    void render(const MatrixX3f& vertices, const MatrixX3f& normals, const PhotoCamera& camera,
+                Image& out, const PhotoLights* lights = nullptr);
+
     const RenderOptions& options() const noexcept;
     /// The GL_RENDERER string of the context ("llvmpipe (LLVM 15.0.6, 256 bits)", a GPU name).
     const char* gl_renderer() const noexcept;
@@ -51,6 +59,9 @@ public:
     const char* egl_platform() const noexcept;
 
 private:
+    void draw_and_read(const MatrixX3f& vertices, const MatrixX3f& normals,
+                       const Eigen::Matrix4f& view_from_model, const Eigen::Matrix4f& clip_from_view,
+                       Image& out, const PhotoLights* lights);
     struct State;
     std::unique_ptr<State> state_;
 };
