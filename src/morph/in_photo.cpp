@@ -91,6 +91,82 @@ void check_points(const std::vector<Vec3>& points, std::size_t expected) {
             fail(ErrorKind::usage, "in-photo frame: a point is not finite");
 }
 
+/// The per-channel median of `values` (32-bit float x 3) over the pixels of `mask` in each cell
+/// of a grid `cell` pixels wide, smoothly interpolated between the cells' centres; cells with
+/// too few such pixels take their neighbours' (or the whole mask's median). Robust to anything
+/// covering less than half a cell.
+cv::Mat coarse_median(const cv::Mat& values, const cv::Mat& mask, float cell) {
+    const int columns = std::max(1, int(std::ceil(float(values.cols) / cell)));
+    const int rows = std::max(1, int(std::ceil(float(values.rows) / cell)));
+    cv::Mat grid(rows, columns, CV_32FC3, cv::Scalar::all(0));
+    cv::Mat known(rows, columns, CV_8U, cv::Scalar(0));
+    std::vector<float> samples[3], all[3];
+    const auto median = [](std::vector<float>& v) {
+        std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+        return v[v.size() / 2];
+    };
+    for (int gy = 0; gy < rows; ++gy)
+        for (int gx = 0; gx < columns; ++gx) {
+            for (auto& v : samples)
+                v.clear();
+            const int y0 = int(float(gy) * cell),
+                      y1 = std::min(values.rows, int(float(gy + 1) * cell));
+            const int x0 = int(float(gx) * cell),
+                      x1 = std::min(values.cols, int(float(gx + 1) * cell));
+            for (int y = y0; y < y1; ++y)
+                for (int x = x0; x < x1; ++x)
+                    if (mask.at<std::uint8_t>(y, x))
+                        for (int c = 0; c < 3; ++c)
+                            samples[c].push_back(values.at<cv::Vec3f>(y, x)[c]);
+            if (samples[0].size() * 4 < std::size_t((y1 - y0) * (x1 - x0)))
+                continue;
+            for (int c = 0; c < 3; ++c) {
+                all[c].insert(all[c].end(), samples[c].begin(), samples[c].end());
+                grid.at<cv::Vec3f>(gy, gx)[c] = median(samples[c]);
+            }
+            known.at<std::uint8_t>(gy, gx) = 1;
+        }
+    cv::Vec3f overall(0, 0, 0);
+    if (!all[0].empty())
+        for (int c = 0; c < 3; ++c)
+            overall[c] = median(all[c]);
+    // Unknown cells: the mean of their known neighbours, grown outwards, else the overall.
+    for (int pass = 0; pass < rows + columns && cv::countNonZero(known) < rows * columns; ++pass) {
+        cv::Mat next = known.clone();
+        for (int gy = 0; gy < rows; ++gy)
+            for (int gx = 0; gx < columns; ++gx) {
+                if (known.at<std::uint8_t>(gy, gx))
+                    continue;
+                cv::Vec3f sum(0, 0, 0);
+                int count = 0;
+                for (int dy = -1; dy <= 1; ++dy)
+                    for (int dx = -1; dx <= 1; ++dx) {
+                        const int y = gy + dy, x = gx + dx;
+                        if (y >= 0 && x >= 0 && y < rows && x < columns &&
+                            known.at<std::uint8_t>(y, x)) {
+                            sum += grid.at<cv::Vec3f>(y, x);
+                            ++count;
+                        }
+                    }
+                if (count) {
+                    grid.at<cv::Vec3f>(gy, gx) = sum / float(count);
+                    next.at<std::uint8_t>(gy, gx) = 1;
+                }
+            }
+        if (cv::countNonZero(next) == cv::countNonZero(known))
+            break;
+        known = next;
+    }
+    for (int gy = 0; gy < rows; ++gy)
+        for (int gx = 0; gx < columns; ++gx)
+            if (!known.at<std::uint8_t>(gy, gx))
+                grid.at<cv::Vec3f>(gy, gx) = overall;
+    // Cell centres to pixels: bilinear between them (the grid's edge cells held outwards).
+    cv::Mat out;
+    cv::resize(grid, out, values.size(), 0, 0, cv::INTER_LINEAR);
+    return out;
+}
+
 /// 0 .. 1 with zero slope at both ends.
 float smoothstep(float x) {
     x = std::clamp(x, 0.0f, 1.0f);
@@ -214,12 +290,16 @@ void InPhotoComposite::Impl::find_occlusion(const cv::Mat& mask) {
     cv::GaussianBlur(photo, photo_blur, cv::Size(), 1.5);
     cv::GaussianBlur(face_rgb, face_blur, cv::Size(), 1.5);
     cv::Mat difference;
-    cv::absdiff(photo_blur, face_blur, difference);
+    cv::subtract(photo_blur, face_blur, difference, cv::noArray(), CV_32FC3);
+    // Less the difference of light and exposure (a photo read as linear, a render a little off
+    // the photo's light): its robust, coarse part, so that only what is not the face differs.
+    difference -= coarse_median(difference, inner, std::max(4.0f, radius / 3.0f));
     std::vector<cv::Mat> channels;
-    cv::split(difference, channels);
+    cv::split(cv::abs(difference), channels);
     cv::Mat largest = cv::max(channels[0], cv::max(channels[1], channels[2]));
     cv::Mat differs;
     cv::threshold(largest, differs, options.occlusion_threshold, 255, cv::THRESH_BINARY);
+    differs.convertTo(differs, CV_8U);
     differs &= inner;
     cv::morphologyEx(differs, differs, cv::MORPH_OPEN,
                      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3)));

@@ -141,9 +141,14 @@ Figures measure(const char* a, const char* b) {
         view.render(frame, at[k]);
     }
     const Image& photo = view.photo();
-    if (const char* dump = std::getenv("FACETWEEN_DUMP")) {
+    // FACETWEEN_TEST_IMAGES=DIR: the frames, the face at t = 1 and the occlusions as PNGs there.
+    if (const char* dump = std::getenv("FACETWEEN_TEST_IMAGES")) {
         for (int k = 0; k < 3; ++k)
             exporter::write_png(fs::path(dump) / fmt::format("{}_{}.png", a, k), at[k]);
+        engine.frame(1.0f, frame);
+        exporter::write_png(fs::path(dump) / fmt::format("{}_face1.png", a), view.face(frame));
+        exporter::write_png(fs::path(dump) / fmt::format("{}_occlusion.png", a),
+                            view.composite().occlusion());
     }
     engine.frame(0.0f, frame);
     f.psnr = psnr_inside(at[0], photo, view.face(frame));
