@@ -352,43 +352,53 @@ void InPhotoComposite::Impl::find_occlusion(const cv::Mat& mask) {
 void InPhotoComposite::Impl::warp_map(const std::vector<Vec2>& at, const cv::Rect& r,
                                       cv::Mat& map) const {
     map.create(r.height, r.width, CV_32FC2);
-    for (int y = 0; y < r.height; ++y) {
-        auto* row = map.ptr<cv::Vec2f>(y);
-        for (int x = 0; x < r.width; ++x)
-            row[x] = cv::Vec2f(float(r.x + x), float(r.y + y));
-    }
-    for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
-        if (!moving[std::size_t(f)])
-            continue;
-        const Vec2 q[3] = {at[std::size_t(triangles(f, 0))], at[std::size_t(triangles(f, 1))],
-                           at[std::size_t(triangles(f, 2))]};
-        const Vec2 p[3] = {base[std::size_t(triangles(f, 0))], base[std::size_t(triangles(f, 1))],
-                           base[std::size_t(triangles(f, 2))]};
-        const Vec2 e1 = q[1] - q[0], e2 = q[2] - q[0];
-        const float det = e1.x() * e2.y() - e1.y() * e2.x();
-        if (std::abs(det) < 1e-6f)
-            continue;
-        const int x0 = std::max(r.x, int(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()}))));
-        const int x1 =
-            std::min(r.x + r.width - 1, int(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()}))));
-        const int y0 = std::max(r.y, int(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()}))));
-        const int y1 =
-            std::min(r.y + r.height - 1, int(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()}))));
-        const float tolerance = -1e-4f;
-        for (int y = y0; y <= y1; ++y) {
-            auto* row = map.ptr<cv::Vec2f>(y - r.y);
-            for (int x = x0; x <= x1; ++x) {
-                const Vec2 d = Vec2(float(x), float(y)) - q[0];
-                const float b1 = (d.x() * e2.y() - d.y() * e2.x()) / det;
-                const float b2 = (e1.x() * d.y() - e1.y() * d.x()) / det;
-                const float b0 = 1.0f - b1 - b2;
-                if (b0 < tolerance || b1 < tolerance || b2 < tolerance)
-                    continue;
-                const Vec2 s = b0 * p[0] + b1 * p[1] + b2 * p[2];
-                row[x - r.x] = cv::Vec2f(s.x(), s.y());
+    // Bands of rows in parallel: each starts as the identity, then every moving triangle at t
+    // maps its pixels in the band to where they were at the base.
+    cv::parallel_for_(cv::Range(0, r.height), [&](const cv::Range& rows) {
+        for (int y = rows.start; y < rows.end; ++y) {
+            auto* row = map.ptr<cv::Vec2f>(y);
+            for (int x = 0; x < r.width; ++x)
+                row[x] = cv::Vec2f(float(r.x + x), float(r.y + y));
+        }
+        const int band_top = r.y + rows.start, band_bottom = r.y + rows.end - 1;
+        for (Eigen::Index f = 0; f < triangles.rows(); ++f) {
+            if (!moving[std::size_t(f)])
+                continue;
+            const Vec2 q[3] = {at[std::size_t(triangles(f, 0))], at[std::size_t(triangles(f, 1))],
+                               at[std::size_t(triangles(f, 2))]};
+            const int y0 =
+                std::max(band_top, int(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()}))));
+            const int y1 =
+                std::min(band_bottom, int(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()}))));
+            if (y0 > y1)
+                continue;
+            const Vec2 e1 = q[1] - q[0], e2 = q[2] - q[0];
+            const float det = e1.x() * e2.y() - e1.y() * e2.x();
+            if (std::abs(det) < 1e-6f)
+                continue;
+            const float inverse = 1.0f / det;
+            const Vec2 p[3] = {base[std::size_t(triangles(f, 0))],
+                               base[std::size_t(triangles(f, 1))],
+                               base[std::size_t(triangles(f, 2))]};
+            const int x0 = std::max(r.x, int(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()}))));
+            const int x1 = std::min(r.x + r.width - 1,
+                                    int(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()}))));
+            const float tolerance = -1e-4f;
+            for (int y = y0; y <= y1; ++y) {
+                auto* row = map.ptr<cv::Vec2f>(y - r.y);
+                for (int x = x0; x <= x1; ++x) {
+                    const Vec2 d = Vec2(float(x), float(y)) - q[0];
+                    const float b1 = (d.x() * e2.y() - d.y() * e2.x()) * inverse;
+                    const float b2 = (e1.x() * d.y() - e1.y() * d.x()) * inverse;
+                    const float b0 = 1.0f - b1 - b2;
+                    if (b0 < tolerance || b1 < tolerance || b2 < tolerance)
+                        continue;
+                    const Vec2 s = b0 * p[0] + b1 * p[1] + b2 * p[2];
+                    row[x - r.x] = cv::Vec2f(s.x(), s.y());
+                }
             }
         }
-    }
+    });
 }
 
 void InPhotoComposite::Impl::blend(const cv::Mat& face_t, const cv::Mat& map, cv::Mat& out) const {
@@ -421,30 +431,33 @@ void InPhotoComposite::Impl::blend(const cv::Mat& face_t, const cv::Mat& map, cv
     cv::GaussianBlur(change, change, cv::Size(), std::max(1.0, 0.01 * double(radius)));
     const float low = options.change_low, high = options.change_high;
     const float inverse_feather = 1.0f / feather_px;
-    for (int y = 0; y < out.rows; ++y) {
-        const float* d = distance.ptr<float>(y);
-        const float* c = change.ptr<float>(y);
-        const std::uint8_t* k = kept.ptr<std::uint8_t>(y);
-        const cv::Vec3f* o = shift.ptr<cv::Vec3f>(y);
-        const cv::Vec4b* f = face_t.ptr<cv::Vec4b>(y);
-        const cv::Vec4b* b = face_base.ptr<cv::Vec4b>(y);
-        cv::Vec3b* px = out.ptr<cv::Vec3b>(y);
-        for (int x = 0; x < out.cols; ++x) {
-            if (d[x] <= 0.0f)
-                continue;
-            const float matte = smoothstep(d[x] * inverse_feather) * (1.0f - float(k[x]) / 255.0f);
-            const float drawn = smoothstep((c[x] - low) / (high - low));
-            for (int ch = 0; ch < 3; ++ch) {
-                const float photo_value = float(px[x][ch]);
-                const float carried = photo_value + float(f[x][ch]) - float(b[x][ch]);
-                const float rendered = float(f[x][ch]) + o[x][ch];
-                const float face_value =
-                    std::clamp(carried + drawn * (rendered - carried), 0.0f, 255.0f);
-                px[x][ch] = static_cast<std::uint8_t>(photo_value +
-                                                      matte * (face_value - photo_value) + 0.5f);
+    cv::parallel_for_(cv::Range(0, out.rows), [&](const cv::Range& rows) {
+        for (int y = rows.start; y < rows.end; ++y) {
+            const float* d = distance.ptr<float>(y);
+            const float* c = change.ptr<float>(y);
+            const std::uint8_t* k = kept.ptr<std::uint8_t>(y);
+            const cv::Vec3f* o = shift.ptr<cv::Vec3f>(y);
+            const cv::Vec4b* f = face_t.ptr<cv::Vec4b>(y);
+            const cv::Vec4b* b = face_base.ptr<cv::Vec4b>(y);
+            cv::Vec3b* px = out.ptr<cv::Vec3b>(y);
+            for (int x = 0; x < out.cols; ++x) {
+                if (d[x] <= 0.0f)
+                    continue;
+                const float matte =
+                    smoothstep(d[x] * inverse_feather) * (1.0f - float(k[x]) / 255.0f);
+                const float drawn = smoothstep((c[x] - low) / (high - low));
+                for (int ch = 0; ch < 3; ++ch) {
+                    const float photo_value = float(px[x][ch]);
+                    const float carried = photo_value + float(f[x][ch]) - float(b[x][ch]);
+                    const float rendered = float(f[x][ch]) + o[x][ch];
+                    const float face_value =
+                        std::clamp(carried + drawn * (rendered - carried), 0.0f, 255.0f);
+                    px[x][ch] = static_cast<std::uint8_t>(
+                        photo_value + matte * (face_value - photo_value) + 0.5f);
+                }
             }
         }
-    }
+    });
 }
 
 InPhotoComposite::InPhotoComposite(const Image& photo, const Image& face,
