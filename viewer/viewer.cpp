@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <future>
 #include <memory>
 #include <numbers>
 #include <optional>
@@ -23,6 +24,8 @@
 #include "facetween/core/error.hpp"
 #include "facetween/io/image_io.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
+#include "facetween/pipeline/in_photo.hpp"
+#include "facetween/pipeline/prepare.hpp"
 #include "facetween/render/face_drawer.hpp"
 
 namespace facetween::viewer {
@@ -228,6 +231,82 @@ void ViewerOptions::validate() const {
 
 namespace {
 
+/// The photo view in the window: the face at t in photo A (pipeline::InPhotoView, made
+/// offscreen), uploaded to a texture and blitted into the window, fitted and centred. The
+/// offscreen renderer's EGL context is only ever current on a thread of its own: Mesa refuses
+/// to make it current (EGL_BAD_ACCESS) on the thread where the window's GLX context is.
+class PhotoPanel {
+public:
+    PhotoPanel(const pipeline::PairResult& pair, const pipeline::FrameEngine& engine,
+               const render::RenderOptions& shading, int height)
+        : engine_(engine) {
+        offscreen(
+            [&] { view_.emplace(pair, engine, pipeline::InPhotoOptions{}, shading, height); });
+        glGenTextures(1, &texture_);
+        glGenFramebuffers(1, &framebuffer_);
+    }
+    ~PhotoPanel() {
+        glDeleteFramebuffers(1, &framebuffer_);
+        glDeleteTextures(1, &texture_);
+        try {
+            offscreen([&] { view_.reset(); });
+        } catch (...) {
+            // The renderer's objects go with its context.
+        }
+    }
+    PhotoPanel(const PhotoPanel&) = delete;
+    PhotoPanel& operator=(const PhotoPanel&) = delete;
+
+    /// Draws the frame at t into the window's framebuffer (width x height) over `background`;
+    /// returns the ms it took to make the frame (0 when t did not change).
+    double draw(float t, int width, int height, const std::array<float, 4>& background) {
+        double made_ms = 0;
+        if (t != t_) {
+            const Clock::time_point start = Clock::now();
+            engine_.frame(t, frame_);
+            offscreen([&] { view_->render(frame_, image_); });
+            glBindTexture(GL_TEXTURE_2D, texture_);
+            glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+            glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, image_.width, image_.height, 0, GL_RGB,
+                         GL_UNSIGNED_BYTE, image_.pixels.data());
+            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+            glBindFramebuffer(GL_READ_FRAMEBUFFER, framebuffer_);
+            glFramebufferTexture2D(GL_READ_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D,
+                                   texture_, 0);
+            t_ = t;
+            made_ms = ms_since(start);
+        }
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+        glViewport(0, 0, width, height);
+        glClearColor(background[0], background[1], background[2], 1.0f);
+        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        const double scale = std::min(double(width) / image_.width, double(height) / image_.height);
+        const int w = int(image_.width * scale), h = int(image_.height * scale);
+        const int x0 = (width - w) / 2, y0 = (height - h) / 2;
+        // Rows go up top first: the blit turns them over into GL's bottom-up window.
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, framebuffer_);
+        glBlitFramebuffer(0, 0, image_.width, image_.height, x0, y0 + h, x0 + w, y0,
+                          GL_COLOR_BUFFER_BIT, GL_LINEAR);
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
+        return made_ms;
+    }
+
+private:
+    /// Runs `work` on a thread of its own and waits for it (its exceptions come through).
+    template <typename Work>
+    static void offscreen(Work&& work) {
+        std::async(std::launch::async, std::forward<Work>(work)).get();
+    }
+
+    const pipeline::FrameEngine& engine_;
+    std::optional<pipeline::InPhotoView> view_;
+    pipeline::Frame frame_;
+    Image image_;
+    float t_ = -1;
+    GLuint texture_ = 0, framebuffer_ = 0;
+};
+
 /// The face as the viewer shows it: the engine's frame at t seen through the user's camera,
 /// textured or grey, with or without the landmarks, drawn into the window's back buffer.
 class FaceView {
@@ -263,6 +342,8 @@ public:
     /// While playing, the texture morph runs at the engine's playback size: a frame that passes
     /// by in 1/30 s does not need the full texture, and the morph's cost goes with the texels.
     double draw(int width, int height) {
+        if (in_photo && photo)
+            return photo->draw(t, width, height, shading.background);
         const Clock::time_point start = Clock::now();
         const bool changed = update_mesh() | update_texture();
         const double interpolation_ms = changed ? ms_since(start) : 0.0;
@@ -317,6 +398,10 @@ public:
                                    std::cos(az) * std::cos(el)};
     }
     float light_azimuth = 0, light_elevation = 0;
+
+    /// The photo view, when the viewer has the photos (view A B), and whether it is shown.
+    PhotoPanel* photo = nullptr;
+    bool in_photo = false;
 
     float t;
     bool textured, wireframe, landmarks;
@@ -461,6 +546,10 @@ struct Controls {
             if (ImGui::Checkbox("eyes and mouth", &face.parts))
                 face.show_parts(face.parts);
         }
+        if (face.photo) {
+            ImGui::SameLine();
+            ImGui::Checkbox("in the photo", &face.in_photo);
+        }
         if (face.has_albedo()) {
             int mode = static_cast<int>(face.shading.shading);
             if (ImGui::Combo("shading", &mode, "photo\0relit\0studio\0"))
@@ -565,9 +654,15 @@ ViewerStats run_session(const Window& window, FaceView& face, const ViewerOption
 
 }  // namespace
 
+namespace {
+
 ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options,
-                       const pipeline::FrameEngine* albedo) {
+                       const pipeline::FrameEngine* albedo, const pipeline::PairResult* pair) {
     options.validate();
+    if (options.view.photo && !pair)
+        fail(ErrorKind::usage,
+             "--view photo: the photo view needs the photos (facetween view A B), a saved scene "
+             "holds none");
     if (options.shading.shading != render::Shading::photo && !albedo)
         fail(ErrorKind::usage, "--shading {}: the scene has no albedo (made with --no-light)",
              render::shading_name(options.shading.shading));
@@ -578,6 +673,15 @@ ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions&
     GlfwSession glfw;
     Window window(options.width, options.height, !screenshot_mode);
     FaceView face(engine, albedo, options);
+    std::optional<PhotoPanel> photo;
+    if (pair) {
+        // The photo view at the window's height (at most the photo's), lit as the window is.
+        const bool lit = options.shading.shading != render::Shading::photo && albedo;
+        photo.emplace(*pair, lit ? *albedo : engine, options.shading,
+                      std::min(options.height, pair->photos[0].photo.height));
+        face.photo = &*photo;
+        face.in_photo = options.view.photo;
+    }
     if (!screenshot_mode)
         return run_session(window, face, options);
     int width = 0, height = 0;
@@ -589,6 +693,23 @@ ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions&
     glfwSwapBuffers(window.handle);
     stats.frames = 1;
     return stats;
+}
+
+}  // namespace
+
+ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options,
+                       const pipeline::FrameEngine* albedo) {
+    return run_viewer(engine, options, albedo, nullptr);
+}
+
+ViewerStats run_viewer(const pipeline::PairResult& pair, const ViewerOptions& options) {
+    options.validate();
+    std::optional<pipeline::FrameEngine> albedo;
+    if (pair.scene.has_albedo())
+        albedo.emplace(pair.scene, options.playback_texture_size, morph::TextureMorphOptions{},
+                       render::Shading::relit);
+    const pipeline::FrameEngine engine(pair.scene, options.playback_texture_size);
+    return run_viewer(engine, options, albedo ? &*albedo : nullptr, &pair);
 }
 
 ViewerStats run_viewer(io::Scene scene, const ViewerOptions& options) {

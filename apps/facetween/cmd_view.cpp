@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include "commands.hpp"
 #include "facetween/core/error.hpp"
@@ -53,11 +54,14 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
         options.view = render::front_view;
     } else if (args.view == "side") {
         options.view = render::side_view;
+    } else if (args.view == "photo") {
+        options.view.photo = true;
     } else {
         char* end = nullptr;
         const double yaw = std::strtod(args.view.c_str(), &end);
         if (args.view.empty() || *end != 0 || !(yaw >= -180 && yaw <= 180))
-            fail(ErrorKind::usage, "--view {}: expected front, side or a yaw in -180..180",
+            fail(ErrorKind::usage,
+                 "--view {}: expected front, side, photo (view A B only) or a yaw in -180..180",
                  args.view);
         options.view = {yaw, 0.0};
     }
@@ -66,6 +70,9 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
     options.validate();
     if (args.inputs.size() != 1 && args.inputs.size() != 2)
         fail(ErrorKind::usage, "view: give OUT (a folder from 'facetween morph') or photos A B");
+    if (options.view.photo && args.inputs.size() != 2)
+        fail(ErrorKind::usage, "--view photo: needs the photos (view A B); {} holds no photo",
+             args.inputs[0]);
 
     // The viewer needs a display: found out before reading OUT or the pipeline's work.
     const char* display = std::getenv("DISPLAY");
@@ -76,26 +83,27 @@ int run_view(ViewArgs& args, const GlobalOptions& global) {
 
     // The scene: read from OUT, or made in memory from photos A and B (nothing is written).
     io::Scene scene;
+    std::optional<pipeline::PairResult> pair;
     if (args.inputs.size() == 2) {
         pipeline::PrepareOptions prepare;
         TerminalProgress progress(global);
         pipeline::Resources resources(args.model_dir, prepare.fit);
         detail(global, "{}", model::describe(resources.face_model().integrity));
-        pipeline::PairResult pair =
-            pipeline::prepare(resources, {fs::path(args.inputs[0]), fs::path(args.inputs[1])},
-                              prepare, interruption_token(), progress);
-        for (const std::string& warning : pair.warnings)
+        pair = pipeline::prepare(resources, {fs::path(args.inputs[0]), fs::path(args.inputs[1])},
+                                 prepare, interruption_token(), progress);
+        for (const std::string& warning : pair->warnings)
             note(global, "warning: {}", warning);
-        scene = std::move(pair.scene);
     } else {
         scene = io::read_scene(fs::path(args.inputs[0]) / "viewer");
     }
+    const bool has_albedo = pair ? pair->scene.has_albedo() : scene.has_albedo();
     if (args.shading.empty())
-        options.shading.shading = pipeline::default_shading(scene.has_albedo());
+        options.shading.shading = pipeline::default_shading(has_albedo);
     else
         validate_as_flags([&] { options.shading.shading = render::parse_shading(args.shading); },
                           {{"shading", "--shading"}});
-    const viewer::ViewerStats stats = viewer::run_viewer(std::move(scene), options);
+    const viewer::ViewerStats stats =
+        pair ? viewer::run_viewer(*pair, options) : viewer::run_viewer(std::move(scene), options);
     if (options.benchmark_seconds > 0) {
         fmt::print(
             "{} frames in {:.1f} s at {} x {}: {:.1f} frames per second, interpolation "
@@ -127,7 +135,9 @@ std::function<int()> setup_view(CLI::App& app, const GlobalOptions& global) {
     app.add_option("--seconds", args->options.seconds_per_way,
                    "seconds from A to B at speed 1 (default 2)");
     app.add_flag("--play", args->options.play, "start playing");
-    app.add_option("--view", args->view, "start view: front (default), side or a yaw in degrees");
+    app.add_option("--view", args->view,
+                   "start view: front (default), side, a yaw in degrees, or photo (view A B: the "
+                   "face in photo A)");
     app.add_flag("--wireframe", args->options.wireframe, "start with the wireframe");
     app.add_flag("--landmarks", args->options.landmarks, "start with the landmarks shown");
     app.add_flag("--no-texture", args->no_texture, "start untextured");

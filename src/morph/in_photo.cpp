@@ -167,6 +167,15 @@ cv::Mat coarse_median(const cv::Mat& values, const cv::Mat& mask, float cell) {
     return out;
 }
 
+/// floor / ceil of a pixel coordinate as an int, clamped far outside any picture first (a point
+/// projected from behind a pinhole can be anywhere).
+int floor_px(float v) {
+    return int(std::floor(std::clamp(v, -1e7f, 1e7f)));
+}
+int ceil_px(float v) {
+    return int(std::ceil(std::clamp(v, -1e7f, 1e7f)));
+}
+
 /// 0 .. 1 with zero slope at both ends.
 float smoothstep(float x) {
     x = std::clamp(x, 0.0f, 1.0f);
@@ -215,10 +224,10 @@ struct InPhotoComposite::Impl {
         }
         if (x0 > x1)
             return {};
-        const int left = std::max(0, int(std::floor(x0)) - 1);
-        const int top = std::max(0, int(std::floor(y0)) - 1);
-        const int right = std::min(photo.cols, int(std::ceil(x1)) + 2);
-        const int bottom = std::min(photo.rows, int(std::ceil(y1)) + 2);
+        const int left = std::max(0, floor_px(x0) - 1);
+        const int top = std::max(0, floor_px(y0) - 1);
+        const int right = std::min(photo.cols, ceil_px(x1) + 2);
+        const int bottom = std::min(photo.rows, ceil_px(y1) + 2);
         return {left, top, std::max(0, right - left), std::max(0, bottom - top)};
     }
 
@@ -266,6 +275,9 @@ void InPhotoComposite::Impl::choose_interior(const cv::Mat& mask, const std::vec
     std::vector<int> best(std::size_t(columns) * std::size_t(rows), -1);
     for (std::size_t i = 0; i < points.size(); ++i) {
         const Vec3& p = points[i];
+        if (!(p.x() > -1.0f && p.y() > -1.0f && p.x() < float(mask.cols) &&
+              p.y() < float(mask.rows)))
+            continue;
         const int x = int(std::lround(p.x())), y = int(std::lround(p.y()));
         if (x < 0 || y < 0 || x >= mask.cols || y >= mask.rows ||
             distance.at<float>(y, x) < 0.5f * cell)
@@ -366,10 +378,8 @@ void InPhotoComposite::Impl::warp_map(const std::vector<Vec2>& at, const cv::Rec
                 continue;
             const Vec2 q[3] = {at[std::size_t(triangles(f, 0))], at[std::size_t(triangles(f, 1))],
                                at[std::size_t(triangles(f, 2))]};
-            const int y0 =
-                std::max(band_top, int(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()}))));
-            const int y1 =
-                std::min(band_bottom, int(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()}))));
+            const int y0 = std::max(band_top, floor_px(std::min({q[0].y(), q[1].y(), q[2].y()})));
+            const int y1 = std::min(band_bottom, ceil_px(std::max({q[0].y(), q[1].y(), q[2].y()})));
             if (y0 > y1)
                 continue;
             const Vec2 e1 = q[1] - q[0], e2 = q[2] - q[0];
@@ -380,9 +390,9 @@ void InPhotoComposite::Impl::warp_map(const std::vector<Vec2>& at, const cv::Rec
             const Vec2 p[3] = {base[std::size_t(triangles(f, 0))],
                                base[std::size_t(triangles(f, 1))],
                                base[std::size_t(triangles(f, 2))]};
-            const int x0 = std::max(r.x, int(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()}))));
-            const int x1 = std::min(r.x + r.width - 1,
-                                    int(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()}))));
+            const int x0 = std::max(r.x, floor_px(std::min({q[0].x(), q[1].x(), q[2].x()})));
+            const int x1 =
+                std::min(r.x + r.width - 1, ceil_px(std::max({q[0].x(), q[1].x(), q[2].x()})));
             const float tolerance = -1e-4f;
             for (int y = y0; y <= y1; ++y) {
                 auto* row = map.ptr<cv::Vec2f>(y - r.y);
@@ -551,8 +561,8 @@ void InPhotoComposite::frame(const Image& face, const std::vector<Vec3>& points,
         x1 = std::max(x1, p.x());
         y1 = std::max(y1, p.y());
     }
-    const cv::Rect face_rect = cv::Rect(cv::Point(int(std::floor(x0)) - 3, int(std::floor(y0)) - 3),
-                                        cv::Point(int(std::ceil(x1)) + 4, int(std::ceil(y1)) + 4)) &
+    const cv::Rect face_rect = cv::Rect(cv::Point(floor_px(x0) - 3, floor_px(y0) - 3),
+                                        cv::Point(ceil_px(x1) + 4, ceil_px(y1) + 4)) &
                                r;
     if (face_rect.empty())
         return;

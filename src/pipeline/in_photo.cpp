@@ -59,6 +59,11 @@ cv::Rect face_box(const io::Scene& scene, const PhotoCamera& camera, int width, 
             x1 = std::max(x1, p.x());
             y1 = std::max(y1, p.y());
         }
+    // Far outside the picture (a vertex behind a pinhole) is the picture's edge.
+    x0 = std::clamp(x0, 0.0f, float(width));
+    y0 = std::clamp(y0, 0.0f, float(height));
+    x1 = std::clamp(x1, 0.0f, float(width));
+    y1 = std::clamp(y1, 0.0f, float(height));
     const float margin = 4.0f + 0.05f * std::max(x1 - x0, y1 - y0);
     const int left = std::clamp(int(std::floor(x0 - margin)), 0, width - 1);
     const int top = std::clamp(int(std::floor(y0 - margin)), 0, height - 1);

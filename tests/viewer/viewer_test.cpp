@@ -205,6 +205,45 @@ TEST_F(ViewerTest, ViewOfTwoPhotosRunsInMemoryAndWritesNothing) {
     EXPECT_EQ(test::listing(shots.path()), (std::vector<std::string>{"log.txt", "shot.png"}));
 }
 
+TEST_F(ViewerTest, ThePhotoViewShowsTheFaceInThePhoto) {
+    REQUIRE_XVFB_RUN();
+    const char* cli = std::getenv("FACETWEEN_CLI");
+    ASSERT_NE(cli, nullptr);
+    test::TempDir shots;
+    const fs::path a = test::faces_dir() / "pairs/webcam_C_neutral.jpg";
+    const fs::path b = test::faces_dir() / "pairs/webcam_C_smile.jpg";
+    const Image photo = io::load_image(a);  // 200 x 250: the window's size, so 1:1
+    for (const char* t : {"0", "1"}) {
+        const fs::path shot = shots / fmt::format("t{}.png", t);
+        const std::string command = "xvfb-run -a -s '-screen 0 640x480x24' " + quoted(cli) +
+                                    " view " + quoted(a) + " " + quoted(b) + " --view photo --t " +
+                                    t + " --size 200x250 --screenshot " + quoted(shot) + " > " +
+                                    quoted(shots / "log.txt") + " 2>&1";
+        ASSERT_EQ(std::system(command.c_str()), 0) << test::read_bytes(shots / "log.txt");
+        const Image window = io::load_image(shot);
+        ASSERT_EQ(window.width, 200);
+        ASSERT_EQ(window.height, 250);
+        // The room is the photo's, bit for bit (a corner far from the face); at t = 1 the face
+        // has moved (the smile), at t = 0 it is the photo.
+        long corner = 0, face = 0;
+        for (int y = 0; y < 250; ++y)
+            for (int x = 0; x < 200; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    const int d = std::abs(int(window.at(x, y)[c]) - int(photo.at(x, y)[c]));
+                    (x < 20 && y < 20 ? corner : face) += d;
+                }
+        EXPECT_EQ(corner, 0) << "t = " << t;
+        if (std::string(t) == "1")
+            EXPECT_GT(double(face) / (3.0 * 200 * 250), 0.5);
+        else
+            EXPECT_LT(double(face) / (3.0 * 200 * 250), 0.5);
+    }
+    // A saved scene holds no photo: exit 2 before any window.
+    const auto r = test::run_cli({"view", out().string(), "--view", "photo"});
+    EXPECT_EQ(r.exit_code, 2);
+    test::expect_one_error_line(r, "--view photo");
+}
+
 TEST_F(ViewerTest, NoDisplayExitsOneWithOneLine) {
     const char* display = std::getenv("DISPLAY");
     const std::string saved = display ? display : "";

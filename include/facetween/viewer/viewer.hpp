@@ -9,6 +9,7 @@
 #include "facetween/animate/easing.hpp"
 #include "facetween/io/scene.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
+#include "facetween/pipeline/prepare.hpp"
 #include "facetween/render/framing.hpp"
 #include "facetween/render/options.hpp"
 
@@ -32,7 +33,7 @@ struct ViewerOptions {
     int playback_texture_size = 512;
     /// Multisampling while playing, 1..16 (shading.samples when still).
     int playback_samples = 1;
-    render::View view = render::front_view;
+    render::View view = render::front_view;  ///< or the photo view (View::photo): see below
     bool wireframe = false;         ///< start with the mesh edges drawn instead of the faces
     bool landmarks = false;         ///< start with the 68 landmarks painted into the texture
     bool textured = true;           ///< start textured (else grey)
@@ -64,5 +65,11 @@ ViewerStats run_viewer(io::Scene scene, const ViewerOptions& options);
 /// and studio shading, or none (then options.shading must be photo: Error(usage)).
 ViewerStats run_viewer(const pipeline::FrameEngine& engine, const ViewerOptions& options,
                        const pipeline::FrameEngine* albedo = nullptr);
+
+/// The same over a pair prepared in memory (`facetween view A B`): its scene, its albedos, and
+/// the photo view (a checkbox "in the photo"; options.view.photo starts with it: the face at t
+/// in photo A, pipeline/in_photo.hpp). The other overloads refuse options.view.photo
+/// (Error(usage): a saved scene holds no photo).
+ViewerStats run_viewer(const pipeline::PairResult& pair, const ViewerOptions& options);
 
 }  // namespace facetween::viewer
