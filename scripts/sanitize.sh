@@ -33,15 +33,16 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 # Excluded, and why (everything else runs):
 #   package_consumer: installs the (instrumented) static libraries and links a consumer project
 #     built without -fsanitize, which lacks the sanitizer runtime: a link failure by design.
-#   ViewerTest.ScreenshotMatchesTheOffscreenRenderer and ViewerTest.ViewOfTwoPhotosRunsInMemory...:
-#     the two tests that open the viewer's window under Xvfb, run below without leak detection
+#   ViewerTest.ScreenshotMatchesTheOffscreenRenderer, ViewerTest.ViewOfTwoPhotosRunsInMemory...
+#   and ViewerTest.ThePhotoViewShowsTheFaceInThePhoto:
+#     the three tests that open the viewer's window under Xvfb, run below without leak detection
 #     only. At exit LeakSanitizer finds 2 x 56 (+ 128) bytes allocated from code it cannot map to
 #     any module ("<unknown module>": by all signs a library of the GLX/Mesa stack under Xvfb,
 #     unloaded again), so no suppression can name it; ASan and UBSan still check the runs.
 #   BatchSlurm.ArrayMergeCancelAndResubmit: the cluster test (scripts/slurm_local.sh, 24 pair jobs
 #     through Slurm's daemons); the batch code it drives runs under the sanitizers in batch_test
 #     (manifest, shards, failures, resume after SIGKILL), so here it would only add minutes.
-window_tests='ViewerTest\.(ScreenshotMatchesTheOffscreenRenderer|ViewOfTwoPhotosRunsInMemoryAndWritesNothing)'
+window_tests='ViewerTest\.(ScreenshotMatchesTheOffscreenRenderer|ViewOfTwoPhotosRunsInMemoryAndWritesNothing|ThePhotoViewShowsTheFaceInThePhoto)'
 exclude="${ASAN_EXCLUDE:-^(package_consumer|BatchSlurm\..*|$window_tests)\$}"
 # LeakSanitizer's own tracer (the thread that stops the others to scan them at exit) crashes now
 # and then: "Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error", exit code
