@@ -120,18 +120,8 @@ void refuse_unknown(const py::dict& kwargs, const char* function) {
 
 py::dict timings_dict(const pipeline::Timings& t) {
     py::dict d;
-    d["load"] = t.load;
-    d["detect"] = t.detect;
-    d["landmarks"] = t.landmarks;
-    d["fit"] = t.fit;
-    d["texture"] = t.texture;
-    d["morph"] = t.morph;
-    d["render"] = t.render;
-    d["encode"] = t.encode;
-    d["total"] = t.total;
-    d["wait_encoder"] = t.wait_encoder;
-    d["encoder_tail"] = t.encoder_tail;
-    d["stills_tail"] = t.stills_tail;
+    for (const auto& [name, ms] : t.named())
+        d[name] = ms;
     return d;
 }
 

@@ -539,7 +539,7 @@ void InPhotoComposite::frame(const Image& face, const std::vector<Vec3>& points,
     if (points.size() < needed)
         fail(ErrorKind::usage, "in-photo frame: {} points, at least {} expected", points.size(),
              needed);
-    check_points(points, points.size());
+    check_points(points, 0);
     if (out.width != s.photo.cols || out.height != s.photo.rows || out.channels != 3 ||
         out.pixels.size() != s.photo_image.pixels.size())
         out = Image(s.photo.cols, s.photo.rows, 3);

@@ -110,28 +110,21 @@ void FrameEngine::set_topology(render::Renderer& renderer) const {
     renderer.set_topology(impl_->drawn, impl_->scene.uvs);
 }
 
+// The photos' lights go with every frame; the renderer reads them for relit shading only.
 void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const render::View& view,
                          Image& out) const {
-    renderer.set_texture(frame.texture);
     const io::Scene& scene = impl_->scene;
-    if (renderer.options().shading == render::Shading::relit) {
-        const render::PhotoLights lights{scene.lights, scene.light_frames, frame.t};
-        renderer.render(frame.vertices, frame.normals, view, scene.framing, out, &lights);
-    } else {
-        renderer.render(frame.vertices, frame.normals, view, scene.framing, out);
-    }
+    const render::PhotoLights lights{scene.lights, scene.light_frames, frame.t};
+    renderer.set_texture(frame.texture);
+    renderer.render(frame.vertices, frame.normals, view, scene.framing, out, &lights);
 }
 
 void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const PhotoCamera& camera,
                          float light_mix, Image& out) const {
-    renderer.set_texture(frame.texture);
     const io::Scene& scene = impl_->scene;
-    if (renderer.options().shading == render::Shading::relit) {
-        const render::PhotoLights lights{scene.lights, scene.light_frames, light_mix};
-        renderer.render(frame.vertices, frame.normals, camera, out, &lights);
-    } else {
-        renderer.render(frame.vertices, frame.normals, camera, out);
-    }
+    const render::PhotoLights lights{scene.lights, scene.light_frames, light_mix};
+    renderer.set_texture(frame.texture);
+    renderer.render(frame.vertices, frame.normals, camera, out, &lights);
 }
 
 const io::Scene& FrameEngine::scene() const noexcept {

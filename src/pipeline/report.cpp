@@ -127,18 +127,9 @@ std::string make_report(const PairResult& pair, const MorphOptions& options,
         {"ping_pong", options.ping_pong}, {"views", options.views.size()},
         {"renderer", gl_renderer}};
     report["warnings"] = pair.warnings;
-    report["timings_ms"] = {{"load", timings.load},
-                            {"detect", timings.detect},
-                            {"landmarks", timings.landmarks},
-                            {"fit", timings.fit},
-                            {"texture", timings.texture},
-                            {"morph", timings.morph},
-                            {"render", timings.render},
-                            {"encode", timings.encode},
-                            {"total", timings.total},
-                            {"wait_encoder", timings.wait_encoder},
-                            {"encoder_tail", timings.encoder_tail},
-                            {"stills_tail", timings.stills_tail}};
+    report["timings_ms"] = nlohmann::json::object();
+    for (const auto& [name, ms] : timings.named())
+        report["timings_ms"][name] = ms;
     return report.dump(2) + "\n";
 }
 

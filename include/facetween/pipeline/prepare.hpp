@@ -7,6 +7,7 @@
 #include <array>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -63,6 +64,23 @@ struct Timings {
     /// room in the encoder's queue; after the last frame, for the encoder to finish its files,
     /// then for the stills' thread) and what it spent on report.json and the folder's list.
     double wait_encoder = 0, encoder_tail = 0, stills_tail = 0, report = 0;
+
+    /// The figures report.json's timings_ms and Python's timings hold, by their names there
+    /// (`report` is not among them: report.json cannot hold the time it takes to write).
+    std::array<std::pair<const char*, double>, 12> named() const {
+        return {{{"load", load},
+                 {"detect", detect},
+                 {"landmarks", landmarks},
+                 {"fit", fit},
+                 {"texture", texture},
+                 {"morph", morph},
+                 {"render", render},
+                 {"encode", encode},
+                 {"total", total},
+                 {"wait_encoder", wait_encoder},
+                 {"encoder_tail", encoder_tail},
+                 {"stills_tail", stills_tail}}};
+    }
 };
 
 /// What pipeline::add_face_parts read in one photo (report.json inputs[i].eyes and .mouth).
