@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <random>
 
+#include "facetween/core/light.hpp"
 #include "facetween/core/normals.hpp"
 #include "facetween/model/morphable_model.hpp"
 #include "facetween/render/renderer.hpp"
@@ -96,12 +97,32 @@ Image noise_texture(int size) {
     return image;
 }
 
-/// range(0): samples, range(1): yaw in degrees, range(2): trilinear filtering (mipmaps).
+/// Two lights of the shape the light stage estimates: an ambient plus a light from the upper
+/// left (photo A) and from the right (photo B), halfway between them.
+render::PhotoLights bench_lights() {
+    render::PhotoLights lights;
+    const Eigen::Vector3f directions[2] = {Eigen::Vector3f(-0.5f, 0.4f, 0.77f).normalized(),
+                                           Eigen::Vector3f(0.6f, 0.1f, 0.79f).normalized()};
+    for (int i = 0; i < 2; ++i) {
+        const Eigen::Matrix<float, ShLight::count, 1> basis = ShLight::basis(directions[i]);
+        for (int c = 0; c < 3; ++c) {
+            lights.lights[i].coefficients.col(c) = 1.8f * basis;
+            lights.lights[i].coefficients(0, c) += 1.2f;
+        }
+    }
+    lights.mix = 0.5f;
+    return lights;
+}
+
+/// range(0): samples, range(1): yaw in degrees, range(2): trilinear filtering (mipmaps),
+/// range(3): shading (render::Shading: 0 photo, 1 relit, 2 studio).
 void BM_RenderFrame(benchmark::State& state) {
     const Scene& s = scene();
     render::RenderOptions options;
     options.samples = static_cast<int>(state.range(0));
     options.mipmaps = state.range(2) != 0;
+    options.shading = static_cast<render::Shading>(state.range(3));
+    const render::PhotoLights lights = bench_lights();
     render::Renderer renderer(options);
     renderer.set_topology(s.mesh.triangles, s.mesh.uvs);
     renderer.set_texture(noise_texture(512));
@@ -109,7 +130,7 @@ void BM_RenderFrame(benchmark::State& state) {
     const render::View view{static_cast<double>(state.range(1)), 0};
     const double cpu_start = process_cpu_seconds();
     for (auto _ : state) {
-        renderer.render(s.mesh.vertices, s.normals, view, s.framing, frame);
+        renderer.render(s.mesh.vertices, s.normals, view, s.framing, frame, &lights);
         benchmark::DoNotOptimize(frame.pixels.data());
     }
     report_cpu(state, cpu_start);
@@ -140,11 +161,13 @@ void BM_SetTexture(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_RenderFrame)
-    ->ArgNames({"samples", "yaw", "mipmaps"})
-    ->Args({4, 0, 1})
-    ->Args({4, 60, 1})
-    ->Args({1, 0, 1})
-    ->Args({1, 0, 0})
+    ->ArgNames({"samples", "yaw", "mipmaps", "shading"})
+    ->Args({4, 0, 1, 0})
+    ->Args({4, 60, 1, 0})
+    ->Args({1, 0, 1, 0})
+    ->Args({1, 0, 0, 0})
+    ->Args({1, 0, 1, 1})
+    ->Args({1, 0, 1, 2})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_SetTexture)

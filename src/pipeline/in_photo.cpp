@@ -110,7 +110,7 @@ struct InPhotoView::Impl {
 
 InPhotoView::InPhotoView(const PairResult& pair, const FrameEngine& engine,
                          const InPhotoOptions& options, const render::RenderOptions& render,
-                         int height) {
+                         int height, TextureDetail detail) {
     options.validate();
     const PhotoResult& base = pair.photos[std::size_t(options.photo)];
     int width = 0, h = 0;
@@ -132,7 +132,7 @@ InPhotoView::InPhotoView(const PairResult& pair, const FrameEngine& engine,
         s.skin = std::min(s.skin, part.first_vertex);
 
     Frame at_base;
-    engine.frame(float(options.photo), at_base);
+    engine.frame(float(options.photo), at_base, detail);
     this->face(at_base);
     project(at_base, s.points);
     s.composite.emplace(s.photo, s.face, s.points, options.composite);

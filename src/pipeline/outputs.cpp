@@ -65,17 +65,23 @@ public:
           total_frames_(std::max(1, (options.needs_key_frames() ? options.sheet_frames : 0) +
                                         (animated_ ? options.frames : 0))) {
         engine_.set_topology(still_);
-        for (const render::View& view : options.views) {
-            if (view.photo)
-                in_photo_ = std::make_unique<InPhotoView>(
-                    pair, engine_, options.in_photo, options.still_render_options(), options.size);
-        }
         const render::RenderOptions still = options.still_render_options(),
                                     animation = options.animation_render_options();
+        const bool photo_view = std::any_of(options.views.begin(), options.views.end(),
+                                            [](const render::View& view) { return view.photo; });
+        if (photo_view)
+            in_photo_ =
+                std::make_unique<InPhotoView>(pair, engine_, options.in_photo, still, options.size);
         if (animated_ &&
             (animation.samples != still.samples || animation.mipmaps != still.mipmaps)) {
             animation_ = std::make_unique<render::Renderer>(animation);
             engine_.set_topology(*animation_);
+            // The photo view's animation frames with the animation's sampling too, composited
+            // against its own render of the base (so its frame at the base is the photo).
+            if (photo_view)
+                animation_in_photo_ =
+                    std::make_unique<InPhotoView>(pair, engine_, options.in_photo, animation,
+                                                  options.size, TextureDetail::playback);
         }
     }
 
@@ -93,9 +99,11 @@ public:
         StageTimer timer(timings_.render);
         engine_.mesh(t, frame.vertices, frame.normals);
         render::Renderer& renderer = animation && animation_ ? *animation_ : still_;
+        InPhotoView* in_photo =
+            animation && animation_in_photo_ ? animation_in_photo_.get() : in_photo_.get();
         for (std::size_t v = 0; v < options_.views.size(); ++v) {
             if (options_.views[v].photo)
-                in_photo_->render(frame, views_[v]);
+                in_photo->render(frame, views_[v]);
             else
                 engine_.render(renderer, frame, options_.views[v], views_[v]);
         }
@@ -120,7 +128,7 @@ private:
     FrameEngine engine_;
     render::Renderer still_;
     std::unique_ptr<render::Renderer> animation_;
-    std::unique_ptr<InPhotoView> in_photo_;
+    std::unique_ptr<InPhotoView> in_photo_, animation_in_photo_;
     Frame still_frame_, animation_frame_;
     std::vector<Image> views_;
     const int total_frames_;

@@ -14,44 +14,71 @@ namespace {
 
 using detail::check_gl;
 
-constexpr const char* vertex_shader_source = R"(#version 330 core
+// Both shaders are compiled once per shading with MODE defined first (0 photo, 1 relit,
+// 2 studio): llvmpipe runs every branch of a uniform-dependent if, so one program holding all
+// three paths cost each the work of all.
+//
+// mode 1 (relit): the albedo (sRGB texture, decoded) times each photo's SH irradiance at the
+// normal in that photo's camera frame, floored as texture/light.cpp floors it and mixed with t.
+// Second-order SH is a quadratic in the normal, so it is evaluated per vertex (for the normal
+// and its opposite, the back faces') and interpolated: ~3500 evaluations a frame instead of one
+// per fragment.
+constexpr const char* vertex_shader_body = R"(
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec3 normal;
 layout(location = 2) in vec2 uv;
 uniform mat4 clip_from_model;
 uniform mat4 view_from_model;
 out vec3 view_normal;
-out vec3 model_normal;
 out vec2 texture_uv;
-void main() {
-    // view_from_model is a rotation plus a translation, so it also transforms normals.
-    view_normal = mat3(view_from_model) * normal;
-    model_normal = normal;
-    texture_uv = uv;
-    gl_Position = clip_from_model * vec4(position, 1.0);
-}
-)";
-
-// Per fragment (paper: Results: Phong). The camera is orthographic, so the direction to the eye
-// is +z everywhere in view space. Back faces (inside the open face mesh) are lit as if turned
-// towards the camera. mode 0 (photo): the texture under Phong. mode 1 (relit): the albedo (sRGB
-// texture, decoded) times each photo's SH irradiance at the normal in that photo's camera frame,
-// mixed with t, floored as texture/light.cpp floors it. mode 2 (studio): the albedo under a key
-// light with a wrapped diffuse, a fill, a sky ambient and a Fresnel-weighted soft specular.
-constexpr const char* fragment_shader_source = R"(#version 330 core
-in vec3 view_normal;
-in vec3 model_normal;
-in vec2 texture_uv;
-uniform sampler2D diffuse_texture;
-uniform vec3 light_direction;
-uniform vec4 material;  // ambient, diffuse, specular, shininess
-uniform int mode;
+#if MODE == 1
 uniform vec3 sh_a[9];
 uniform vec3 sh_b[9];
 uniform mat3 frame_a;
 uniform mat3 frame_b;
 uniform float light_mix;
 uniform float light_floor;
+out vec3 front_light;
+out vec3 back_light;
+vec3 irradiance(vec3 sh[9], vec3 n) {
+    return sh[0] * 0.282095 + sh[1] * (0.488603 * n.y) + sh[2] * (0.488603 * n.z) +
+           sh[3] * (0.488603 * n.x) + sh[4] * (1.092548 * n.x * n.y) +
+           sh[5] * (1.092548 * n.y * n.z) + sh[6] * (0.315392 * (3.0 * n.z * n.z - 1.0)) +
+           sh[7] * (1.092548 * n.x * n.z) + sh[8] * (0.546274 * (n.x * n.x - n.y * n.y));
+}
+vec3 mixed_light(vec3 m) {
+    return mix(max(irradiance(sh_a, frame_a * m), vec3(light_floor)),
+               max(irradiance(sh_b, frame_b * m), vec3(light_floor)), light_mix);
+}
+#endif
+void main() {
+    // view_from_model is a rotation plus a translation, so it also transforms normals.
+    view_normal = mat3(view_from_model) * normal;
+    texture_uv = uv;
+#if MODE == 1
+    vec3 m = normalize(normal);
+    front_light = mixed_light(m);
+    back_light = mixed_light(-m);
+#endif
+    gl_Position = clip_from_model * vec4(position, 1.0);
+}
+)";
+
+// Per fragment (paper: Results: Phong). The camera is orthographic, so the direction to the eye
+// is +z everywhere in view space. Back faces (inside the open face mesh) are lit as if turned
+// towards the camera. mode 0 (photo): the texture under Phong. mode 1 (relit): the albedo times
+// the interpolated light of the vertex shader. mode 2 (studio): the albedo under a key light
+// with a wrapped diffuse, a fill, a sky ambient and a Fresnel-weighted soft specular.
+constexpr const char* fragment_shader_body = R"(
+in vec3 view_normal;
+in vec2 texture_uv;
+uniform sampler2D diffuse_texture;
+uniform vec3 light_direction;
+uniform vec4 material;  // ambient, diffuse, specular, shininess
+#if MODE == 1
+in vec3 front_light;
+in vec3 back_light;
+#endif
 out vec4 colour;
 vec3 decode(vec3 c) {
     return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c));
@@ -60,50 +87,40 @@ vec3 encode(vec3 c) {
     c = clamp(c, 0.0, 1.0);
     return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
 }
-vec3 irradiance(vec3 sh[9], vec3 n) {
-    return sh[0] * 0.282095 + sh[1] * (0.488603 * n.y) + sh[2] * (0.488603 * n.z) +
-           sh[3] * (0.488603 * n.x) + sh[4] * (1.092548 * n.x * n.y) +
-           sh[5] * (1.092548 * n.y * n.z) + sh[6] * (0.315392 * (3.0 * n.z * n.z - 1.0)) +
-           sh[7] * (1.092548 * n.x * n.z) + sh[8] * (0.546274 * (n.x * n.x - n.y * n.y));
-}
 void main() {
-    vec3 n = normalize(view_normal);
-    vec3 m = normalize(model_normal);
-    if (!gl_FrontFacing) {
-        n = -n;
-        m = -m;
-    }
     vec3 base = texture(diffuse_texture, texture_uv).rgb;
-    if (mode == 1) {
-        vec3 e = mix(max(irradiance(sh_a, frame_a * m), vec3(light_floor)),
-                     max(irradiance(sh_b, frame_b * m), vec3(light_floor)), light_mix);
-        colour = vec4(encode(decode(base) * e), 1.0);
-        return;
-    }
+#if MODE == 1
+    vec3 e = gl_FrontFacing ? front_light : back_light;
+    colour = vec4(encode(decode(base) * e), 1.0);
+#else
+    vec3 n = normalize(view_normal);
+    if (!gl_FrontFacing)
+        n = -n;
     vec3 l = normalize(light_direction);
-    if (mode == 2) {
-        vec3 albedo = decode(base);
-        float wrap = 0.35;
-        float key = max(dot(n, l) + wrap, 0.0) / (1.0 + wrap);
-        vec3 fill_direction = normalize(vec3(-l.x, 0.2, 0.8));
-        float fill = max(dot(n, fill_direction), 0.0);
-        float sky = 0.5 + 0.5 * n.y;
-        // Warmer where the key light wraps (light scattered under the skin comes out reddened).
-        vec3 scatter = mix(vec3(1.0, 0.55, 0.45), vec3(1.0), smoothstep(0.0, 0.6, dot(n, l)));
-        vec3 diffuse = albedo * (0.72 * key * mix(scatter, vec3(1.0), 0.6) + 0.16 * fill +
-                                 vec3(0.08 + 0.06 * sky));
-        vec3 h = normalize(l + vec3(0.0, 0.0, 1.0));
-        float fresnel = 0.028 + 0.972 * pow(1.0 - max(n.z, 0.0), 5.0);
-        float specular = fresnel * pow(max(dot(n, h), 0.0), 28.0) * max(dot(n, l), 0.0) * 1.2;
-        // A soft shoulder instead of clipping: highlights roll off.
-        vec3 c = diffuse + vec3(specular);
-        colour = vec4(encode(c / (1.0 + 0.25 * c)), 1.0);
-        return;
-    }
+#if MODE == 2
+    vec3 albedo = decode(base);
+    float wrap = 0.35;
+    float key = max(dot(n, l) + wrap, 0.0) / (1.0 + wrap);
+    vec3 fill_direction = normalize(vec3(-l.x, 0.2, 0.8));
+    float fill = max(dot(n, fill_direction), 0.0);
+    float sky = 0.5 + 0.5 * n.y;
+    // Warmer where the key light wraps (light scattered under the skin comes out reddened).
+    vec3 scatter = mix(vec3(1.0, 0.55, 0.45), vec3(1.0), smoothstep(0.0, 0.6, dot(n, l)));
+    vec3 diffuse = albedo * (0.72 * key * mix(scatter, vec3(1.0), 0.6) + 0.16 * fill +
+                             vec3(0.08 + 0.06 * sky));
+    vec3 h = normalize(l + vec3(0.0, 0.0, 1.0));
+    float fresnel = 0.028 + 0.972 * pow(1.0 - max(n.z, 0.0), 5.0);
+    float specular = fresnel * pow(max(dot(n, h), 0.0), 28.0) * max(dot(n, l), 0.0) * 1.2;
+    // A soft shoulder instead of clipping: highlights roll off.
+    vec3 c = diffuse + vec3(specular);
+    colour = vec4(encode(c / (1.0 + 0.25 * c)), 1.0);
+#else
     float lambert = max(dot(n, l), 0.0);
     vec3 r = reflect(-l, n);
     float highlight = lambert > 0.0 ? pow(max(r.z, 0.0), material.w) : 0.0;
     colour = vec4(base * (material.x + material.y * lambert) + vec3(material.z * highlight), 1.0);
+#endif
+#endif
 }
 )";
 
@@ -122,9 +139,10 @@ std::optional<std::string> failure_log(GLuint object, GLenum status, GetIv get_i
     return std::string(log);
 }
 
-GLuint compile(GLenum type, const char* source) {
+GLuint compile(GLenum type, const std::string& source) {
     const GLuint shader = glCreateShader(type);
-    glShaderSource(shader, 1, &source, nullptr);
+    const char* text = source.c_str();
+    glShaderSource(shader, 1, &text, nullptr);
     glCompileShader(shader);
     if (const auto log = failure_log(shader, GL_COMPILE_STATUS, glGetShaderiv, glGetShaderInfoLog,
                                      glDeleteShader)) {
@@ -134,11 +152,18 @@ GLuint compile(GLenum type, const char* source) {
     return shader;
 }
 
-GLuint link_program() {
-    const GLuint vertex = compile(GL_VERTEX_SHADER, vertex_shader_source);
+static_assert(static_cast<int>(Shading::photo) == 0 && static_cast<int>(Shading::relit) == 1 &&
+                  static_cast<int>(Shading::studio) == 2,
+              "the fragment shader's MODE numbers the shadings so");
+
+/// The program of one shading: the shaders' text with MODE set to the shading's number.
+GLuint link_program(Shading shading) {
+    const std::string header =
+        "#version 330 core\n#define MODE " + std::to_string(static_cast<int>(shading)) + "\n";
+    const GLuint vertex = compile(GL_VERTEX_SHADER, header + vertex_shader_body);
     GLuint fragment = 0;
     try {
-        fragment = compile(GL_FRAGMENT_SHADER, fragment_shader_source);
+        fragment = compile(GL_FRAGMENT_SHADER, header + fragment_shader_body);
     } catch (...) {
         glDeleteShader(vertex);
         throw;
@@ -151,7 +176,7 @@ GLuint link_program() {
     glDeleteShader(fragment);
     if (const auto log = failure_log(program, GL_LINK_STATUS, glGetProgramiv, glGetProgramInfoLog,
                                      glDeleteProgram)) {
-        fail(ErrorKind::internal, "the Phong shader program does not link: {}", *log);
+        fail(ErrorKind::internal, "the face's shader program does not link: {}", *log);
     }
     return program;
 }
@@ -183,20 +208,9 @@ GLenum format_of(int channels) {
 }  // namespace
 
 FaceDrawer::FaceDrawer() {
-    program_ = link_program();
-    uniform_clip_from_model_ = glGetUniformLocation(program_, "clip_from_model");
-    uniform_view_from_model_ = glGetUniformLocation(program_, "view_from_model");
-    uniform_light_ = glGetUniformLocation(program_, "light_direction");
-    uniform_material_ = glGetUniformLocation(program_, "material");
-    uniform_texture_ = glGetUniformLocation(program_, "diffuse_texture");
-    uniform_mode_ = glGetUniformLocation(program_, "mode");
-    uniform_sh_[0] = glGetUniformLocation(program_, "sh_a");
-    uniform_sh_[1] = glGetUniformLocation(program_, "sh_b");
-    uniform_frame_[0] = glGetUniformLocation(program_, "frame_a");
-    uniform_frame_[1] = glGetUniformLocation(program_, "frame_b");
-    uniform_mix_ = glGetUniformLocation(program_, "light_mix");
-    uniform_floor_ = glGetUniformLocation(program_, "light_floor");
-
+    // The photo shading's program now, so a context that cannot compile it fails here; the
+    // others when first drawn.
+    program(Shading::photo);
     glGenVertexArrays(1, &vertex_array_);
     glGenBuffers(1, &dynamic_buffer_);
     glGenBuffers(1, &uv_buffer_);
@@ -214,7 +228,30 @@ FaceDrawer::~FaceDrawer() {
     glDeleteBuffers(1, &uv_buffer_);
     glDeleteBuffers(1, &dynamic_buffer_);
     glDeleteVertexArrays(1, &vertex_array_);
-    glDeleteProgram(program_);
+    for (const Program& p : programs_) {
+        if (p.id != 0)
+            glDeleteProgram(p.id);
+    }
+}
+
+const FaceDrawer::Program& FaceDrawer::program(Shading shading) {
+    Program& p = programs_.at(static_cast<std::size_t>(shading));
+    if (p.id != 0)
+        return p;
+    const GLuint id = link_program(shading);
+    p.id = id;
+    p.clip_from_model = glGetUniformLocation(id, "clip_from_model");
+    p.view_from_model = glGetUniformLocation(id, "view_from_model");
+    p.light = glGetUniformLocation(id, "light_direction");
+    p.material = glGetUniformLocation(id, "material");
+    p.texture = glGetUniformLocation(id, "diffuse_texture");
+    p.sh[0] = glGetUniformLocation(id, "sh_a");
+    p.sh[1] = glGetUniformLocation(id, "sh_b");
+    p.frame[0] = glGetUniformLocation(id, "frame_a");
+    p.frame[1] = glGetUniformLocation(id, "frame_b");
+    p.mix = glGetUniformLocation(id, "light_mix");
+    p.floor = glGetUniformLocation(id, "light_floor");
+    return p;
 }
 
 void FaceDrawer::set_topology(const MatrixX3i& triangles, const MatrixX2f& uvs) {
@@ -348,26 +385,26 @@ void FaceDrawer::draw(const MatrixX3f& vertices, const MatrixX3f& normals,
 
     const Eigen::Matrix4f clip_from_model = clip_from_view * view_from_model;
     const Eigen::Vector3f light = shading.light_direction.normalized();
-    glUseProgram(program_);
-    // Eigen matrices are column-major, as GL expects.
-    glUniformMatrix4fv(uniform_clip_from_model_, 1, GL_FALSE, clip_from_model.data());
-    glUniformMatrix4fv(uniform_view_from_model_, 1, GL_FALSE, view_from_model.data());
-    glUniform3f(uniform_light_, light.x(), light.y(), light.z());
-    glUniform4f(uniform_material_, shading.ambient, shading.diffuse, shading.specular,
-                shading.shininess);
-    glUniform1i(uniform_texture_, 0);
-    glUniform1i(uniform_mode_, static_cast<int>(shading.shading));
+    const Program& p = program(shading.shading);
+    glUseProgram(p.id);
+    // Eigen matrices are column-major, as GL expects. A uniform the shading does not use has
+    // location -1, which GL ignores.
+    glUniformMatrix4fv(p.clip_from_model, 1, GL_FALSE, clip_from_model.data());
+    glUniformMatrix4fv(p.view_from_model, 1, GL_FALSE, view_from_model.data());
+    glUniform3f(p.light, light.x(), light.y(), light.z());
+    glUniform4f(p.material, shading.ambient, shading.diffuse, shading.specular, shading.shininess);
+    glUniform1i(p.texture, 0);
     if (shading.shading == Shading::relit) {
         for (int i = 0; i < 2; ++i) {
             // Rows of 3 floats: the coefficient k of each channel.
             const Eigen::Matrix<float, 3, ShLight::count> sh =
                 lights->lights[i].coefficients.transpose();
-            glUniform3fv(uniform_sh_[i], ShLight::count, sh.data());
+            glUniform3fv(p.sh[i], ShLight::count, sh.data());
             const Eigen::Matrix3f frame = lights->frames[i];  // column-major, as GL expects
-            glUniformMatrix3fv(uniform_frame_[i], 1, GL_FALSE, frame.data());
+            glUniformMatrix3fv(p.frame[i], 1, GL_FALSE, frame.data());
         }
-        glUniform1f(uniform_mix_, std::clamp(lights->mix, 0.0f, 1.0f));
-        glUniform1f(uniform_floor_, lights->floor);
+        glUniform1f(p.mix, std::clamp(lights->mix, 0.0f, 1.0f));
+        glUniform1f(p.floor, lights->floor);
     }
     glActiveTexture(GL_TEXTURE0);
     glBindTexture(GL_TEXTURE_2D, texture_);

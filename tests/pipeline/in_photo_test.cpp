@@ -7,11 +7,14 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "facetween/core/error.hpp"
 #include "facetween/export/png.hpp"
+#include "facetween/io/cv_image.hpp"
 #include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/pipeline/in_photo.hpp"
 #include "facetween/pipeline/morph_job.hpp"
@@ -79,6 +82,34 @@ double nme(const Points& from, const Points& to) {
 
 FaceLandmarks detect(const Image& image) {
     return resources().detector().detect_largest(image, "frame").landmarks;
+}
+
+/// dlib's landmarks on a frame, each the median of the points found on the frame resized by
+/// 0.9, 0.95, 1, 1.05 and 1.1: the regression trees can move a closed eye's points by a few
+/// pixels for a change of a few grey levels on a hundred pixels, which one detection would
+/// take as the frame's.
+Points detect_steady(const Image& image) {
+    constexpr double scales[] = {0.9, 0.95, 1.0, 1.05, 1.1};
+    std::vector<Points> found;
+    for (const double s : scales) {
+        Image resized(int(std::lround(image.width * s)), int(std::lround(image.height * s)), 3);
+        cv::Mat target = io::mat_view(resized);
+        cv::resize(io::mat_view(image), target, target.size(), 0, 0, cv::INTER_AREA);
+        Points p = points_of(detect(resized));
+        for (Eigen::Vector2d& q : p)
+            q = (q.array() + 0.5) / s - 0.5;
+        found.push_back(p);
+    }
+    Points median;
+    for (std::size_t i = 0; i < landmark_count; ++i)
+        for (int c = 0; c < 2; ++c) {
+            std::vector<double> v;
+            for (const Points& p : found)
+                v.push_back(p[i][c]);
+            std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+            median[i][c] = v[v.size() / 2];
+        }
+    return median;
 }
 
 double psnr_inside(const Image& a, const Image& b, const Image& face) {
@@ -213,7 +244,8 @@ Figures measure(const char* a, const char* b) {
     f.photo_seam = gradient_energy(photo, band);
 
     const Points pa = points_of(pair.photos[0].landmarks), pb = points_of(pair.photos[1].landmarks);
-    const Points p1 = points_of(detect(at[2])), half = points_of(detect(at[1]));
+    const Points p1 = detect_steady(at[2]), half = detect_steady(at[1]);
+    const double nme_t1_once = nme(points_of(detect(at[2])), pb);
     // The mesh's own floor: its landmark vertices at t = 1 through the base camera (points
     // without a vertex take B's own, adding nothing).
     Points mesh_points = pb;
@@ -231,11 +263,13 @@ Figures measure(const char* a, const char* b) {
     f.nme_half_b = nme(half, pb);
     std::printf(
         "%s -> %s: PSNR at t = 0 inside the face %.2f dB; NME to B's landmarks: A %.4f, t = 1 "
-        "%.4f (%.2f x; the mesh itself %.4f), t = 0.5 %.4f (to A %.4f); seam energy %.1f, skin "
+        "%.4f (%.2f x; one detection %.4f; the mesh itself %.4f), t = 0.5 %.4f (to A %.4f); seam "
+        "energy %.1f, skin "
         "%.1f (%.2f x), the "
         "photo's own in the band %.1f; changed outside the region %ld\n",
-        a, b, f.psnr, f.nme_ab, f.nme_t1, f.nme_t1 / f.nme_ab, f.nme_mesh, f.nme_half_b,
-        f.nme_half_a, f.seam, f.skin, f.seam / f.skin, f.photo_seam, f.changed_outside);
+        a, b, f.psnr, f.nme_ab, f.nme_t1, f.nme_t1 / f.nme_ab, nme_t1_once, f.nme_mesh,
+        f.nme_half_b, f.nme_half_a, f.seam, f.skin, f.seam / f.skin, f.photo_seam,
+        f.changed_outside);
     return f;
 }
 
@@ -248,9 +282,9 @@ TEST_P(InPhotoPairs, ThePhotoComesAlive) {
     EXPECT_GE(f.psnr, 30.0);
     EXPECT_EQ(f.changed_outside, 0);
     // The expression arrives most of the way: the frame's landmarks are nearer B's than A's
-    // are. (0.35 to 0.57 of the way measured; the mesh at t = 1 itself, in photo A's pose, is
-    // no nearer: see docs/BENCHMARKS.md, "The face in the photo".)
-    EXPECT_LE(f.nme_t1, 0.6 * f.nme_ab);
+    // are. (0.22 to 0.49 x measured with the steady detection; the mesh at t = 1 itself, in
+    // photo A's pose, is no nearer: see docs/BENCHMARKS.md, "The face in the photo".)
+    EXPECT_LE(f.nme_t1, 0.55 * f.nme_ab);
     // Half way is between the two.
     EXPECT_LT(f.nme_half_a, f.nme_ab);
     EXPECT_LT(f.nme_half_b, f.nme_ab);

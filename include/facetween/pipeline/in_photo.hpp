@@ -10,13 +10,12 @@
 #include "facetween/core/camera.hpp"
 #include "facetween/core/image.hpp"
 #include "facetween/morph/in_photo.hpp"
+#include "facetween/pipeline/frame_engine.hpp"
 #include "facetween/render/options.hpp"
 
 namespace facetween::pipeline {
 
 struct PairResult;
-class FrameEngine;
-struct Frame;
 
 /// The photo view's options.
 struct InPhotoOptions {
@@ -44,9 +43,12 @@ class InPhotoView {
 public:
     /// `engine`: the pair's frame engine (its scene, drawn topology and textures); `render`: the
     /// shading, samples and mipmaps (its size is replaced); `height`: the frames' height (0: the
-    /// photo's own). Throws Error(usage) for bad options, Error(internal) without OpenGL.
+    /// photo's own); `detail`: the texture detail of the frames it will be given (the base's
+    /// render, which the frames' change is measured from, is drawn with it). Throws
+    /// Error(usage) for bad options, Error(internal) without OpenGL.
     InPhotoView(const PairResult& pair, const FrameEngine& engine, const InPhotoOptions& options,
-                const render::RenderOptions& render, int height);
+                const render::RenderOptions& render, int height,
+                TextureDetail detail = TextureDetail::full);
     ~InPhotoView();
     InPhotoView(const InPhotoView&) = delete;
     InPhotoView& operator=(const InPhotoView&) = delete;

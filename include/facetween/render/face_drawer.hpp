@@ -2,6 +2,7 @@
 // Drawing a textured, Phong-shaded face mesh with whatever OpenGL 3.3 core context is current:
 // the offscreen Renderer (EGL) and an interactive window (GLFW) share this code.
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -18,7 +19,8 @@ namespace facetween::render {
 /// current on the calling thread. Not copyable.
 class FaceDrawer {
 public:
-    /// Compiles the Phong shaders and creates the buffers, with a 1 x 1 white texture.
+    /// Compiles the photo shading's program (each other shading's on its first draw) and creates
+    /// the buffers, with a 1 x 1 white texture.
     /// Throws Error(internal) with the GL's compile or link log when they fail.
     FaceDrawer();
     ~FaceDrawer();
@@ -52,7 +54,17 @@ public:
     Eigen::Index vertex_count() const noexcept { return vertex_count_; }
 
 private:
-    unsigned program_ = 0;
+    /// One shading's shader program and its uniforms' locations (-1: not in this program).
+    struct Program {
+        unsigned id = 0;
+        int clip_from_model = -1, view_from_model = -1, light = -1, material = -1, texture = -1;
+        int sh[2] = {-1, -1}, frame[2] = {-1, -1}, mix = -1, floor = -1;
+    };
+
+    /// The program of `shading`, linked on first use.
+    const Program& program(Shading shading);
+
+    std::array<Program, 3> programs_{};  // by Shading
     unsigned vertex_array_ = 0;
     unsigned dynamic_buffer_ = 0;  // positions then normals, rewritten per frame
     unsigned uv_buffer_ = 0;
@@ -63,10 +75,6 @@ private:
     std::vector<std::uint8_t> mip_a_, mip_b_;  // scratch for the CPU mipmap chain
     Eigen::Index vertex_count_ = 0;
     Eigen::Index index_count_ = 0;
-    int uniform_clip_from_model_ = -1, uniform_view_from_model_ = -1;
-    int uniform_light_ = -1, uniform_material_ = -1, uniform_texture_ = -1, uniform_mode_ = -1;
-    int uniform_sh_[2] = {-1, -1}, uniform_frame_[2] = {-1, -1}, uniform_mix_ = -1;
-    int uniform_floor_ = -1;
 };
 
 }  // namespace facetween::render
