@@ -174,34 +174,47 @@ Stages measure_stages(pipeline::Resources& resources, pipeline::PairResult& pair
 /// The photo view at the photo's own size (London 001: 1350 x 1350): the face rendered through
 /// photo A's camera, then composited into the photo (warp, matte, blend), for frames at t spread
 /// over [0, 1] whose mesh and texture are made beforehand (the per-frame work of every view).
+/// Timed with the stills' sampling ("in_photo_WxH") and with the animation's as a job of
+/// `--size` the photo's height would render its animation frames ("..._animation"), then the
+/// composite alone.
 void measure_in_photo(const pipeline::PairResult& pair, const pipeline::MorphOptions& job, int reps,
                       Stages& stages) {
     const pipeline::FrameEngine engine(pair.scene, 0, job.texture_morph, job.render.shading);
-    pipeline::InPhotoView view(pair, engine, job.in_photo, job.still_render_options(), 0);
+    pipeline::MorphOptions at_photo_size = job;
+    at_photo_size.size = pair.photos[std::size_t(job.in_photo.photo)].photo.height;
     std::vector<pipeline::Frame> frames(8);
-    std::vector<Image> faces(frames.size());
-    std::vector<morph::ProjectedPoints> points(frames.size());
-    for (std::size_t i = 0; i < frames.size(); ++i) {
+    for (std::size_t i = 0; i < frames.size(); ++i)
         engine.frame(float(i) / float(frames.size() - 1), frames[i]);
-        faces[i] = view.face(frames[i]);
-        view.project(frames[i], points[i]);
-    }
     std::size_t next = 0;
     Image out;
-    stages.emplace_back(fmt::format("in_photo_{}x{}", view.width(), view.height()),
-                        bench::time_calls(
-                            [&] {
-                                view.render(frames[next], out);
-                                next = (next + 1) % frames.size();
-                            },
-                            reps, batch_seconds));
-    stages.emplace_back("in_photo_composite", bench::time_calls(
-                                                  [&] {
-                                                      view.composite().frame(faces[next],
-                                                                             points[next], out);
-                                                      next = (next + 1) % frames.size();
-                                                  },
-                                                  reps, batch_seconds));
+    for (const bool animation : {false, true}) {
+        pipeline::InPhotoView view(
+            pair, engine, job.in_photo,
+            animation ? at_photo_size.animation_render_options() : job.still_render_options(), 0);
+        stages.emplace_back(fmt::format("in_photo_{}x{}{}", view.width(), view.height(),
+                                        animation ? "_animation" : ""),
+                            bench::time_calls(
+                                [&] {
+                                    view.render(frames[next], out);
+                                    next = (next + 1) % frames.size();
+                                },
+                                reps, batch_seconds));
+        if (animation)
+            continue;
+        std::vector<Image> faces(frames.size());
+        std::vector<morph::ProjectedPoints> points(frames.size());
+        for (std::size_t i = 0; i < frames.size(); ++i) {
+            faces[i] = view.face(frames[i]);
+            view.project(frames[i], points[i]);
+        }
+        stages.emplace_back("in_photo_composite", bench::time_calls(
+                                                      [&] {
+                                                          view.composite().frame(faces[next],
+                                                                                 points[next], out);
+                                                          next = (next + 1) % frames.size();
+                                                      },
+                                                      reps, batch_seconds));
+    }
 }
 
 /// Table 1: every resolution, the same photos' identity and expressions, through the job's

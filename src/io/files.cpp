@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <pwd.h>
 #include <sys/file.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -17,6 +18,7 @@
 #include <optional>
 #include <random>
 #include <system_error>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -43,6 +45,8 @@ struct FileDescriptor {
     }
     FileDescriptor(const FileDescriptor&) = delete;
     FileDescriptor& operator=(const FileDescriptor&) = delete;
+    FileDescriptor(FileDescriptor&& other) noexcept : fd(std::exchange(other.fd, -1)) {}
+    FileDescriptor& operator=(FileDescriptor&&) = delete;
     /// Closes now and reports the result (close can report a delayed write error).
     bool close() {
         const int result = ::close(fd);
@@ -232,7 +236,10 @@ void discard_output(int signal) noexcept {
     r.entries.clear();
 }
 
-std::vector<std::uint8_t> read_file(const fs::path& path, std::uintmax_t max_bytes) {
+namespace {
+
+/// `path` opened for reading, refused unless a regular file of at most `max_bytes`; its size.
+FileDescriptor open_regular(const fs::path& path, std::uintmax_t max_bytes, std::uintmax_t& size) {
     // O_NONBLOCK: opening a FIFO must not wait for a writer; it is then refused as not regular.
     FileDescriptor file(::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC));
     if (file.fd < 0)
@@ -245,10 +252,58 @@ std::vector<std::uint8_t> read_file(const fs::path& path, std::uintmax_t max_byt
     if (!S_ISREG(st.st_mode))
         fail(ErrorKind::input, "{} is not a regular file (a FIFO, device or socket)",
              path.string());
-    const auto size = static_cast<std::uintmax_t>(st.st_size);
+    size = static_cast<std::uintmax_t>(st.st_size);
     if (size > max_bytes)
         fail(ErrorKind::input, "{} is larger than {} bytes ({} bytes)", path.string(), max_bytes,
              size);
+    return file;
+}
+
+}  // namespace
+
+MappedFile::MappedFile(const fs::path& path, std::uintmax_t max_bytes) {
+    std::uintmax_t size = 0;
+    const FileDescriptor file = open_regular(path, max_bytes, size);
+    if (size == 0)
+        return;
+    void* data =
+        ::mmap(nullptr, static_cast<std::size_t>(size), PROT_READ, MAP_PRIVATE, file.fd, 0);
+    if (data == MAP_FAILED)
+        fail(ErrorKind::input, "cannot map {}: {}", path.string(), std::strerror(errno));
+    data_ = data;
+    size_ = static_cast<std::size_t>(size);
+}
+
+MappedFile::~MappedFile() {
+    if (data_)
+        ::munmap(data_, size_);
+}
+
+MappedFile::MappedFile(MappedFile&& other) noexcept
+    : data_(std::exchange(other.data_, nullptr)), size_(std::exchange(other.size_, 0)) {}
+
+MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
+    if (this != &other) {
+        if (data_)
+            ::munmap(data_, size_);
+        data_ = std::exchange(other.data_, nullptr);
+        size_ = std::exchange(other.size_, 0);
+    }
+    return *this;
+}
+
+void MappedFile::release_pages() const noexcept {
+    if (data_)
+        ::madvise(data_, size_, MADV_DONTNEED);
+}
+
+std::span<const std::uint8_t> MappedFile::bytes() const noexcept {
+    return {static_cast<const std::uint8_t*>(data_), size_};
+}
+
+std::vector<std::uint8_t> read_file(const fs::path& path, std::uintmax_t max_bytes) {
+    std::uintmax_t size = 0;
+    FileDescriptor file = open_regular(path, max_bytes, size);
     std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
     std::size_t got = 0;
     for (;;) {

@@ -1,13 +1,14 @@
 // The compact cache of dlib's shape predictor: one file, a header that names its source (size,
 // modification time, inode, SHA-256) and a hash of the payload, then the payload: the initial
 // shape, every tree's splits and leaf values, every level's anchors and deltas, as raw 32-bit
-// little-endian numbers. Read whole in one call; anything that does not check out is ignored and
-// the cache made again from the source.
+// little-endian numbers. Mapped, hashed and parsed in place (the trees are used where they lie);
+// anything that does not check out is ignored and the cache made again from the source.
 
 #include "compact_predictor.hpp"
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -27,7 +28,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr char magic[8] = {'F', 'T', 'S', 'P', 'R', 'E', 'D', '1'};
+// 2: the four-lane payload hash (a cache of version 1 is made again).
+constexpr char magic[8] = {'F', 'T', 'S', 'P', 'R', 'E', 'D', '2'};
 
 /// What identifies the source file: a cache made from another file, or from this path before it
 /// was replaced, does not match.
@@ -55,17 +57,25 @@ SourceKey source_key(const fs::path& source) {
             static_cast<std::uint64_t>(st.st_ino)};
 }
 
-/// A fast 64-bit hash of the payload (8 bytes a step): it finds a damaged or truncated cache;
-/// it is not a defence against someone who can write the cache folder.
+/// A fast 64-bit hash of the payload: four lanes of 8 bytes each per 32-byte step (independent
+/// multiply chains, so the 65 MB payload hashes in a few milliseconds), then the tail a byte at
+/// a time. It finds a damaged or truncated cache; it is not a defence against someone who can
+/// write the cache folder.
 std::uint64_t payload_hash(const std::uint8_t* data, std::size_t size) {
-    std::uint64_t h = 0x9E3779B97F4A7C15ull ^ size;
+    std::uint64_t lanes[4] = {0x9E3779B97F4A7C15ull ^ size, 0xC2B2AE3D27D4EB4Full,
+                              0x165667B19E3779F9ull, 0x27D4EB2F165667C5ull};
     std::size_t i = 0;
-    for (; i + 8 <= size; i += 8) {
-        std::uint64_t w;
-        std::memcpy(&w, data + i, 8);
-        h = (h ^ w) * 0xFF51AFD7ED558CCDull;
-        h ^= h >> 29;
+    for (; i + 32 <= size; i += 32) {
+        for (int k = 0; k < 4; ++k) {
+            std::uint64_t w;
+            std::memcpy(&w, data + i + 8 * k, 8);
+            lanes[k] = (lanes[k] ^ w) * 0xFF51AFD7ED558CCDull;
+            lanes[k] ^= lanes[k] >> 29;
+        }
     }
+    std::uint64_t h = lanes[0];
+    for (int k = 1; k < 4; ++k)
+        h = (h ^ lanes[k]) * 0xFF51AFD7ED558CCDull ^ (h >> 31);
     for (; i < size; ++i)
         h = (h ^ data[i]) * 0x100000001B3ull;
     return h ^ (h >> 32);
@@ -88,7 +98,15 @@ struct Writer {
     }
 };
 
-std::vector<std::uint8_t> payload_of(const CompactPredictor& p) {
+/// dlib's shape predictor as its deserializers give it.
+struct DlibParts {
+    dlib::matrix<float, 0, 1> initial_shape;
+    std::vector<std::vector<dlib::impl::regression_tree>> forests;
+    std::vector<std::vector<unsigned long>> anchor_idx;
+    std::vector<std::vector<dlib::vector<float, 2>>> deltas;
+};
+
+std::vector<std::uint8_t> payload_of(const DlibParts& p) {
     Writer w;
     w.u32(static_cast<unsigned long>(p.initial_shape.size()));
     for (long i = 0; i < p.initial_shape.size(); ++i)
@@ -137,21 +155,27 @@ bool sha256(const fs::path& path, unsigned char out[32]) {
     return ok;
 }
 
+/// The cache file's bytes for `predictor` read from `source` (a header, then the payload);
+/// empty when the source's checksum cannot be taken.
+std::vector<std::uint8_t> cache_file(const fs::path& source, const SourceKey& key,
+                                     const DlibParts& predictor) {
+    const std::vector<std::uint8_t> payload = payload_of(predictor);
+    Header header{};
+    std::memcpy(header.magic, magic, sizeof magic);
+    header.source = key;
+    if (!sha256(source, header.source_sha256))
+        return {};
+    header.payload_bytes = payload.size();
+    header.payload_hash = payload_hash(payload.data(), payload.size());
+    std::vector<std::uint8_t> file(sizeof header + payload.size());
+    std::memcpy(file.data(), &header, sizeof header);
+    std::memcpy(file.data() + sizeof header, payload.data(), payload.size());
+    return file;
+}
+
 /// Writes the cache; false when it cannot be (a read-only cache folder: only slower starts).
-bool write_cache(const fs::path& cache, const fs::path& source, const SourceKey& key,
-                 const CompactPredictor& predictor) {
+bool write_cache(const fs::path& cache, const std::vector<std::uint8_t>& file) {
     try {
-        const std::vector<std::uint8_t> payload = payload_of(predictor);
-        Header header{};
-        std::memcpy(header.magic, magic, sizeof magic);
-        header.source = key;
-        if (!sha256(source, header.source_sha256))
-            return false;
-        header.payload_bytes = payload.size();
-        header.payload_hash = payload_hash(payload.data(), payload.size());
-        std::vector<std::uint8_t> file(sizeof header + payload.size());
-        std::memcpy(file.data(), &header, sizeof header);
-        std::memcpy(file.data() + sizeof header, payload.data(), payload.size());
         std::error_code ec;
         fs::create_directories(cache.parent_path(), ec);
         io::write_file_atomic(cache, file);
@@ -187,6 +211,16 @@ struct Reader {
         std::memcpy(out, p, n);
         p += n;
     }
+    /// Where the next `n` bytes are, passed over (nullptr, and the cache invalid, past the end).
+    const std::uint8_t* skip(std::size_t n) {
+        if (!ok || std::size_t(end - p) < n) {
+            ok = false;
+            return nullptr;
+        }
+        const std::uint8_t* here = p;
+        p += n;
+        return here;
+    }
     /// A count that the rest of the payload can hold at `bytes_each` bytes per element.
     std::uint32_t count(std::size_t bytes_each) {
         const std::uint32_t n = u32();
@@ -196,81 +230,85 @@ struct Reader {
     }
 };
 
-bool read_payload(Reader& r, CompactPredictor& p) {
+}  // namespace
+
+std::unique_ptr<CompactPredictor> CompactPredictor::parse(std::shared_ptr<const void> storage,
+                                                          std::span<const std::uint8_t> payload) {
+    Reader r{payload.data(), payload.data() + payload.size()};
+    auto p = std::make_unique<CompactPredictor>();
+    p->storage_ = std::move(storage);
     const std::uint32_t dims = r.count(4);
     if (dims == 0 || dims % 2 != 0)
-        return false;
-    p.initial_shape.set_size(dims);
+        return nullptr;
+    p->initial_shape_.set_size(dims);
     for (std::uint32_t i = 0; i < dims; ++i)
-        p.initial_shape(i) = r.f32();
+        p->initial_shape_(i) = r.f32();
     const std::uint32_t levels = r.count(4);
-    p.forests.resize(levels);
-    p.anchor_idx.resize(levels);
-    p.deltas.resize(levels);
+    p->forests_.resize(levels);
+    p->anchor_idx_.resize(levels);
+    p->deltas_.resize(levels);
     for (std::uint32_t level = 0; level < levels && r.ok; ++level) {
-        p.forests[level].resize(r.count(8));
-        for (dlib::impl::regression_tree& tree : p.forests[level]) {
-            tree.splits.resize(r.count(12));
-            for (auto& s : tree.splits) {
-                s.idx1 = r.u32();
-                s.idx2 = r.u32();
-                s.thresh = r.f32();
+        p->forests_[level].resize(r.count(8));
+        std::uint32_t largest_feature = 0;
+        bool any_split = false;
+        for (Tree& tree : p->forests_[level]) {
+            tree.split_count = r.count(12);
+            tree.splits = r.skip(12 * std::size_t(tree.split_count));
+            for (std::uint32_t i = 0; i < tree.split_count && r.ok; ++i) {
+                std::uint32_t idx[2];
+                std::memcpy(idx, tree.splits + 12 * std::size_t(i), 8);
+                largest_feature = std::max({largest_feature, idx[0], idx[1]});
+                any_split = true;
             }
             const std::uint32_t leaves = r.count(4 * std::size_t(dims));
-            if (leaves != tree.splits.size() + 1)
-                return false;
-            tree.leaf_values.resize(leaves);
-            for (auto& leaf : tree.leaf_values) {
-                leaf.set_size(dims);
-                r.take(&leaf(0), 4 * std::size_t(dims));
-            }
+            if (!r.ok || leaves != tree.split_count + 1)
+                return nullptr;
+            tree.leaves = r.skip(4 * std::size_t(dims) * leaves);
         }
         const std::uint32_t anchors = r.count(12);
-        p.anchor_idx[level].resize(anchors);
-        for (unsigned long& a : p.anchor_idx[level]) {
+        p->anchor_idx_[level].resize(anchors);
+        for (unsigned long& a : p->anchor_idx_[level]) {
             a = r.u32();
             if (a >= dims / 2)
-                return false;
+                return nullptr;
         }
-        p.deltas[level].resize(anchors);
-        for (auto& d : p.deltas[level]) {
+        p->deltas_[level].resize(anchors);
+        for (auto& d : p->deltas_[level]) {
             d.x() = r.f32();
             d.y() = r.f32();
         }
         // Every split must read features that exist.
-        for (const auto& tree : p.forests[level]) {
-            for (const auto& s : tree.splits) {
-                if (s.idx1 >= anchors || s.idx2 >= anchors)
-                    return false;
-            }
-        }
+        if (any_split && largest_feature >= anchors)
+            return nullptr;
     }
-    return r.ok && r.p == r.end;
+    if (!r.ok || r.p != r.end)
+        return nullptr;
+    return p;
 }
 
-/// The cache at `cache` when it is intact and made from the source with `key`.
-bool read_cache(const fs::path& cache, const SourceKey& key, CompactPredictor& predictor) {
-    std::vector<std::uint8_t> file;
+namespace {
+
+/// The cache at `cache`, mapped, when it is intact and made from the source with `key`.
+std::unique_ptr<CompactPredictor> read_cache(const fs::path& cache, const SourceKey& key) {
+    std::shared_ptr<io::MappedFile> file;
     try {
-        file = io::read_file(cache, std::uintmax_t(1) << 30);
+        file = std::make_shared<io::MappedFile>(cache);
     } catch (const Error&) {
-        return false;
+        return nullptr;
     }
+    const std::span<const std::uint8_t> bytes = file->bytes();
     Header header{};
-    if (file.size() < sizeof header)
-        return false;
-    std::memcpy(&header, file.data(), sizeof header);
-    const std::uint8_t* payload = file.data() + sizeof header;
+    if (bytes.size() < sizeof header)
+        return nullptr;
+    std::memcpy(&header, bytes.data(), sizeof header);
+    const std::span<const std::uint8_t> payload = bytes.subspan(sizeof header);
     if (std::memcmp(header.magic, magic, sizeof magic) != 0 || !(header.source == key) ||
-        header.payload_bytes != file.size() - sizeof header ||
-        header.payload_hash != payload_hash(payload, header.payload_bytes))
-        return false;
-    Reader reader{payload, payload + header.payload_bytes};
-    CompactPredictor read;
-    if (!read_payload(reader, read))
-        return false;
-    predictor = std::move(read);
-    return true;
+        header.payload_bytes != payload.size() ||
+        header.payload_hash != payload_hash(payload.data(), payload.size()))
+        return nullptr;
+    // The hash read all 65 MB; a detection needs the splits and one leaf per tree.
+    file->release_pages();
+    return CompactPredictor::parse(std::move(file), payload);
 }
 
 }  // namespace
@@ -304,8 +342,11 @@ fs::path cache_path(const fs::path& source) {
                              payload_hash(bytes, absolute.size()));
 }
 
-CompactPredictor read_dlib_predictor(const fs::path& source) {
-    CompactPredictor p;
+namespace {
+
+/// dlib's file `source` through dlib's own deserializers; Error(model) when it is not one.
+DlibParts read_dlib(const fs::path& source) {
+    DlibParts p;
     try {
         std::ifstream in(source, std::ios::binary);
         if (!in)
@@ -338,17 +379,30 @@ CompactPredictor read_dlib_predictor(const fs::path& source) {
     return p;
 }
 
-CompactPredictor load_predictor(const fs::path& source, LoadNote* note) {
+}  // namespace
+
+std::unique_ptr<CompactPredictor> load_predictor(const fs::path& source, LoadNote* note) {
     const fs::path cache = cache_path(source);
     const SourceKey key = source_key(source);
-    CompactPredictor predictor;
-    if (!cache.empty() && read_cache(cache, key, predictor)) {
-        if (note)
-            note->how = fmt::format("landmark model from its compact cache {}", cache.string());
-        return predictor;
+    if (!cache.empty()) {
+        if (auto predictor = read_cache(cache, key)) {
+            if (note)
+                note->how = fmt::format("landmark model from its compact cache {}", cache.string());
+            return predictor;
+        }
     }
-    predictor = read_dlib_predictor(source);
-    const bool written = !cache.empty() && write_cache(cache, source, key, predictor);
+    // The cache's bytes serve this process too: one format, one parser.
+    auto file =
+        std::make_shared<std::vector<std::uint8_t>>(cache_file(source, key, read_dlib(source)));
+    if (file->empty())
+        fail(ErrorKind::model, "cannot read {} to take its checksum", source.string());
+    const bool written = !cache.empty() && write_cache(cache, *file);
+    const std::span<const std::uint8_t> payload =
+        std::span<const std::uint8_t>(*file).subspan(sizeof(Header));
+    auto predictor = CompactPredictor::parse(file, payload);
+    if (!predictor)
+        fail(ErrorKind::model, "{} is not a valid dlib shape predictor (inconsistent trees)",
+             source.string());
     if (note)
         note->how = cache.empty()
                         ? fmt::format("landmark model read from {} (cache off)", source.string())

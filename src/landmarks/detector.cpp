@@ -53,7 +53,7 @@ fs::path default_predictor_path() {
 }
 
 struct LandmarkDetector::Impl {
-    detail::CompactPredictor predictor;
+    std::unique_ptr<detail::CompactPredictor> predictor;
     detail::LoadNote load_note;
     // dlib's object_detector keeps scratch state in operator(), so each thread gets its own copy.
     dlib::frontal_face_detector prototype = detail::load_face_detector();
@@ -86,9 +86,9 @@ LandmarkDetector::LandmarkDetector(const fs::path& predictor_path)
     // From the compact cache of the file when there is one (tens of milliseconds), else read
     // with dlib's deserializer (about a second) and the cache written for the next start.
     impl_->predictor = detail::load_predictor(predictor_path, &impl_->load_note);
-    if (impl_->predictor.num_parts() != landmark_count) {
+    if (impl_->predictor->num_parts() != landmark_count) {
         fail(ErrorKind::model, "{} places {} points, expected the 68-point ibug model",
-             predictor_path.string(), impl_->predictor.num_parts());
+             predictor_path.string(), impl_->predictor->num_parts());
     }
 }
 
@@ -105,7 +105,7 @@ FaceLandmarks LandmarkDetector::place_landmarks(const Image& image, const Rect& 
         fail(ErrorKind::internal, "place_landmarks needs an RGB image");
     const dlib::rectangle rect(std::lround(box.left), std::lround(box.top),
                                std::lround(box.right()) - 1, std::lround(box.bottom()) - 1);
-    const dlib::full_object_detection shape = impl_->predictor(RgbView{&image}, rect);
+    const dlib::full_object_detection shape = (*impl_->predictor)(RgbView{&image}, rect);
     FaceLandmarks face;
     face.box = box;
     for (unsigned long i = 0; i < shape.num_parts(); ++i) {

@@ -52,6 +52,32 @@ void discard_output(int signal) noexcept;
 std::vector<std::uint8_t> read_file(const std::filesystem::path& path,
                                     std::uintmax_t max_bytes = std::uintmax_t(1) << 30);
 
+/// A regular file mapped read-only into memory: its pages are read when first touched and
+/// shared with the page cache, so a large file costs nothing it does not use. read_file's
+/// refusals, with Error(input) naming `path`. The mapping is private: a file replaced by rename
+/// keeps the mapped contents; one truncated in place by another process while mapped would
+/// fault on access (the project's caches are only ever replaced by rename). Movable.
+class MappedFile {
+public:
+    explicit MappedFile(const std::filesystem::path& path,
+                        std::uintmax_t max_bytes = std::uintmax_t(1) << 30);
+    ~MappedFile();
+    MappedFile(MappedFile&& other) noexcept;
+    MappedFile& operator=(MappedFile&& other) noexcept;
+    MappedFile(const MappedFile&) = delete;
+    MappedFile& operator=(const MappedFile&) = delete;
+
+    /// The file's bytes (empty for an empty file).
+    std::span<const std::uint8_t> bytes() const noexcept;
+    /// Lets go of the pages read so far (they stay in the page cache and are read again when
+    /// next touched): after a pass over the whole file, the process keeps only what it uses.
+    void release_pages() const noexcept;
+
+private:
+    void* data_ = nullptr;
+    std::size_t size_ = 0;
+};
+
 struct WriteOptions {
     /// Replace an existing file at the target. When false, an existing target (even one that
     /// appears while writing) is kept and the call throws Error(output).
