@@ -70,6 +70,24 @@ TEST(Files, ReadFileReadsAndLimits) {
     EXPECT_TRUE(read_file(dir / "empty").empty());
 }
 
+TEST(Files, MappedFileMapsAndRefusesWhatReadFileRefuses) {
+    test::TempDir dir;
+    test::write_bytes(dir / "a.bin", std::string("abc\0def", 7));
+    const MappedFile mapped(dir / "a.bin");
+    ASSERT_EQ(mapped.bytes().size(), 7u);
+    EXPECT_EQ(mapped.bytes()[4], 'd');
+    mapped.release_pages();  // read again from the file when next touched
+    EXPECT_EQ(mapped.bytes()[6], 'f');
+    MappedFile moved = MappedFile(dir / "a.bin");
+    moved = MappedFile(dir / "a.bin");
+    EXPECT_EQ(moved.bytes()[0], 'a');
+    EXPECT_EQ(kind_of([&] { MappedFile(dir / "a.bin", 6); }), ErrorKind::input);
+    test::write_bytes(dir / "empty", "");
+    EXPECT_TRUE(MappedFile(dir / "empty").bytes().empty());
+    EXPECT_EQ(kind_of([&] { MappedFile(dir / "missing"); }), ErrorKind::input);
+    EXPECT_EQ(kind_of([&] { MappedFile{dir.path()}; }), ErrorKind::input);
+}
+
 TEST(Files, WriteFileAtomicWritesAndLeavesNoTemporaryFile) {
     test::TempDir dir;
     write_text_atomic(dir / "out.txt", "first");
