@@ -1,6 +1,8 @@
 // facetween: two photos of one person -> a textured 3D face morph.
 // One binary; each subcommand is a thin function over the library (see commands.hpp).
 
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -47,6 +49,10 @@ int failed(const std::string& message, int code) {
 
 int main(int argc, char** argv) {
     using namespace facetween;
+    // glibc gives each thread that allocates an arena of its own (up to 8 per core) and keeps
+    // what they free: with the job's worker, encoder and GL threads that held about 70 MB of
+    // freed memory at the peak. Two arenas measured as fast (docs/BENCHMARKS.md).
+    mallopt(M_ARENA_MAX, 2);
     // Before any other thread exists, so that every thread inherits the blocked signals.
     cli::install_signal_watcher();
     CLI::App app{
