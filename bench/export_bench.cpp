@@ -205,7 +205,7 @@ const SheetFrames& sheet_frames() {
 void BM_Sheet_11x2x512(benchmark::State& state) {
     const SheetFrames& f = sheet_frames();
     for (auto _ : state)
-        benchmark::DoNotOptimize(exporter::make_sheet(f.front, f.side, f.t));
+        benchmark::DoNotOptimize(exporter::make_sheet({f.front, f.side}, f.t));
 }
 BENCHMARK(BM_Sheet_11x2x512)
     ->ArgName("cell_height")
@@ -220,7 +220,7 @@ void BM_SheetPng(benchmark::State& state) {
     const SheetFrames& f = sheet_frames();
     exporter::SheetOptions options;
     options.cell_height = static_cast<int>(state.range(1));
-    const Image sheet = exporter::make_sheet(f.front, f.side, f.t, options);
+    const Image sheet = exporter::make_sheet({f.front, f.side}, f.t, options);
     const fs::path path = output_dir() / (state.range(0) ? "sheet.png" : "sheet_level3.png");
     for (auto _ : state) {
         if (state.range(0))

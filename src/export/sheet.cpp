@@ -64,39 +64,34 @@ const Image& scaled(const Image& frame, int height, Image& storage) {
 
 }  // namespace
 
-Image make_sheet(const std::vector<Image>& front_frames, const std::vector<Image>& side_frames,
-                 const std::vector<float>& t, const SheetOptions& options) {
+Image make_sheet(const std::vector<std::vector<Image>>& rows, const std::vector<float>& t,
+                 const SheetOptions& options) {
     if (t.empty())
         fail(ErrorKind::internal, "make_sheet: no t values");
-    if (front_frames.size() != t.size())
-        fail(ErrorKind::internal, "make_sheet: {} front frames for {} t values",
-             front_frames.size(), t.size());
-    if (!side_frames.empty() && side_frames.size() != t.size())
-        fail(ErrorKind::internal, "make_sheet: {} side frames for {} t values", side_frames.size(),
-             t.size());
-    check_frames(front_frames, "front");
-    check_frames(side_frames, "side");
+    if (rows.empty())
+        fail(ErrorKind::internal, "make_sheet: no rows");
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+        if (rows[r].size() != t.size())
+            fail(ErrorKind::internal, "make_sheet: {} frames in row {} for {} t values",
+                 rows[r].size(), r, t.size());
+        check_frames(rows[r], fmt::format("row {}", r).c_str());
+    }
 
     // Frames scaled to the cell height, when asked (pointers into the originals otherwise).
-    std::vector<Image> storage(front_frames.size() + side_frames.size());
-    std::vector<const Image*> front, side;
-    for (std::size_t i = 0; i < front_frames.size(); ++i)
-        front.push_back(&scaled(front_frames[i], options.cell_height, storage[i]));
-    for (std::size_t i = 0; i < side_frames.size(); ++i)
-        side.push_back(&scaled(side_frames[i], options.cell_height, storage[front.size() + i]));
-
     const std::size_t columns = t.size();
+    std::vector<Image> storage(rows.size() * columns);
+    std::vector<std::vector<const Image*>> cells(rows.size());
+    for (std::size_t r = 0; r < rows.size(); ++r)
+        for (std::size_t i = 0; i < columns; ++i)
+            cells[r].push_back(&scaled(rows[r][i], options.cell_height, storage[r * columns + i]));
+
     const int margin = std::max(0, options.margin);
-    std::vector<int> column_width(columns, 0);
-    int front_height = 0, side_height = 0;
-    for (std::size_t i = 0; i < columns; ++i) {
-        column_width[i] = front[i]->width;
-        front_height = std::max(front_height, front[i]->height);
-        if (!side.empty()) {
-            column_width[i] = std::max(column_width[i], side[i]->width);
-            side_height = std::max(side_height, side[i]->height);
+    std::vector<int> column_width(columns, 0), row_height(rows.size(), 0);
+    for (std::size_t r = 0; r < rows.size(); ++r)
+        for (std::size_t i = 0; i < columns; ++i) {
+            column_width[i] = std::max(column_width[i], cells[r][i]->width);
+            row_height[r] = std::max(row_height[r], cells[r][i]->height);
         }
-    }
     const int narrowest = *std::min_element(column_width.begin(), column_width.end());
 
     const int font = cv::FONT_HERSHEY_SIMPLEX;
@@ -116,8 +111,9 @@ Image make_sheet(const std::vector<Image>& front_frames, const std::vector<Image
     int width = margin;
     for (int w : column_width)
         width += w + margin;
-    const int height =
-        margin + label_height + front_height + margin + (side.empty() ? 0 : side_height + margin);
+    int height = margin + label_height;
+    for (int h : row_height)
+        height += h + margin;
     Image sheet(width, height, 3);
     for (std::size_t i = 0; i < sheet.pixels.size(); i += 3) {
         sheet.pixels[i] = options.background[0];
@@ -136,13 +132,12 @@ Image make_sheet(const std::vector<Image>& front_frames, const std::vector<Image
         cv::putText(canvas, label,
                     cv::Point(left + (cell - size.width) / 2, margin + label_size.height), font,
                     scale, ink, thickness, cv::LINE_AA);
-        const int front_top = margin + label_height;
-        paste(*front[i], sheet, left + (cell - front[i]->width) / 2,
-              front_top + (front_height - front[i]->height) / 2, options.background);
-        if (!side.empty()) {
-            const int side_top = front_top + front_height + margin;
-            paste(*side[i], sheet, left + (cell - side[i]->width) / 2,
-                  side_top + (side_height - side[i]->height) / 2, options.background);
+        int top = margin + label_height;
+        for (std::size_t r = 0; r < rows.size(); ++r) {
+            const Image& frame = *cells[r][i];
+            paste(frame, sheet, left + (cell - frame.width) / 2,
+                  top + (row_height[r] - frame.height) / 2, options.background);
+            top += row_height[r] + margin;
         }
         left += cell + margin;
     }

@@ -14,6 +14,7 @@
 
 #include "facetween/io/files.hpp"
 #include "facetween/pipeline/batch.hpp"
+#include "facetween/pipeline/in_photo.hpp"
 #include "facetween/render/framing.hpp"
 
 namespace facetween::pipeline {
@@ -233,6 +234,12 @@ void apply_setting(MorphOptions& options, const std::string& column, const std::
         options.eyes = parse_bool(text);
     else if (column == "mouth")
         options.mouth = parse_bool(text);
+    else if (column == "photo")
+        options.in_photo.photo = parse_photo_choice(text);
+    else if (column == "photo_light_follows")
+        options.in_photo.light_follows = parse_bool(text);
+    else
+        fail(ErrorKind::internal, "manifest column '{}' has no setting", column);
 }
 
 bool valid_name(const std::string& name) {

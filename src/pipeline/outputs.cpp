@@ -135,10 +135,11 @@ private:
     int done_ = 0;
 };
 
-/// The sheet's key frames: t, the morphed texture and the first two views of each.
+/// The sheet's key frames: t, the morphed texture and every view of each (a row per view).
 struct KeyFrames {
     std::vector<float> t;
-    std::vector<Image> textures, rows[2];
+    std::vector<Image> textures;
+    std::vector<std::vector<Image>> rows;
 };
 
 KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
@@ -148,9 +149,9 @@ KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
         drawer.draw(t, false);
         keys.t.push_back(t);
         keys.textures.push_back(drawer.still_texture());
-        keys.rows[0].push_back(drawer.views()[0]);
-        if (drawer.views().size() > 1)
-            keys.rows[1].push_back(drawer.views()[1]);
+        keys.rows.resize(drawer.views().size());
+        for (std::size_t v = 0; v < keys.rows.size(); ++v)
+            keys.rows[v].push_back(drawer.views()[v]);
         drawer.frame_done();
     }
     return keys;
@@ -160,8 +161,7 @@ KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
 void write_stills(const fs::path& dir, const PairResult& pair, const MorphOptions& options,
                   const KeyFrames& keys) {
     if (options.sheet)
-        exporter::write_png(dir / "sheet.png",
-                            exporter::make_sheet(keys.rows[0], keys.rows[1], keys.t));
+        exporter::write_png(dir / "sheet.png", exporter::make_sheet(keys.rows, keys.t));
     for (int i = 0; options.overlays && i < 2; ++i) {
         const char* suffix = i == 0 ? "a" : "b";
         const PhotoResult& p = pair.photos[i];

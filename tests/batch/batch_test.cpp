@@ -107,6 +107,19 @@ TEST(BatchManifest, ReadsCsvAndJsonLinesWithOptionsAndRelativePaths) {
     EXPECT_FALSE(lines.items[1].options.glb);
     EXPECT_EQ(lines.items[1].options.light.transfer, texture::Transfer::linear);
     EXPECT_EQ(lines.items[0].options.light.transfer, texture::Transfer::automatic);
+
+    // Every option column is read (the camera's and the photo view's too).
+    test::write_bytes(dir / "all.csv",
+                      "name,a,b,camera,focal_mm,views,photo,photo_light_follows\n"
+                      "p,a.jpg,b.jpg,perspective,26,\"front,photo\",b,true\n");
+    const pl::Manifest all = pl::read_manifest(dir / "all.csv");
+    ASSERT_EQ(all.items.size(), 1u);
+    EXPECT_EQ(all.items[0].options.fit.camera, fit::CameraChoice::perspective);
+    EXPECT_EQ(all.items[0].options.fit.focal_35mm, 26.0);
+    ASSERT_EQ(all.items[0].options.views.size(), 2u);
+    EXPECT_TRUE(all.items[0].options.views[1].photo);
+    EXPECT_EQ(all.items[0].options.in_photo.photo, 1);
+    EXPECT_TRUE(all.items[0].options.in_photo.light_follows);
 }
 
 TEST(BatchManifest, ReportsEveryBadRowWithItsLineBeforeAnyWork) {
@@ -133,6 +146,8 @@ TEST(BatchManifest, ReportsEveryBadRowWithItsLineBeforeAnyWork) {
         {"name,a,b,outputs\nx,a.jpg,b.jpg,sheet,\n", "fields where the header has"},
         {"name,a,b,outputs\nx,a.jpg,b.jpg,png\n", "'png' is not an output"},
         {"name,a,b,transfer\nx,a.jpg,b.jpg,gamma\n", "line 2: transfer:"},
+        {"name,a,b,photo\nx,a.jpg,b.jpg,c\n", "line 2: photo:"},
+        {"name,a,b,camera\nx,a.jpg,b.jpg,fisheye\n", "line 2: camera:"},
         {"name,a,b\nx,a.jpg,b.jpg\nx,a.jpg,b.jpg\n", "line 3: name 'x' is used by an earlier row"},
         {"name,a,b\n../up,a.jpg,b.jpg\n", "line 2: name '../up' is not a folder name"},
         {"name,a,b\n.hidden,a.jpg,b.jpg\n", "name '.hidden' is not a folder name"},

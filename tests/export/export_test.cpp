@@ -125,7 +125,7 @@ TEST(Sheet, OneLabelledColumnPerTWithFrontAndSideRows) {
     }
     SheetOptions options;
     options.margin = 6;
-    const Image sheet = make_sheet(front, side, t, options);
+    const Image sheet = make_sheet({front, side}, t, options);
     ASSERT_EQ(sheet.channels, 3);
     EXPECT_EQ(sheet.width, 6 + 11 * (64 + 6));
     EXPECT_GT(sheet.height, 6 + 80 + 6 + 80 + 6);  // plus the label band
@@ -156,24 +156,32 @@ TEST(Sheet, OneLabelledColumnPerTWithFrontAndSideRows) {
 TEST(Sheet, FrontRowOnlyAndBadInput) {
     const std::vector<float> t = {0.0f, 0.5f, 1.0f};
     const std::vector<Image> front(3, pattern(40, 30, 0.5f));
-    const Image sheet = make_sheet(front, {}, t);
+    const Image sheet = make_sheet({front}, t);
     EXPECT_EQ(sheet.width, 8 + 3 * 48);
     // Scaled cells: 40 x 30 frames at cell height 15 are 20 wide; with the same label size the
     // sheet grows by the side row (15 + margin) and shrinks by 15 in the front row.
     SheetOptions fixed;
     fixed.label_scale = 0.5;
-    const Image big = make_sheet(front, {}, t, fixed);
+    const Image big = make_sheet({front}, t, fixed);
     SheetOptions half = fixed;
     half.cell_height = 15;
-    const Image small = make_sheet(front, std::vector<Image>(3, pattern(40, 30, 0.5f, 4)), t, half);
+    const Image small =
+        make_sheet({front, std::vector<Image>(3, pattern(40, 30, 0.5f, 4))}, t, half);
     EXPECT_EQ(small.width, 8 + 3 * (20 + 8));
     EXPECT_EQ(small.height - big.height, 15 + 8 - 15);
-    EXPECT_THROW(make_sheet(front, {}, {0.0f, 1.0f}), Error);
-    EXPECT_THROW(make_sheet(front, std::vector<Image>(2, pattern(40, 30, 0)), t), Error);
-    EXPECT_THROW(make_sheet({}, {}, {}), Error);
+    EXPECT_THROW(make_sheet({front}, {0.0f, 1.0f}), Error);
+    EXPECT_THROW(make_sheet({front, std::vector<Image>(2, pattern(40, 30, 0))}, t), Error);
+    EXPECT_THROW(make_sheet({}, t), Error);
+    EXPECT_THROW(make_sheet({{}}, {}), Error);
     std::vector<Image> bad = front;
     bad[1] = Image();
-    EXPECT_THROW(make_sheet(bad, {}, t), Error);
+    EXPECT_THROW(make_sheet({bad}, t), Error);
+    // A third row of wider frames (the photo view): the columns widen to it, each row as high as
+    // its frames.
+    const Image three =
+        make_sheet({front, front, std::vector<Image>(3, pattern(60, 30, 0.25f))}, t, fixed);
+    EXPECT_EQ(three.width, 8 + 3 * (60 + 8));
+    EXPECT_EQ(three.height - big.height, 2 * (30 + 8));
 }
 
 TEST(ContactSheet, FramesInRowsOfColumnsWithGapsAndBadInput) {

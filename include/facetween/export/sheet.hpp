@@ -29,14 +29,14 @@ struct SheetOptions {
     int cell_height = 0;
 };
 
-/// Lays out one column per t: a "t = 0.3" label on top, the front view below it and the side
-/// view below that (no side row when `side` is empty). Each column is as wide as its widest
-/// frame; frames smaller than their cell are centred in it. Frames may be grey, RGB or RGBA
-/// (alpha composited over the background); the sheet is RGB.
-/// Throws Error(internal) when t is empty, front.size() != t.size(), side is neither empty nor
-/// t.size() long, or a frame is empty or has 2 or more than 4 channels.
-Image make_sheet(const std::vector<Image>& front, const std::vector<Image>& side,
-                 const std::vector<float>& t, const SheetOptions& options = {});
+/// Lays out one column per t: a "t = 0.3" label on top and below it one frame of each row (the
+/// views: front, side, the photo). Each column is as wide as its widest frame, each row as high
+/// as its highest; frames smaller than their cell are centred in it. Frames may be grey, RGB or
+/// RGBA (alpha composited over the background); the sheet is RGB.
+/// Throws Error(internal) when t or rows is empty, a row does not hold t.size() frames, or a
+/// frame is empty or has 2 or more than 4 channels.
+Image make_sheet(const std::vector<std::vector<Image>>& rows, const std::vector<float>& t,
+                 const SheetOptions& options = {});
 
 /// A plain contact sheet: `frames` (all the same size, RGB) scaled to `cell_height` pixels high
 /// (aspect kept, area averaging), laid out left to right in rows of `columns`, on a white

@@ -37,10 +37,11 @@ struct Manifest {
 /// The option columns a manifest row may set, besides name, a and b. Each takes the value the
 /// `facetween morph` flag of the same name takes (identity_prior: --identity-prior; refine:
 /// true/false, the opposite of --no-refine; outputs: the batch's --outputs list for this row).
-inline constexpr std::array<const char*, 16> manifest_option_columns = {
-    "identity", "frames",    "fps",    "size",           "texture_size", "views",
-    "easing",   "ping_pong", "refine", "identity_prior", "outputs",      "shading",
-    "light",    "transfer",  "eyes",   "mouth"};
+inline constexpr std::array<const char*, 20> manifest_option_columns = {
+    "identity", "frames",   "fps",       "size",    "texture_size",
+    "views",    "easing",   "ping_pong", "refine",  "identity_prior",
+    "camera",   "focal_mm", "outputs",   "shading", "light",
+    "transfer", "eyes",     "mouth",     "photo",   "photo_light_follows"};
 
 /// Reads and checks the whole manifest at `path` before any work: CSV with a header row that
 /// names the columns (name, a, b and any of manifest_option_columns; RFC 4180 quoting), or JSON
