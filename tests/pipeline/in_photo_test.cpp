@@ -2,6 +2,7 @@
 // landmarks on the frames against photo B's), nothing outside the warped region changes, and the
 // face's outline leaves no seam.
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -152,6 +153,7 @@ double gradient_energy(const Image& image, Select select) {
 
 struct Figures {
     double psnr = 0, nme_ab = 0, nme_t1 = 0, nme_mesh = 0, nme_half_a = 0, nme_half_b = 0;
+    double nme_floor = 0;  // photo B against its own landmarks, measured as the frames are
     double seam = 0, skin = 0, photo_seam = 0;
     long changed_outside = 0;
 };
@@ -246,6 +248,8 @@ Figures measure(const char* a, const char* b) {
     const Points pa = points_of(pair.photos[0].landmarks), pb = points_of(pair.photos[1].landmarks);
     const Points p1 = detect_steady(at[2]), half = detect_steady(at[1]);
     const double nme_t1_once = nme(points_of(detect(at[2])), pb);
+    // The measure's own floor: photo B itself measured the same way against its landmarks.
+    f.nme_floor = nme(detect_steady(pair.photos[1].photo), pb);
     // The mesh's own floor: its landmark vertices at t = 1 through the base camera (points
     // without a vertex take B's own, adding nothing).
     Points mesh_points = pb;
@@ -263,11 +267,12 @@ Figures measure(const char* a, const char* b) {
     f.nme_half_b = nme(half, pb);
     std::printf(
         "%s -> %s: PSNR at t = 0 inside the face %.2f dB; NME to B's landmarks: A %.4f, t = 1 "
-        "%.4f (%.2f x; one detection %.4f; the mesh itself %.4f), t = 0.5 %.4f (to A %.4f); seam "
+        "%.4f (%.2f x; one detection %.4f; the mesh itself %.4f; photo B itself %.4f), t = 0.5 "
+        "%.4f (to A %.4f); seam "
         "energy %.1f, skin "
         "%.1f (%.2f x), the "
         "photo's own in the band %.1f; changed outside the region %ld\n",
-        a, b, f.psnr, f.nme_ab, f.nme_t1, f.nme_t1 / f.nme_ab, nme_t1_once, f.nme_mesh,
+        a, b, f.psnr, f.nme_ab, f.nme_t1, f.nme_t1 / f.nme_ab, nme_t1_once, f.nme_mesh, f.nme_floor,
         f.nme_half_b, f.nme_half_a, f.seam, f.skin, f.seam / f.skin, f.photo_seam,
         f.changed_outside);
     return f;
@@ -281,9 +286,14 @@ TEST_P(InPhotoPairs, ThePhotoComesAlive) {
     const Figures f = measure(a, b);
     EXPECT_GE(f.psnr, 30.0);
     EXPECT_EQ(f.changed_outside, 0);
-    // The expression arrives most of the way: the frame's landmarks are nearer B's than A's
-    // are. (0.22 to 0.49 x measured with the steady detection; the mesh at t = 1 itself, in
-    // photo A's pose, is no nearer: see docs/BENCHMARKS.md, "The face in the photo".)
+    // The expression arrives most of the way: the frame's landmarks at t = 1 are within 0.4 x
+    // of photo A's distance to B's, once the measure's own floor is taken out (dlib finds photo
+    // B's points again within 0.002-0.006 of where it found them: independent noise, removed in
+    // quadrature; 0.23-0.39 x so measured, 0.23-0.47 x before; see docs/BENCHMARKS.md, "The face
+    // in the photo").
+    const double beyond_floor =
+        std::sqrt(std::max(0.0, f.nme_t1 * f.nme_t1 - f.nme_floor * f.nme_floor));
+    EXPECT_LE(beyond_floor, 0.4 * f.nme_ab) << "raw " << f.nme_t1 << ", floor " << f.nme_floor;
     EXPECT_LE(f.nme_t1, 0.55 * f.nme_ab);
     // Half way is between the two.
     EXPECT_LT(f.nme_half_a, f.nme_ab);
