@@ -106,8 +106,8 @@ struct DlibParts {
     std::vector<std::vector<dlib::vector<float, 2>>> deltas;
 };
 
-std::vector<std::uint8_t> payload_of(const DlibParts& p) {
-    Writer w;
+/// Appends the payload of `p` to `w`.
+void append_payload(const DlibParts& p, Writer& w) {
     w.u32(static_cast<unsigned long>(p.initial_shape.size()));
     for (long i = 0; i < p.initial_shape.size(); ++i)
         w.f32(p.initial_shape(i));
@@ -137,7 +137,6 @@ std::vector<std::uint8_t> payload_of(const DlibParts& p) {
             w.f32(d.y());
         }
     }
-    return w.bytes;
 }
 
 bool sha256(const fs::path& path, unsigned char out[32]) {
@@ -155,22 +154,30 @@ bool sha256(const fs::path& path, unsigned char out[32]) {
     return ok;
 }
 
-/// The cache file's bytes for `predictor` read from `source` (a header, then the payload);
-/// empty when the source's checksum cannot be taken.
-std::vector<std::uint8_t> cache_file(const fs::path& source, const SourceKey& key,
-                                     const DlibParts& predictor) {
-    const std::vector<std::uint8_t> payload = payload_of(predictor);
+/// The cache file's bytes for `predictor`: a header (the source's `key`, the payload's size and
+/// hash; the source's SHA-256 left to add_source_checksum), then the payload.
+std::vector<std::uint8_t> cache_file(const SourceKey& key, const DlibParts& predictor) {
+    Writer w;
+    w.bytes.resize(sizeof(Header));
+    append_payload(predictor, w);
     Header header{};
     std::memcpy(header.magic, magic, sizeof magic);
     header.source = key;
+    header.payload_bytes = w.bytes.size() - sizeof header;
+    header.payload_hash = payload_hash(w.bytes.data() + sizeof header, header.payload_bytes);
+    std::memcpy(w.bytes.data(), &header, sizeof header);
+    return std::move(w.bytes);
+}
+
+/// The SHA-256 of `source` into the header of cache `file` (it names the file the cache was
+/// made from); false when it cannot be taken.
+bool add_source_checksum(std::vector<std::uint8_t>& file, const fs::path& source) {
+    Header header{};
+    std::memcpy(&header, file.data(), sizeof header);
     if (!sha256(source, header.source_sha256))
-        return {};
-    header.payload_bytes = payload.size();
-    header.payload_hash = payload_hash(payload.data(), payload.size());
-    std::vector<std::uint8_t> file(sizeof header + payload.size());
+        return false;
     std::memcpy(file.data(), &header, sizeof header);
-    std::memcpy(file.data() + sizeof header, payload.data(), payload.size());
-    return file;
+    return true;
 }
 
 /// Writes the cache; false when it cannot be (a read-only cache folder: only slower starts).
@@ -392,11 +399,9 @@ std::unique_ptr<CompactPredictor> load_predictor(const fs::path& source, LoadNot
         }
     }
     // The cache's bytes serve this process too: one format, one parser.
-    auto file =
-        std::make_shared<std::vector<std::uint8_t>>(cache_file(source, key, read_dlib(source)));
-    if (file->empty())
-        fail(ErrorKind::model, "cannot read {} to take its checksum", source.string());
-    const bool written = !cache.empty() && write_cache(cache, *file);
+    auto file = std::make_shared<std::vector<std::uint8_t>>(cache_file(key, read_dlib(source)));
+    const bool written =
+        !cache.empty() && add_source_checksum(*file, source) && write_cache(cache, *file);
     const std::span<const std::uint8_t> payload =
         std::span<const std::uint8_t>(*file).subspan(sizeof(Header));
     auto predictor = CompactPredictor::parse(file, payload);
