@@ -50,7 +50,7 @@ int failed(const std::string& message, int code) {
 int main(int argc, char** argv) {
     using namespace facetween;
     // glibc gives each thread that allocates an arena of its own (up to 8 per core) and keeps
-    // what they free: with the job's worker, encoder and GL threads that held about 70 MB of
+    // what they free: with the job's worker, encoder and GL threads that held 45-60 MB of
     // freed memory at the peak. Two arenas measured as fast (docs/BENCHMARKS.md).
     mallopt(M_ARENA_MAX, 2);
     // Before any other thread exists, so that every thread inherits the blocked signals.
