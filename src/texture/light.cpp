@@ -494,21 +494,29 @@ ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, 
     if (shadows)
         map.visibility.assign(texels, 1.0f);
     const float floor = options.shadow_floor;
+    // The shading at each vertex (its normal, its visibility), blended per texel: second-order
+    // SH is smooth over a triangle, and one evaluation per vertex instead of per texel made the
+    // map 2.7 x faster with the Yale albedos' agreement unchanged (docs/BENCHMARKS.md).
+    std::vector<float> vertex_shading(std::size_t(fitted.vertices.rows()));
+    for (Eigen::Index v = 0; v < fitted.vertices.rows(); ++v) {
+        Eigen::Vector3f n = normals.row(v).transpose();
+        const float length = n.norm();
+        n = length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
+        const Eigen::Matrix<float, ShLight::count, 1> basis = ShLight::basis(n);
+        vertex_shading[std::size_t(v)] =
+            shadows ? ambient + estimate.visibility[std::size_t(v)] * direct.dot(basis)
+                    : all.dot(basis);
+    }
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
-            // Second-order SH at the texel's own normal: smooth across the triangles.
-            const Eigen::Matrix<float, ShLight::count, 1> basis =
-                ShLight::basis(texel_normal(raster, fitted.triangles, normals, i));
-            float shading = all.dot(basis);
-            if (shadows) {
-                const float v = blend_at_texel(raster, fitted.triangles, estimate.visibility, i);
-                map.visibility[i] = v;
-                shading = ambient + v * direct.dot(basis);
-            }
-            map.shading[i] = std::max(shading, floor);
+            if (shadows)
+                map.visibility[i] =
+                    blend_at_texel(raster, fitted.triangles, estimate.visibility, i);
+            map.shading[i] =
+                std::max(blend_at_texel(raster, fitted.triangles, vertex_shading, i), floor);
         }
     });
     return map;

@@ -120,8 +120,8 @@ Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcep
 /// One photo's shading at every texel of the UV raster.
 struct ShadingMap {
     /// Per texel (size x size, row-major), the light's luminance shading (estimate_light's lights
-    /// are grey) at the texel's normal, cast shadows included, clamped below at
-    /// LightOptions::shadow_floor; 0 outside the face.
+    /// are grey), cast shadows included, evaluated at the vertices and blended across each
+    /// triangle, clamped below at LightOptions::shadow_floor; 0 outside the face.
     std::vector<float> shading;
     /// Per texel, the distant light's visibility (LightEstimate::visibility blended); empty when
     /// the estimate has none.
