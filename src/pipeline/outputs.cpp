@@ -69,9 +69,6 @@ public:
                                     animation = options.animation_render_options();
         const bool photo_view = std::any_of(options.views.begin(), options.views.end(),
                                             [](const render::View& view) { return view.photo; });
-        if (photo_view)
-            in_photo_ =
-                std::make_unique<InPhotoView>(pair, engine_, options.in_photo, still, options.size);
         if (animated_ &&
             (animation.samples != still.samples || animation.mipmaps != still.mipmaps)) {
             animation_ = std::make_unique<render::Renderer>(animation);
@@ -83,6 +80,11 @@ public:
                     std::make_unique<InPhotoView>(pair, engine_, options.in_photo, animation,
                                                   options.size, TextureDetail::playback);
         }
+        // The stills' photo view (its base render and photo-sized buffers) only for a job that
+        // draws stills, or whose animation has the stills' sampling.
+        if (photo_view && (options.needs_key_frames() || (animated_ && !animation_in_photo_)))
+            in_photo_ =
+                std::make_unique<InPhotoView>(pair, engine_, options.in_photo, still, options.size);
     }
 
     /// Every view of the frame at t into views(); `animation`: the animation's texture and
@@ -110,7 +112,9 @@ public:
     }
     /// The width of view v's frames: the size, or the photo view's at the photo's aspect.
     int view_width(std::size_t v) const {
-        return options_.views[v].photo ? in_photo_->width() : options_.size;
+        if (!options_.views[v].photo)
+            return options_.size;
+        return (in_photo_ ? in_photo_ : animation_in_photo_)->width();
     }
     void frame_done() { progress_.update(double(++done_) / total_frames_); }
 

@@ -148,6 +148,17 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
         return estimate(i);
     });
     if (options.transfer == texture::Transfer::automatic) {
+        // Read as linear too only when a light comes from the side (the estimate did so for
+        // its own photo), for the other photo as well.
+        if (texture::light_from_side(pair.photos[0].light) ||
+            texture::light_from_side(pair.photos[1].light))
+            for_both([&](int i) {
+                PhotoResult& p = pair.photos[i];
+                if (p.light.explained_linear < 0)
+                    p.light.explained_linear = texture::explained_as_linear(
+                        p.extracted, normals[i], p.fit.mesh, p.fit.camera, raster, options);
+                return 0;
+            });
         options.transfer = texture::choose_transfer(pair.photos[0].light, pair.photos[1].light);
         if (options.transfer == texture::Transfer::linear)
             for_both(estimate);

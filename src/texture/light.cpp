@@ -1,6 +1,7 @@
 #include "facetween/texture/light.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -66,12 +67,16 @@ float blend_at_texel(const UvRaster& raster, const MatrixX3i& triangles,
            b[2] * per_vertex[std::size_t(triangles(f, 2))];
 }
 
+/// n made unit length; +z (towards the camera) for a zero normal.
+Eigen::Vector3f unit_or_z(const Eigen::Vector3f& n) {
+    const float length = n.norm();
+    return length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
+}
+
 /// The unit normal of the surface at face texel i: the blend of the vertex normals.
 Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
                              const MatrixX3f& normals, std::size_t i) {
-    const Eigen::Vector3f n = blend_at_texel(raster, triangles, normals, i);
-    const float length = n.norm();
-    return length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
+    return unit_or_z(blend_at_texel(raster, triangles, normals, i));
 }
 
 /// A photo's value in linear light under `transfer` (automatic reads as sRGB).
@@ -87,6 +92,17 @@ Eigen::Vector3f photo_linear(const std::uint8_t* c, Transfer transfer,
                              const SrgbTables& srgb = srgb_tables()) {
     return {photo_decode(c[0], transfer, srgb), photo_decode(c[1], transfer, srgb),
             photo_decode(c[2], transfer, srgb)};
+}
+
+/// The 256 linear values of a photo's codes under `transfer` (automatic reads as sRGB).
+const float* decode_table(Transfer transfer, const SrgbTables& srgb) {
+    static const std::array<float, 256> linear = [] {
+        std::array<float, 256> table{};
+        for (int v = 0; v < 256; ++v)
+            table[std::size_t(v)] = v * (1.0f / 255);
+        return table;
+    }();
+    return transfer == Transfer::linear ? linear.data() : srgb.to_linear;
 }
 
 /// An sRGB colour (an albedo) in linear light.
@@ -204,31 +220,57 @@ std::pair<double, double> nonnegative_pair(double gaa, double gab, double gbb, d
     return {a, b};
 }
 
+/// A distant light's direction and its irradiance coefficients (directional).
+struct Direction {
+    Eigen::Vector3f d;
+    Vector9d w;
+};
+
+/// The 2048 directions of physical_light's search, spread evenly (a golden-angle spiral) over
+/// the camera's half sphere (z >= 0: a light from behind lights none of what the photo sees,
+/// and its band-limited form would only fit the silhouette's fall-off). Made once.
+const std::vector<Direction>& search_directions() {
+    static const std::vector<Direction> table = [] {
+        constexpr int count = 2048;
+        const double golden = 3.14159265358979323846 * (3 - std::sqrt(5.0));
+        std::vector<Direction> directions(count);
+        for (int i = 0; i < count; ++i) {
+            const double z = 1 - (i + 0.5) / count, r = std::sqrt(1 - z * z);
+            Direction& e = directions[std::size_t(i)];
+            e.d = Eigen::Vector3f(float(r * std::cos(golden * i)), float(r * std::sin(golden * i)),
+                                  float(z));
+            e.w = directional(e.d);
+        }
+        return directions;
+    }();
+    return table;
+}
+
 PhysicalLight physical_light(const Moments& m) {
     const Vector9d ambient = unit_ambient();
     const double gaa = ambient.dot(m.ata * ambient), ha = ambient.dot(m.atb);
     PhysicalLight best;
     best.ambient = ambient * std::max(0.0, ha / gaa);
     double best_cost = best.ambient.dot(m.ata * best.ambient) - 2 * best.ambient.dot(m.atb);
-    constexpr int directions = 2048;
-    const double golden = 3.14159265358979323846 * (3 - std::sqrt(5.0));
-    for (int i = 0; i < directions; ++i) {
-        // Lights on the camera's side (z >= 0): a light from behind lights none of what the
-        // photo sees, and its band-limited form would only fit the silhouette's fall-off.
-        const double z = 1 - (i + 0.5) / directions, r = std::sqrt(1 - z * z);
-        const Eigen::Vector3f d(float(r * std::cos(golden * i)), float(r * std::sin(golden * i)),
-                                float(z));
-        const Vector9d w = directional(d);
-        const Vector9d mw = m.ata * w;
-        const auto [a, b] = nonnegative_pair(gaa, ambient.dot(mw), w.dot(mw), ha, w.dot(m.atb));
-        const Vector9d c = a * ambient + b * w;
-        const double cost = c.dot(m.ata * c) - 2 * c.dot(m.atb);
+    const Direction* chosen = nullptr;
+    double chosen_a = 0, chosen_b = 0;
+    for (const Direction& e : search_directions()) {
+        const Vector9d mw = m.ata * e.w;
+        const double gab = ambient.dot(mw), gbb = e.w.dot(mw), hb = e.w.dot(m.atb);
+        const auto [a, b] = nonnegative_pair(gaa, gab, gbb, ha, hb);
+        // The cost c' A c - 2 c' h of c = a ambient + b w, from the 2 x 2 terms.
+        const double cost = a * a * gaa + 2 * a * b * gab + b * b * gbb - 2 * (a * ha + b * hb);
         if (cost < best_cost) {
             best_cost = cost;
-            best.ambient = a * ambient;
-            best.direct = b * w;
-            best.direction = d;
+            chosen = &e;
+            chosen_a = a;
+            chosen_b = b;
         }
+    }
+    if (chosen != nullptr) {
+        best.ambient = chosen_a * ambient;
+        best.direct = chosen_b * chosen->w;
+        best.direction = chosen->d;
     }
     return best;
 }
@@ -304,9 +346,7 @@ Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcep
     if (a.explained_linear < 0 || b.explained_linear < 0)
         return Transfer::srgb;
     // Only a light well to the side spans the shading range that tells the curves apart.
-    const float side = std::cos(static_cast<float>(linear_transfer_min_angle_deg) *
-                                std::numbers::pi_v<float> / 180);
-    if (a.light.direction().z() > side && b.light.direction().z() > side)
+    if (!light_from_side(a) && !light_from_side(b))
         return Transfer::srgb;
     const double gain = a.explained_linear + b.explained_linear - a.explained - b.explained;
     return gain > linear_transfer_margin ? Transfer::linear : Transfer::srgb;
@@ -453,26 +493,50 @@ LightEstimate fit_light(const Samples& s, const Mesh& fitted, const PhotoCamera&
 
 }  // namespace
 
-LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
-                             const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
-                             const LightOptions& options) {
+namespace {
+
+/// The well-seen texels of a photo, or Error(input) when there are too few.
+Samples gather_enough(const ExtractedTexture& texture, const MatrixX3f& normals, const Mesh& fitted,
+                      const UvRaster& raster, const LightOptions& options, Transfer transfer) {
     options.validate();
     check_sizes(texture, normals, fitted, raster);
-    const Transfer transfer =
-        options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
     Samples s = gather(texture, normals, fitted, raster, options.min_confidence, transfer);
     const auto n = static_cast<Eigen::Index>(s.texels.size());
     if (n < min_samples)
         fail(ErrorKind::input,
              "light: only {} texels are seen well enough to estimate the light (at least {})", n,
              min_samples);
+    return s;
+}
+
+}  // namespace
+
+bool light_from_side(const LightEstimate& estimate) noexcept {
+    const float side = std::cos(static_cast<float>(linear_transfer_min_angle_deg) *
+                                std::numbers::pi_v<float> / 180);
+    return estimate.light.direction().z() <= side;
+}
+
+LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
+                             const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
+                             const LightOptions& options) {
+    const Transfer transfer =
+        options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
+    Samples s = gather_enough(texture, normals, fitted, raster, options, transfer);
     LightEstimate estimate = fit_light(s, fitted, camera, raster, options, transfer);
-    if (options.transfer == Transfer::automatic) {
+    if (options.transfer == Transfer::automatic && light_from_side(estimate)) {
         read_luminance(s, texture, Transfer::linear);
         estimate.explained_linear =
             fit_light(s, fitted, camera, raster, options, Transfer::linear).explained;
     }
     return estimate;
+}
+
+double explained_as_linear(const ExtractedTexture& texture, const MatrixX3f& normals,
+                           const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
+                           const LightOptions& options) {
+    const Samples s = gather_enough(texture, normals, fitted, raster, options, Transfer::linear);
+    return fit_light(s, fitted, camera, raster, options, Transfer::linear).explained;
 }
 
 ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, const Mesh& fitted,
@@ -496,27 +560,31 @@ ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, 
     const float floor = options.shadow_floor;
     // The shading at each vertex (its normal, its visibility), blended per texel: second-order
     // SH is smooth over a triangle, and one evaluation per vertex instead of per texel made the
-    // map 2.7 x faster with the Yale albedos' agreement unchanged (docs/BENCHMARKS.md).
-    std::vector<float> vertex_shading(std::size_t(fitted.vertices.rows()));
-    for (Eigen::Index v = 0; v < fitted.vertices.rows(); ++v) {
-        Eigen::Vector3f n = normals.row(v).transpose();
-        const float length = n.norm();
-        n = length > 1e-12f ? Eigen::Vector3f(n / length) : Eigen::Vector3f::UnitZ();
-        const Eigen::Matrix<float, ShLight::count, 1> basis = ShLight::basis(n);
-        vertex_shading[std::size_t(v)] =
-            shadows ? ambient + estimate.visibility[std::size_t(v)] * direct.dot(basis)
-                    : all.dot(basis);
+    // map 2.7 x faster with the Yale albedos' agreement unchanged (docs/BENCHMARKS.md). Each
+    // vertex's shading and visibility side by side, so a texel reads its triangle's once.
+    const Eigen::Index vertices = fitted.vertices.rows();
+    Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor> vertex(vertices, 2);
+    for (Eigen::Index v = 0; v < vertices; ++v) {
+        const Eigen::Matrix<float, ShLight::count, 1> basis =
+            ShLight::basis(unit_or_z(normals.row(v).transpose()));
+        const float visible = shadows ? estimate.visibility[std::size_t(v)] : 1.0f;
+        vertex(v, 0) = shadows ? ambient + visible * direct.dot(basis) : all.dot(basis);
+        vertex(v, 1) = visible;
     }
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
+            const int* t =
+                fitted.triangles.data() + 3 * static_cast<std::size_t>(raster.triangle[i]);
+            const float* b = &raster.bary[3 * i];
+            const float* p0 = &vertex(t[0], 0);
+            const float* p1 = &vertex(t[1], 0);
+            const float* p2 = &vertex(t[2], 0);
+            map.shading[i] = std::max(b[0] * p0[0] + b[1] * p1[0] + b[2] * p2[0], floor);
             if (shadows)
-                map.visibility[i] =
-                    blend_at_texel(raster, fitted.triangles, estimate.visibility, i);
-            map.shading[i] =
-                std::max(blend_at_texel(raster, fitted.triangles, vertex_shading, i), floor);
+                map.visibility[i] = b[0] * p0[1] + b[1] * p1[1] + b[2] * p2[1];
         }
     });
     return map;
@@ -539,23 +607,25 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const ShadingMap&
     const float floor = options.shadow_floor;
     const bool shadows = map.visibility.size() == texels;
     const SrgbTables& srgb = srgb_tables();
+    const float* decode = decode_table(options.transfer, srgb);
     for_rows(raster.size, [&](int y) {
         for (int x = 0; x < raster.size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i) || texture.confidence[i] <= 0)
                 continue;
             const float shading = map.shading[i];
-            Eigen::Vector3f a =
-                photo_linear(texture.color.at(x, y), options.transfer, srgb).cwiseProduct(gain) /
-                shading;
+            const std::uint8_t* c = texture.color.at(x, y);
+            const float inverse = 1 / shading;
+            const float r = decode[c[0]] * gain[0] * inverse, g = decode[c[1]] * gain[1] * inverse,
+                        b = decode[c[2]] * gain[2] * inverse;
             // Past white, all three channels scaled alike: a lifted bright skin keeps its hue
             // (clipping each channel would turn it grey-green).
-            const float peak = a.maxCoeff();
-            if (peak > 1.0f)
-                a /= peak;
+            const float peak = std::max({r, g, b});
+            const float scale = peak > 1.0f ? 1 / peak : 1.0f;
             std::uint8_t* out = albedo.color.at(x, y);
-            for (int ch = 0; ch < 3; ++ch)
-                out[ch] = srgb.encode(a[ch]);
+            out[0] = srgb.encode(r * scale);
+            out[1] = srgb.encode(g * scale);
+            out[2] = srgb.encode(b * scale);
             // Deep shadow: the albedo is the noise of a dark pixel divided by little.
             const float lit = std::clamp(shading / (2 * floor), 0.0f, 1.0f);
             float trust = lit * lit * (3 - 2 * lit);

@@ -75,8 +75,8 @@ struct LightEstimate {
     int samples = 0;                     ///< texels that took part
     double residual = 0;   ///< robust RMS of the fit's luminance residual, linear units
     double explained = 0;  ///< 1 - residual variance / luminance variance over the samples
-    /// Under Transfer::automatic, `explained` of the same fit with the photo read as linear
-    /// (choose_transfer compares them); -1 otherwise.
+    /// Under Transfer::automatic with a light from the side, `explained` of the same fit with
+    /// the photo read as linear (choose_transfer compares them); -1 otherwise.
     double explained_linear = -1;
 };
 
@@ -97,12 +97,25 @@ std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camer
 /// well-seen texels under a constant albedo, robustly (see LightOptions); then, with
 /// cast_shadows, the two strengths fitted again with the shadows the face casts under that
 /// light. The light is grey (one shape for the three channels); the albedo keeps the photo's
-/// colour. Under Transfer::automatic the photo is read as sRGB, and the same fit read as linear
-/// gives explained_linear. Throws Error(usage) for bad options or sizes that disagree with
+/// colour. Under Transfer::automatic the photo is read as sRGB, and when its light comes from
+/// the side (light_from_side) the same fit read as linear gives explained_linear (else it stays
+/// -1: choose_transfer needs it only then, or for the other photo of a pair whose light does;
+/// explained_as_linear gives it). Throws Error(usage) for bad options or sizes that disagree with
 /// `raster`; Error(input) when fewer than 500 texels are seen well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
                              const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
                              const LightOptions& options = {});
+
+/// `explained` of estimate_light's fit with the photo read as linear: what estimate_light puts in
+/// explained_linear under Transfer::automatic, for a photo whose light is not from the side
+/// when the other photo's is. The same errors as estimate_light.
+double explained_as_linear(const ExtractedTexture& texture, const MatrixX3f& normals,
+                           const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
+                           const LightOptions& options = {});
+
+/// Whether the estimated light comes from linear_transfer_min_angle_deg or more off the
+/// camera's axis.
+bool light_from_side(const LightEstimate& estimate) noexcept;
 
 /// The transfer of a pair of photos estimated under Transfer::automatic: linear when the light
 /// of at least one photo comes from linear_transfer_min_angle_deg or more off the camera's axis
