@@ -4,5 +4,5 @@ facetween_add_module(export
   SOURCES frame_writer.cpp gif.cpp gif_lzw.cpp gif_palette.cpp gltf.cpp mesh_checks.cpp
           mesh_sequence.cpp mp4.cpp overlay.cpp png.cpp sheet.cpp
   PUBLIC facetween::fit facetween::core
-  PRIVATE facetween::io opencv_imgproc opencv_imgcodecs PkgConfig::LIBAV TinyGLTF::TinyGLTF Threads::Threads
+  PRIVATE facetween::io opencv_imgproc PkgConfig::LIBAV TinyGLTF::TinyGLTF Threads::Threads
   INTERNAL facetween::cv_private)

@@ -15,9 +15,10 @@ target_include_directories(facetween_cv_private INTERFACE
 target_link_libraries(facetween_cv_private INTERFACE facetween::core opencv_core)
 
 facetween_add_module(io
-  SOURCES files.cpp image_decoders.cpp image_io.cpp obj.cpp png_encoder.cpp pts.cpp scene.cpp
+  SOURCES bmp_decoder.cpp files.cpp image_decoders.cpp image_io.cpp jpeg_encoder.cpp obj.cpp
+          png_encoder.cpp pts.cpp scene.cpp
   PUBLIC facetween::core
-  PRIVATE opencv_core opencv_imgproc opencv_imgcodecs PkgConfig::LIBDEFLATE
+  PRIVATE opencv_core opencv_imgproc PkgConfig::LIBDEFLATE
           JPEG::JPEG PNG::PNG TIFF::TIFF PkgConfig::WEBP GIF::GIF
   INTERNAL facetween::cv_private)
 target_link_libraries(facetween_io PRIVATE nlohmann_json::nlohmann_json)  # the output folder marker, scene.json

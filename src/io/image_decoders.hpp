@@ -76,6 +76,11 @@ ImageInfo gif_info(ByteSource& source, const std::string& name);
 /// the trailer (their image data is not decoded). Refuses screens over `max_pixels`.
 DecodedImage decode_gif(ByteSource& source, const std::string& name, std::int64_t max_pixels);
 
+/// BMP (bmp_decoder.cpp): the core and info headers up to V5; 1, 4 and 8 bits through a palette,
+/// uncompressed or run-length coded; 16, 24 and 32 bits with bit-field masks; alpha, where the
+/// masks have it, composited over white.
+DecodedImage decode_bmp(Bytes bytes, const std::string& name);
+
 /// Baseline / progressive JPEG (grey, YCbCr, RGB, CMYK / YCCK in the Adobe convention) to RGB,
 /// row by row. Image data that ends early is Error(input) when more than a tenth of the picture
 /// is missing, a warning otherwise; other recovered defects are warnings.

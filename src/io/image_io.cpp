@@ -10,13 +10,10 @@
 #include <climits>
 #include <cmath>
 #include <cstring>
-#include <iostream>
 #include <mutex>
 #include <optional>
-#include <sstream>
 
 #include <opencv2/core/utils/logger.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "facetween/core/camera.hpp"
@@ -24,6 +21,7 @@
 #include "facetween/io/cv_image.hpp"
 #include "facetween/io/files.hpp"
 #include "image_decoders.hpp"
+#include "jpeg_encoder.hpp"
 #include "png_encoder.hpp"
 
 namespace facetween::io {
@@ -516,52 +514,6 @@ void quiet_opencv() {
                    [] { cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT); });
 }
 
-/// A BMP (the one format still decoded by OpenCV: there is no BMP library to use instead) to
-/// RGB: 8-bit grey, BGR or BGRA, alpha composited over white. cv::imdecode prints a failed
-/// header or data read on std::cerr whatever its log level, so std::cerr is captured while it
-/// runs (one BMP at a time, under a lock) and the failure reported in our words.
-Image decode_bmp(Bytes bytes, const std::string& name) {
-    constexpr ImageFormat bmp = ImageFormat::bmp;
-    if (bytes.size() > static_cast<std::size_t>(INT_MAX))
-        corrupt(name, bmp, "file too large");
-    cv::Mat decoded;
-    {
-        static std::mutex cerr_mutex;
-        const std::lock_guard lock(cerr_mutex);
-        std::ostringstream captured;
-        struct Restore {
-            std::streambuf* saved;
-            ~Restore() { std::cerr.rdbuf(saved); }
-        } restore{std::cerr.rdbuf(captured.rdbuf())};
-        try {
-            const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U,
-                                 const_cast<std::uint8_t*>(bytes.data()));
-            decoded = cv::imdecode(buffer, cv::IMREAD_UNCHANGED | cv::IMREAD_IGNORE_ORIENTATION);
-        } catch (const cv::Exception&) {
-            decoded.release();
-        }
-    }
-    if (decoded.empty() || decoded.depth() != CV_8U)
-        corrupt(name, bmp, "the decoder failed (corrupt or truncated data)");
-    cv::Mat rgb;
-    if (decoded.channels() == 1)
-        cv::cvtColor(decoded, rgb, cv::COLOR_GRAY2RGB);
-    else if (decoded.channels() == 3)
-        cv::cvtColor(decoded, rgb, cv::COLOR_BGR2RGB);
-    else
-        cv::cvtColor(decoded, rgb, cv::COLOR_BGRA2RGB);
-    if (decoded.channels() == 4) {
-        for (int y = 0; y < rgb.rows; ++y) {
-            auto* p = rgb.ptr<std::uint8_t>(y);
-            const auto* bgra = decoded.ptr<std::uint8_t>(y);
-            for (int x = 0; x < rgb.cols; ++x)
-                for (int c = 0; c < 3; ++c)
-                    p[3 * x + c] = detail::over_white(p[3 * x + c], bgra[4 * x + 3]);
-        }
-    }
-    return image_from_mat(rgb);
-}
-
 /// The pixels of `bytes`, whose header check gave `info`, with the decoder's warnings.
 DecodedImage decode_pixels(Bytes bytes, const std::string& name, const ImageInfo& info,
                            const LoadImageOptions& options) {
@@ -581,7 +533,7 @@ DecodedImage decode_pixels(Bytes bytes, const std::string& name, const ImageInfo
         case ImageFormat::tiff:
             return detail::decode_tiff(bytes, name, options.max_pixels);
         case ImageFormat::bmp:
-            return {decode_bmp(bytes, name), {}, {}};
+            return detail::decode_bmp(bytes, name);
         case ImageFormat::unknown:
             break;
     }
@@ -788,38 +740,11 @@ std::vector<std::uint8_t> encode_image(const Image& image, const std::string& ex
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     if (!ext.empty() && ext[0] == '.')
         ext.erase(0, 1);
-    std::vector<int> params;
-    if (ext == "jpg" || ext == "jpeg") {
-        if (image.channels == 2 || image.channels == 4)
-            fail(ErrorKind::internal, "cannot write a {}-channel image as JPEG", image.channels);
-        params = {cv::IMWRITE_JPEG_QUALITY, std::clamp(options.jpeg_quality, 1, 100)};
-    } else if (ext == "png") {
+    if (ext == "jpg" || ext == "jpeg")
+        return detail::encode_jpeg(image, options.jpeg_quality);
+    if (ext == "png")
         return detail::encode_png(image, std::clamp(options.png_compression, 1, 9));
-    } else {
-        fail(ErrorKind::usage, "cannot write images as .{}: use .png or .jpg", ext);
-    }
-    if (image.empty() || (image.channels != 1 && image.channels != 3 && image.channels != 4))
-        fail(ErrorKind::internal, "cannot encode a {} x {} image with {} channels", image.width,
-             image.height, image.channels);
-    cv::Mat bgr;
-    const cv::Mat view = mat_view(image);
-    if (image.channels == 3)
-        cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);
-    else if (image.channels == 4)
-        cv::cvtColor(view, bgr, cv::COLOR_RGBA2BGRA);
-    else
-        bgr = view;
-    std::vector<std::uint8_t> out;
-    bool ok = false;
-    try {
-        ok = cv::imencode("." + ext, bgr, out, params);
-    } catch (const cv::Exception&) {
-        ok = false;
-    }
-    if (!ok)
-        fail(ErrorKind::internal, "encoding a {} x {} image as .{} failed", image.width,
-             image.height, ext);
-    return out;
+    fail(ErrorKind::usage, "cannot write images as .{}: use .png or .jpg", ext);
 }
 
 void save_image(const std::filesystem::path& path, const Image& image) {
