@@ -293,6 +293,14 @@ std::unique_ptr<CompactPredictor> CompactPredictor::parse(std::shared_ptr<const 
     return p;
 }
 
+std::unique_ptr<CompactPredictor> CompactPredictor::parse(
+    std::shared_ptr<const io::MappedFile> file, std::span<const std::uint8_t> payload) {
+    std::unique_ptr<CompactPredictor> p = parse(std::shared_ptr<const void>(file), payload);
+    if (p)
+        p->mapped_ = std::move(file);
+    return p;
+}
+
 namespace {
 
 /// The cache at `cache`, mapped, when it is intact and made from the source with `key`.
@@ -315,7 +323,7 @@ std::unique_ptr<CompactPredictor> read_cache(const fs::path& cache, const Source
         return nullptr;
     // The hash read all 65 MB; a detection needs the splits and one leaf per tree.
     file->release_pages();
-    return CompactPredictor::parse(std::move(file), payload);
+    return CompactPredictor::parse(std::shared_ptr<const io::MappedFile>(std::move(file)), payload);
 }
 
 }  // namespace

@@ -19,6 +19,8 @@
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/image_processing/shape_predictor.h>
 
+#include "facetween/io/files.hpp"
+
 namespace facetween::landmarks::detail {
 
 class CompactPredictor {
@@ -29,6 +31,17 @@ public:
     /// split or anchor that reads a feature or part that does not exist).
     static std::unique_ptr<CompactPredictor> parse(std::shared_ptr<const void> storage,
                                                    std::span<const std::uint8_t> payload);
+
+    /// The same, the payload inside the mapped `file`: release_pages() can then drop it.
+    static std::unique_ptr<CompactPredictor> parse(std::shared_ptr<const io::MappedFile> file,
+                                                   std::span<const std::uint8_t> payload);
+
+    /// Drops the mapped payload's pages from the process's memory (io::MappedFile::
+    /// release_pages); nothing for a payload in a buffer.
+    void release_pages() const noexcept {
+        if (mapped_)
+            mapped_->release_pages();
+    }
 
     unsigned long num_parts() const {
         return static_cast<unsigned long>(initial_shape_.size() / 2);
@@ -88,6 +101,7 @@ private:
     }
 
     std::shared_ptr<const void> storage_;
+    std::shared_ptr<const io::MappedFile> mapped_;  // storage_, when it is a mapped file
     dlib::matrix<float, 0, 1> initial_shape_;
     std::vector<std::vector<Tree>> forests_;
     std::vector<std::vector<unsigned long>> anchor_idx_;

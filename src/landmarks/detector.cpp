@@ -115,6 +115,10 @@ FaceLandmarks LandmarkDetector::place_landmarks(const Image& image, const Rect& 
     return face;
 }
 
+void LandmarkDetector::release_pages() const noexcept {
+    impl_->predictor->release_pages();
+}
+
 std::vector<DetectedFace> LandmarkDetector::detect(const Image& image,
                                                    const DetectOptions& options) const {
     std::vector<DetectedFace> faces;

@@ -89,6 +89,9 @@ void find_landmarks(const Resources& resources, PairResult& pair, const CancelTo
     });
     for (int i = 0; i < 2; ++i)
         pair.photos[i].landmarks = std::move(marks[i]);
+    // The predictor's pages leave the job's memory (65 MB of its peak, docs/BENCHMARKS.md); the
+    // next pair's placement maps back what it reads in a few milliseconds.
+    resources.detector().release_pages();
 }
 
 void fit_pair(const Resources& resources, PairResult& pair, const CancelToken& cancel) {

@@ -1,6 +1,6 @@
 // The compact cache of dlib's shape predictor: the points it places are dlib's own, on every
 // shared photo; a cache that is damaged, truncated or made from another file is not used (and is
-// made again); the cache can be turned off.
+// made again); the cache can be turned off; its pages can be released and come back on use.
 
 #include <algorithm>
 #include <fstream>
@@ -68,6 +68,34 @@ TEST(PredictorCache, PlacesDlibsOwnPointsOnEveryPhoto) {
         }
     }
     EXPECT_GE(faces, 20);
+}
+
+/// This process's resident memory in bytes (/proc/self/statm).
+long resident_bytes() {
+    std::ifstream statm("/proc/self/statm");
+    long pages = 0, resident = 0;
+    statm >> pages >> resident;
+    return resident * 4096;
+}
+
+TEST(PredictorCache, ReleasedPagesLeaveTheProcessAndComeBackOnUse) {
+    const fs::path source = landmarks::default_predictor_path();
+    FACETWEEN_REQUIRE_DATA(source);
+    FACETWEEN_REQUIRE_DATA(test::faces_dir() / "pairs");
+    test::TempDir cache;
+    const test::ScopedEnv env("FACETWEEN_PREDICTOR_CACHE", cache.path().string());
+    { const landmarks::LandmarkDetector writes_the_cache(source); }
+    const landmarks::LandmarkDetector detector(source);
+    const Image photo = io::load_image(test::faces_dir() / "pairs" / "london_001_neutral.jpg");
+    const Rect box = detector.detect_boxes(photo).at(0).first;
+    const FaceLandmarks before = detector.place_landmarks(photo, box);
+    const long placed = resident_bytes();
+    detector.release_pages();
+    const long released = resident_bytes();
+    // The placement mapped in a page of every tree (and the kernel its neighbours).
+    EXPECT_GT(placed - released, 20l << 20) << placed << " -> " << released;
+    EXPECT_EQ(detector.place_landmarks(photo, box).points, before.points);
+    EXPECT_GT(resident_bytes(), released);
 }
 
 TEST(PredictorCache, ADamagedOrForeignCacheIsMadeAgainAndTheCacheCanBeOff) {

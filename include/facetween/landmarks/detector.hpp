@@ -84,6 +84,13 @@ public:
     /// The 68 points for a given face box (full-resolution pixels), without detection.
     FaceLandmarks place_landmarks(const Image& image, const Rect& box) const;
 
+    /// Drops the pages of the predictor's mapped cache from this process's memory (about 65
+    /// MB once the landmarks of a photo are placed: each tree's splits and leaves lie on pages
+    /// of their own). They stay in the system's page cache, and the next placement maps back
+    /// the ones it reads (about 20 ms): for a process that has placed its last landmarks, or
+    /// will not for a while. Nothing when the predictor was read from the dlib file.
+    void release_pages() const noexcept;
+
 private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
