@@ -161,19 +161,11 @@ KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
     return keys;
 }
 
-/// The stills: the sheet, the overlays, the GLB, the meshes and the viewer's scene.
+/// The stills: the GLB, the meshes, the sheet, the overlays and the viewer's scene, in that
+/// order, each key frame's pictures let go once the last still that needs them is written (the
+/// key frames' textures are not held while the sheet is made and encoded).
 void write_stills(const fs::path& dir, const PairResult& pair, const MorphOptions& options,
-                  const KeyFrames& keys) {
-    if (options.sheet)
-        exporter::write_png(dir / "sheet.png", exporter::make_sheet(keys.rows, keys.t));
-    for (int i = 0; options.overlays && i < 2; ++i) {
-        const char* suffix = i == 0 ? "a" : "b";
-        const PhotoResult& p = pair.photos[i];
-        exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
-                            exporter::draw_landmarks(p.photo, {p.landmarks}));
-        exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
-                            exporter::draw_fit_overlay(p.photo, p.fit, p.landmarks));
-    }
+                  KeyFrames keys) {
     // What the frames draw: the skin with the mouth cap or the mouth's part, and the eyes.
     const io::Scene& scene = pair.scene;
     Mesh mesh_a;
@@ -205,6 +197,18 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
     }
     if (options.meshes)
         exporter::write_mesh_sequence(dir, mesh_a, scene.b, keys.t, keys.textures);
+    keys.textures = {};
+    if (options.sheet)
+        exporter::write_png(dir / "sheet.png", exporter::make_sheet(keys.rows, keys.t));
+    keys.rows = {};
+    for (int i = 0; options.overlays && i < 2; ++i) {
+        const char* suffix = i == 0 ? "a" : "b";
+        const PhotoResult& p = pair.photos[i];
+        exporter::write_png(dir / fmt::format("landmarks_{}.png", suffix),
+                            exporter::draw_landmarks(p.photo, {p.landmarks}));
+        exporter::write_png(dir / fmt::format("fit_{}.png", suffix),
+                            exporter::draw_fit_overlay(p.photo, p.fit, p.landmarks));
+    }
     // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
     if (options.scene)
         io::write_scene(dir / "viewer", pair.scene);
@@ -261,15 +265,14 @@ MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
     progress.begin_stage("render");
     FrameDrawer drawer(pair, options, timings, cancel, progress);
     // The key frames feed the sheet, the GLB's texture and the meshes' textures.
-    const KeyFrames keys =
-        draw_key_frames(drawer, options.needs_key_frames() ? options.sheet_frames : 0);
+    KeyFrames keys = draw_key_frames(drawer, options.needs_key_frames() ? options.sheet_frames : 0);
 
     // The stills need nothing more than the key frames: they are written on a thread of their
     // own while the animation renders.
     double stills_ms = 0;
     auto stills = std::async(std::launch::async, [&] {
         StageTimer timer(stills_ms);
-        write_stills(dir, pair, options, keys);
+        write_stills(dir, pair, options, std::move(keys));
     });
     // Whatever happens below, the stills' thread is done with the locals before they go.
     struct JoinStills {
