@@ -204,6 +204,50 @@ int main(int argc, char** argv) {
     put(images / "rgb16.png", encode_cv(bgr16, ".png"));
     put(images / "grey16.png", encode_cv(grey16, ".png"));
     put(images / "rgb.bmp", encode_cv(bgr, ".bmp"));
+    // BMPs of the kinds OpenCV's writer does not make: palettes of 1 and 4 bits, both
+    // run-length codes, 5-6-5 bit fields, a V5 header with alpha, the core header, top-down.
+    const std::vector<std::array<std::uint8_t, 3>> palette = {
+        {10, 20, 30}, {200, 100, 50}, {0, 255, 0}, {255, 255, 255}};
+    put(images / "pal1.bmp", write_bmp({.width = 9,
+                                        .height = 2,
+                                        .bits = 1,
+                                        .palette = {palette[0], palette[3]},
+                                        .pixels = {0xa5, 0x80, 0, 0, 0x5a, 0x00, 0, 0}}));
+    put(images / "pal4_core.bmp",
+        write_bmp({.width = 3,
+                   .height = 1,
+                   .bits = 4,
+                   .header = 12,
+                   .palette = std::vector<std::array<std::uint8_t, 3>>(16, palette[1]),
+                   .pixels = {0x12, 0x30, 0, 0}}));
+    put(images / "rle8.bmp",
+        write_bmp({.width = 6,
+                   .height = 3,
+                   .bits = 8,
+                   .compression = 1,
+                   .palette = palette,
+                   .pixels = {3, 1, 0, 3, 2, 3, 0, 0, 0, 0, 0, 2, 2, 1, 2, 2, 0, 1}}));
+    put(images / "rle4.bmp",
+        write_bmp({.width = 6,
+                   .height = 3,
+                   .bits = 4,
+                   .compression = 2,
+                   .palette = palette,
+                   .pixels = {3, 0x11, 0, 3, 0x23, 0x00, 0, 0, 0, 2, 2, 1, 2, 0x22, 0, 1}}));
+    put(images / "565.bmp", write_bmp({.width = 2,
+                                       .height = -1,
+                                       .bits = 16,
+                                       .compression = 3,
+                                       .masks = {0xf800, 0x07e0, 0x001f},
+                                       .pixels = {0xe0, 0x07, 0x1f, 0x00}}));
+    put(images / "v5_alpha.bmp",
+        write_bmp({.width = 2,
+                   .height = 1,
+                   .bits = 32,
+                   .compression = 3,
+                   .header = 124,
+                   .masks = {0x00ff0000, 0x0000ff00, 0x000000ff, 0xff000000},
+                   .pixels = {0, 0, 200, 255, 0, 0, 200, 128}}));
     put(images / "rgb.tiff", encode_cv(bgr, ".tiff"));
     put(images / "rgb.webp", encode_cv(bgr, ".webp", {cv::IMWRITE_WEBP_QUALITY, 80}));
     put(images / "lossless.webp", encode_cv(bgr, ".webp", {cv::IMWRITE_WEBP_QUALITY, 101}));

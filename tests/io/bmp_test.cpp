@@ -12,75 +12,15 @@
 
 #include "facetween/core/error.hpp"
 #include "facetween/io/image_io.hpp"
+#include "image_fixtures.hpp"
 
 namespace facetween::io {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
 
-void put16(Bytes& b, std::uint32_t v) {
-    b.push_back(std::uint8_t(v));
-    b.push_back(std::uint8_t(v >> 8));
-}
-void put32(Bytes& b, std::uint32_t v) {
-    put16(b, v & 0xffff);
-    put16(b, v >> 16);
-}
-
-/// What a BMP file holds, for the writer below.
-struct Spec {
-    int width = 0, height = 0;  // height < 0: top-down
-    int bits = 24;
-    std::uint32_t compression = 0;
-    std::uint32_t header = 40;         // 12 (core), 40 (info) or 124 (V5)
-    std::vector<std::uint32_t> masks;  // written after a 40-byte header or inside V5's
-    std::vector<std::array<std::uint8_t, 3>> palette;  // RGB
-    Bytes pixels;                                      // rows as stored, padded
-};
-
-Bytes write_bmp(const Spec& s) {
-    Bytes b = {'B', 'M'};
-    const std::uint32_t palette_bytes = std::uint32_t(s.palette.size()) * (s.header == 12 ? 3 : 4);
-    const std::uint32_t masks_bytes = s.header == 40 ? std::uint32_t(s.masks.size()) * 4 : 0;
-    const std::uint32_t offset = 14 + s.header + masks_bytes + palette_bytes;
-    put32(b, offset + std::uint32_t(s.pixels.size()));
-    put32(b, 0);
-    put32(b, offset);
-    put32(b, s.header);
-    if (s.header == 12) {
-        put16(b, std::uint32_t(s.width));
-        put16(b, std::uint32_t(s.height));
-        put16(b, 1);
-        put16(b, std::uint32_t(s.bits));
-    } else {
-        put32(b, std::uint32_t(s.width));
-        put32(b, std::uint32_t(s.height));
-        put16(b, 1);
-        put16(b, std::uint32_t(s.bits));
-        put32(b, s.compression);
-        put32(b, std::uint32_t(s.pixels.size()));
-        put32(b, 2835);
-        put32(b, 2835);
-        put32(b, std::uint32_t(s.palette.size()));
-        put32(b, 0);
-        if (s.header == 40) {
-            for (const std::uint32_t m : s.masks)
-                put32(b, m);
-        } else {
-            for (std::size_t k = 0; k < 4; ++k)
-                put32(b, k < s.masks.size() ? s.masks[k] : 0);
-            while (b.size() < 14 + s.header)
-                b.push_back(0);
-        }
-    }
-    for (const auto& c : s.palette) {
-        b.insert(b.end(), {c[2], c[1], c[0]});
-        if (s.header != 12)
-            b.push_back(0);
-    }
-    b.insert(b.end(), s.pixels.begin(), s.pixels.end());
-    return b;
-}
+using test::BmpSpec;
+using test::write_bmp;
 
 std::array<int, 3> rgb(const Image& image, int x, int y) {
     const std::uint8_t* p = image.at(x, y);
@@ -105,7 +45,7 @@ TEST(Bmp, PalettedDepthsBothRowOrdersAndTheCoreHeader) {
             for (const bool top_down : {false, true}) {
                 if (header == 12 && top_down)
                     continue;  // the core header has no sign
-                Spec s;
+                BmpSpec s;
                 s.width = 3;
                 s.height = top_down ? -2 : 2;
                 s.bits = bits;
@@ -142,7 +82,7 @@ TEST(Bmp, PalettedDepthsBothRowOrdersAndTheCoreHeader) {
 TEST(Bmp, RunLengthCodesWithDeltaAndLiterals) {
     // 6 x 3 pixels, bottom row first. RLE8: a run, a literal of 3 (padded), end of line; a
     // delta of (2, 1) past the middle row into the top one; a run of 2; end of picture.
-    Spec s;
+    BmpSpec s;
     s.width = 6;
     s.height = 3;
     s.bits = 8;
@@ -179,7 +119,7 @@ TEST(Bmp, RunLengthCodesWithDeltaAndLiterals) {
 
 TEST(Bmp, SixteenAndThirtyTwoBitsWithMasksAndAlpha) {
     // One row of 2 pixels. 16 bits, the default 5-5-5: (31, 0, 16) and (0, 31, 0).
-    Spec s;
+    BmpSpec s;
     s.width = 2;
     s.height = 1;
     s.bits = 16;
@@ -223,7 +163,7 @@ TEST(Bmp, SixteenAndThirtyTwoBitsWithMasksAndAlpha) {
 }
 
 TEST(Bmp, DamagedHeadersAreRefusedNamingTheFile) {
-    Spec s;
+    BmpSpec s;
     s.width = 2;
     s.height = 2;
     s.bits = 8;

@@ -194,4 +194,61 @@ cv::Mat quadrant_pattern(int width, int height) {
     return bgr;
 }
 
+namespace {
+
+void put16(Bytes& b, std::uint32_t v) {
+    b.push_back(std::uint8_t(v));
+    b.push_back(std::uint8_t(v >> 8));
+}
+void put32(Bytes& b, std::uint32_t v) {
+    put16(b, v & 0xffff);
+    put16(b, v >> 16);
+}
+
+}  // namespace
+
+Bytes write_bmp(const BmpSpec& s) {
+    Bytes b = {'B', 'M'};
+    const std::uint32_t palette_bytes = std::uint32_t(s.palette.size()) * (s.header == 12 ? 3 : 4);
+    const std::uint32_t masks_bytes = s.header == 40 ? std::uint32_t(s.masks.size()) * 4 : 0;
+    const std::uint32_t offset = 14 + s.header + masks_bytes + palette_bytes;
+    put32(b, offset + std::uint32_t(s.pixels.size()));
+    put32(b, 0);
+    put32(b, offset);
+    put32(b, s.header);
+    if (s.header == 12) {
+        put16(b, std::uint32_t(s.width));
+        put16(b, std::uint32_t(s.height));
+        put16(b, 1);
+        put16(b, std::uint32_t(s.bits));
+    } else {
+        put32(b, std::uint32_t(s.width));
+        put32(b, std::uint32_t(s.height));
+        put16(b, 1);
+        put16(b, std::uint32_t(s.bits));
+        put32(b, s.compression);
+        put32(b, std::uint32_t(s.pixels.size()));
+        put32(b, 2835);
+        put32(b, 2835);
+        put32(b, std::uint32_t(s.palette.size()));
+        put32(b, 0);
+        if (s.header == 40) {
+            for (const std::uint32_t m : s.masks)
+                put32(b, m);
+        } else {
+            for (std::size_t k = 0; k < 4; ++k)
+                put32(b, k < s.masks.size() ? s.masks[k] : 0);
+            while (b.size() < 14 + s.header)
+                b.push_back(0);
+        }
+    }
+    for (const auto& c : s.palette) {
+        b.insert(b.end(), {c[2], c[1], c[0]});
+        if (s.header != 12)
+            b.push_back(0);
+    }
+    b.insert(b.end(), s.pixels.begin(), s.pixels.end());
+    return b;
+}
+
 }  // namespace facetween::test

@@ -1,6 +1,7 @@
 #pragma once
 // Encoded test images made in memory (never copied from anywhere): PNG chunks with correct CRCs,
-// JPEGs with an EXIF orientation, CMYK JPEGs (libjpeg), animated GIFs (giflib). Used by the io
+// JPEGs with an EXIF orientation, CMYK JPEGs (libjpeg), animated GIFs (giflib), BMPs of every
+// kind the format allows. Used by the io
 // tests and by the fuzzers' seed generator.
 
 #include <array>
@@ -41,6 +42,22 @@ Bytes cmyk_jpeg(int width, int height, const std::vector<std::uint8_t>& cmyk);
 /// (RGB triples, 256 entries used at most), full-frame, 10 ms apart, looping.
 Bytes animated_gif(int width, int height, const std::vector<std::array<std::uint8_t, 3>>& palette,
                    const std::vector<std::vector<std::uint8_t>>& frames);
+
+/// What a BMP file holds, for write_bmp.
+struct BmpSpec {
+    int width = 0, height = 0;  // height < 0: top-down
+    int bits = 24;
+    std::uint32_t compression = 0;
+    std::uint32_t header = 40;         // 12 (core), 40 (info) or 124 (V5)
+    std::vector<std::uint32_t> masks;  // written after a 40-byte header or inside V5's
+    std::vector<std::array<std::uint8_t, 3>> palette;  // RGB
+    Bytes pixels;                                      // rows as stored, padded
+};
+
+/// A BMP file of `spec`, written byte by byte from the format's description (not by the decoder
+/// under test): the file header, a core (12), info (40) or V5 (124) header, the masks after an
+/// info header (or inside V5's), the palette and the pixel bytes as given.
+Bytes write_bmp(const BmpSpec& spec);
 
 /// A width x height BGR test pattern whose four quadrants have distinct colours (top-left red,
 /// top-right green, bottom-left blue, bottom-right yellow, in RGB terms): any flip or rotation
