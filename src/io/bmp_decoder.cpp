@@ -217,14 +217,28 @@ void decode_runs(Bytes b, const Header& h, Image& image) {
     }
 }
 
+/// The headers, checked; uncompressed rows (whose size is known) all present.
+Header read_checked(Bytes b, const std::string& name) {
+    const Header h = read_header(b, name);
+    const bool runs = h.compression == bi_rle8 || h.compression == bi_rle4;
+    if (!runs && std::uint64_t(h.data_offset) + row_bytes(h) * std::uint64_t(h.height) > b.size())
+        truncated(name, bmp, b.size(), "pixel rows missing");
+    return h;
+}
+
 }  // namespace
 
+ImageInfo bmp_info(Bytes bytes, const std::string& name) {
+    const Header h = read_checked(bytes, name);
+    ImageInfo info{bmp};
+    info.width = h.width;
+    info.height = h.height;
+    return info;
+}
+
 DecodedImage decode_bmp(Bytes bytes, const std::string& name) {
-    const Header h = read_header(bytes, name);
+    const Header h = read_checked(bytes, name);
     const bool runs = h.compression == bi_rle8 || h.compression == bi_rle4;
-    if (!runs &&
-        std::uint64_t(h.data_offset) + row_bytes(h) * std::uint64_t(h.height) > bytes.size())
-        truncated(name, bmp, bytes.size(), "pixel rows missing");
     DecodedImage decoded;
     decoded.image = Image(h.width, h.height);
     std::vector<std::uint8_t> alpha;

@@ -80,6 +80,9 @@ DecodedImage decode_gif(ByteSource& source, const std::string& name, std::int64_
 /// uncompressed or run-length coded; 16, 24 and 32 bits with bit-field masks; alpha, where the
 /// masks have it, composited over white.
 DecodedImage decode_bmp(Bytes bytes, const std::string& name);
+/// The same file's size from its headers, which it checks as decode_bmp does (so that a file
+/// refused there is refused before any pixel is decoded).
+ImageInfo bmp_info(Bytes bytes, const std::string& name);
 
 /// Baseline / progressive JPEG (grey, YCbCr, RGB, CMYK / YCCK in the Adobe convention) to RGB,
 /// row by row. Image data that ends early is Error(input) when more than a tenth of the picture

@@ -410,44 +410,6 @@ ImageInfo png_info(detail::ByteSource& source, const std::string& name) {
     return info;
 }
 
-ImageInfo bmp_info(Bytes b, const std::string& name) {
-    ImageInfo info{ImageFormat::bmp};
-    if (b.size() < 26)
-        truncated(name, info.format, b.size(), "no complete header");
-    const std::uint32_t data_offset = le32(b, 10);
-    const std::uint32_t header_size = le32(b, 14);
-    std::uint32_t bits = 0, compression = 0;
-    if (header_size == 12) {
-        info.width = static_cast<int>(le16(b, 18));
-        info.height = static_cast<int>(le16(b, 20));
-        bits = le16(b, 24);
-    } else if (header_size >= 40) {
-        if (b.size() < 34)
-            truncated(name, info.format, b.size(), "no complete header");
-        const auto w = static_cast<std::int32_t>(le32(b, 18));
-        const auto h = static_cast<std::int32_t>(le32(b, 22));
-        if (w <= 0 || h == 0 || h == INT32_MIN)
-            corrupt(name, info.format, "header declares {} x {} pixels", w, h);
-        info.width = w;
-        info.height = h < 0 ? -h : h;
-        bits = le16(b, 28);
-        compression = le32(b, 30);
-    } else {
-        corrupt(name, info.format, "unknown header size {}", header_size);
-    }
-    if (info.width <= 0 || info.height <= 0)
-        corrupt(name, info.format, "header declares {} x {} pixels", info.width, info.height);
-    if (bits != 1 && bits != 4 && bits != 8 && bits != 16 && bits != 24 && bits != 32)
-        corrupt(name, info.format, "{} bits per pixel", bits);
-    // Uncompressed rows (BI_RGB, BI_BITFIELDS) have a known size: a short file is truncated.
-    if (compression == 0 || compression == 3) {
-        const std::uint64_t stride = (std::uint64_t(info.width) * bits + 31) / 32 * 4;
-        if (std::uint64_t(data_offset) + stride * std::uint64_t(info.height) > b.size())
-            truncated(name, info.format, b.size(), "pixel rows missing");
-    }
-    return info;
-}
-
 ImageInfo tiff_info(Bytes b, const std::string& name) {
     ImageInfo info{ImageFormat::tiff};
     std::uint32_t w = 0, h = 0;
@@ -611,7 +573,7 @@ ImageInfo read_image_info(Bytes bytes, const std::string& name) {
             return detail::gif_info(source, name);
         }
         case ImageFormat::bmp:
-            return bmp_info(bytes, name);
+            return detail::bmp_info(bytes, name);
         case ImageFormat::tiff:
             return tiff_info(bytes, name);
         case ImageFormat::webp:

@@ -320,6 +320,38 @@ TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
 }
 
 /// The automatic transfer: linear only for a clear gain under a light well to the side.
+// Under Transfer::automatic a photo is read as linear too only when its light comes from the
+// side (choose_transfer looks at the reading only then); explained_as_linear gives the same
+// figure for the other photo of a pair.
+TEST(Light, TheLinearReadingIsTakenForALightFromTheSide) {
+    const Mesh mesh = hemisphere(48, 96);
+    const UvRaster raster = build_uv_raster(mesh, texture_size);
+    const PhotoCamera camera = camera_with_yaw(0);
+    ExtractOptions extract;
+    extract.size = texture_size;
+    const MatrixX3f normals = camera_normals(mesh, camera);
+    for (const Eigen::Vector3f& d : {Eigen::Vector3f(-0.3f, 0.2f, 0.93f).normalized(),
+                                     Eigen::Vector3f(-0.85f, 0.1f, 0.5f).normalized()}) {
+        const ShLight truth = directional_light(d, {0.75f, 0.7f, 0.65f}, 0.25f);
+        const ExtractedTexture t = extract_texture(photograph(camera, false, 400, 400, &truth),
+                                                   mesh, camera, raster, extract);
+        const LightEstimate e = estimate_light(t, normals, mesh, camera, raster);
+        const bool side = d.z() < 0.7f;
+        SCOPED_TRACE(testing::Message() << "light z " << d.z());
+        EXPECT_EQ(light_from_side(e), side);
+        const double linear = explained_as_linear(t, normals, mesh, camera, raster);
+        EXPECT_GE(linear, 0.0);
+        EXPECT_LE(linear, 1.0);
+        if (side)
+            EXPECT_EQ(e.explained_linear, linear);
+        else
+            EXPECT_EQ(e.explained_linear, -1.0);
+        LightOptions srgb;
+        srgb.transfer = Transfer::srgb;
+        EXPECT_EQ(estimate_light(t, normals, mesh, camera, raster, srgb).explained_linear, -1.0);
+    }
+}
+
 TEST(Light, ChooseTransferNeedsASideLightAndAClearGain) {
     const auto estimate = [](const Eigen::Vector3f& d, double srgb, double linear) {
         LightEstimate e;
