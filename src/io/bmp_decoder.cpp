@@ -15,13 +15,6 @@ namespace {
 
 constexpr ImageFormat bmp = ImageFormat::bmp;
 
-std::uint32_t u16_at(Bytes b, std::size_t i) {
-    return i + 2 <= b.size() ? std::uint32_t(b[i]) | std::uint32_t(b[i + 1]) << 8 : 0;
-}
-std::uint32_t u32_at(Bytes b, std::size_t i) {
-    return i + 4 <= b.size() ? u16_at(b, i) | u16_at(b, i + 2) << 16 : 0;
-}
-
 /// One channel of a bit-field pixel: its mask's bits, scaled to 0..255.
 struct Field {
     std::uint32_t mask = 0;
@@ -60,28 +53,28 @@ Header read_header(Bytes b, const std::string& name) {
     Header h;
     if (b.size() < 26)
         truncated(name, bmp, b.size(), "no complete header");
-    h.data_offset = u32_at(b, 10);
-    const std::uint32_t size = u32_at(b, 14);
+    h.data_offset = le32(b, 10);
+    const std::uint32_t size = le32(b, 14);
     std::size_t entry = 4;  // bytes per palette entry
     std::uint32_t colours = 0;
     if (size == 12) {
-        h.width = int(u16_at(b, 18));
-        h.height = int(u16_at(b, 20));
-        h.bits = int(u16_at(b, 24));
+        h.width = int(le16(b, 18));
+        h.height = int(le16(b, 20));
+        h.bits = int(le16(b, 24));
         entry = 3;
     } else if (size >= 40) {
         if (b.size() < 14 + std::size_t(std::min<std::uint32_t>(size, 56)))
             truncated(name, bmp, b.size(), "no complete header");
-        const auto w = static_cast<std::int32_t>(u32_at(b, 18));
-        const auto ht = static_cast<std::int32_t>(u32_at(b, 22));
+        const auto w = static_cast<std::int32_t>(le32(b, 18));
+        const auto ht = static_cast<std::int32_t>(le32(b, 22));
         if (w <= 0 || ht == 0 || ht == INT32_MIN)
             corrupt(name, bmp, "header declares {} x {} pixels", w, ht);
         h.width = w;
         h.height = ht < 0 ? -ht : ht;
         h.top_down = ht < 0;
-        h.bits = int(u16_at(b, 28));
-        h.compression = u32_at(b, 30);
-        colours = u32_at(b, 46);
+        h.bits = int(le16(b, 28));
+        h.compression = le32(b, 30);
+        colours = le32(b, 46);
     } else {
         corrupt(name, bmp, "unknown header size {}", size);
     }
@@ -100,9 +93,10 @@ Header read_header(Bytes b, const std::string& name) {
         const std::size_t at = 14 + 40;
         if (b.size() < at + 12)
             truncated(name, bmp, b.size(), "no complete colour masks");
-        h.fields = {
-            Field(u32_at(b, at)), Field(u32_at(b, at + 4)), Field(u32_at(b, at + 8)),
-            Field(size >= 56 || h.compression == bi_alphabitfields ? u32_at(b, at + 12) : 0)};
+        h.fields = {Field(le32(b, at)), Field(le32(b, at + 4)), Field(le32(b, at + 8)),
+                    Field((size >= 56 || h.compression == bi_alphabitfields) && b.size() >= at + 16
+                              ? le32(b, at + 12)
+                              : 0)};
     } else if (h.bits == 16) {
         h.fields = {Field(0x7c00), Field(0x03e0), Field(0x001f), Field()};
     } else if (h.bits == 32) {

@@ -18,6 +18,26 @@ namespace facetween::io::detail {
 
 using Bytes = std::span<const std::uint8_t>;
 
+// Readers of fixed-size integers at byte i, big- and little-endian. Every caller checks that
+// the bytes are there first.
+inline std::uint32_t be16(Bytes b, std::size_t i) {
+    return (std::uint32_t(b[i]) << 8) | b[i + 1];
+}
+inline std::uint32_t be32(Bytes b, std::size_t i) {
+    return (std::uint32_t(b[i]) << 24) | (std::uint32_t(b[i + 1]) << 16) |
+           (std::uint32_t(b[i + 2]) << 8) | b[i + 3];
+}
+inline std::uint32_t le16(Bytes b, std::size_t i) {
+    return b[i] | (std::uint32_t(b[i + 1]) << 8);
+}
+inline std::uint32_t le24(Bytes b, std::size_t i) {
+    return b[i] | (std::uint32_t(b[i + 1]) << 8) | (std::uint32_t(b[i + 2]) << 16);
+}
+inline std::uint32_t le32(Bytes b, std::size_t i) {
+    return b[i] | (std::uint32_t(b[i + 1]) << 8) | (std::uint32_t(b[i + 2]) << 16) |
+           (std::uint32_t(b[i + 3]) << 24);
+}
+
 /// Throws Error(input): `name` is not a valid image of `format`, because of `what`.
 template <typename... Args>
 [[noreturn]] void corrupt(const std::string& name, ImageFormat format,

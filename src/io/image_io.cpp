@@ -31,29 +31,16 @@ using detail::Bytes;
 using detail::corrupt;
 using detail::truncated;
 
-// Readers of fixed-size integers. Every caller checks that the bytes are there first.
 bool starts_with(Bytes bytes, std::size_t offset, const char* magic) {
     const std::size_t n = std::strlen(magic);
     return bytes.size() >= offset && bytes.size() - offset >= n &&
            std::memcmp(bytes.data() + offset, magic, n) == 0;
 }
-std::uint32_t be16(Bytes b, std::size_t i) {
-    return (std::uint32_t(b[i]) << 8) | b[i + 1];
-}
-std::uint32_t be32(Bytes b, std::size_t i) {
-    return (std::uint32_t(b[i]) << 24) | (std::uint32_t(b[i + 1]) << 16) |
-           (std::uint32_t(b[i + 2]) << 8) | b[i + 3];
-}
-std::uint32_t le16(Bytes b, std::size_t i) {
-    return b[i] | (std::uint32_t(b[i + 1]) << 8);
-}
-std::uint32_t le24(Bytes b, std::size_t i) {
-    return b[i] | (std::uint32_t(b[i + 1]) << 8) | (std::uint32_t(b[i + 2]) << 16);
-}
-std::uint32_t le32(Bytes b, std::size_t i) {
-    return b[i] | (std::uint32_t(b[i + 1]) << 8) | (std::uint32_t(b[i + 2]) << 16) |
-           (std::uint32_t(b[i + 3]) << 24);
-}
+using detail::be16;
+using detail::be32;
+using detail::le16;
+using detail::le24;
+using detail::le32;
 
 /// CRC-32 as PNG uses it (ISO 3309, polynomial 0xEDB88320, reflected), continued from `crc`
 /// (start with 0).

@@ -43,18 +43,23 @@ void check_sizes(const ExtractedTexture& texture, const MatrixX3f& normals, cons
     check_mesh(normals, fitted, raster);
 }
 
-/// The raster's barycentric blend at face texel i of a per-vertex quantity (#V x 3 rows) over
-/// the vertices of the texel's triangle.
-Eigen::Vector3f blend_at_texel(const UvRaster& raster, const MatrixX3i& triangles,
-                               const MatrixX3f& per_vertex, std::size_t i) {
-    static_assert(MatrixX3i::IsRowMajor && MatrixX3f::IsRowMajor);
+/// The raster's barycentric blend at face texel i of a per-vertex quantity (#V rows of n, row
+/// major: normals, or the shading map's shading and visibility) over the vertices of the
+/// texel's triangle.
+template <int n>
+Eigen::Matrix<float, n, 1> blend_at_texel(
+    const UvRaster& raster, const MatrixX3i& triangles,
+    const Eigen::Matrix<float, Eigen::Dynamic, n, Eigen::RowMajor>& per_vertex, std::size_t i) {
+    static_assert(MatrixX3i::IsRowMajor);
     const int* t = triangles.data() + 3 * static_cast<std::size_t>(raster.triangle[i]);
     const float* b = &raster.bary[3 * i];
-    const float* p0 = per_vertex.data() + 3 * static_cast<std::size_t>(t[0]);
-    const float* p1 = per_vertex.data() + 3 * static_cast<std::size_t>(t[1]);
-    const float* p2 = per_vertex.data() + 3 * static_cast<std::size_t>(t[2]);
-    return {b[0] * p0[0] + b[1] * p1[0] + b[2] * p2[0], b[0] * p0[1] + b[1] * p1[1] + b[2] * p2[1],
-            b[0] * p0[2] + b[1] * p1[2] + b[2] * p2[2]};
+    const float* p0 = per_vertex.data() + n * static_cast<std::size_t>(t[0]);
+    const float* p1 = per_vertex.data() + n * static_cast<std::size_t>(t[1]);
+    const float* p2 = per_vertex.data() + n * static_cast<std::size_t>(t[2]);
+    Eigen::Matrix<float, n, 1> out;
+    for (int k = 0; k < n; ++k)
+        out[k] = b[0] * p0[k] + b[1] * p1[k] + b[2] * p2[k];
+    return out;
 }
 
 /// The same blend of a per-vertex scalar.
@@ -79,9 +84,20 @@ Eigen::Vector3f texel_normal(const UvRaster& raster, const MatrixX3i& triangles,
     return unit_or_z(blend_at_texel(raster, triangles, normals, i));
 }
 
+/// The 256 linear values of a photo's codes under `transfer` (automatic reads as sRGB).
+const float* decode_table(Transfer transfer, const SrgbTables& srgb) {
+    static const std::array<float, 256> linear = [] {
+        std::array<float, 256> table{};
+        for (int v = 0; v < 256; ++v)
+            table[std::size_t(v)] = v * (1.0f / 255);
+        return table;
+    }();
+    return transfer == Transfer::linear ? linear.data() : srgb.to_linear;
+}
+
 /// A photo's value in linear light under `transfer` (automatic reads as sRGB).
 inline float photo_decode(std::uint8_t v, Transfer transfer, const SrgbTables& srgb) {
-    return transfer == Transfer::linear ? v * (1.0f / 255) : srgb.decode(v);
+    return decode_table(transfer, srgb)[v];
 }
 inline std::uint8_t photo_encode(float v, Transfer transfer, const SrgbTables& srgb) {
     return transfer == Transfer::linear
@@ -92,17 +108,6 @@ Eigen::Vector3f photo_linear(const std::uint8_t* c, Transfer transfer,
                              const SrgbTables& srgb = srgb_tables()) {
     return {photo_decode(c[0], transfer, srgb), photo_decode(c[1], transfer, srgb),
             photo_decode(c[2], transfer, srgb)};
-}
-
-/// The 256 linear values of a photo's codes under `transfer` (automatic reads as sRGB).
-const float* decode_table(Transfer transfer, const SrgbTables& srgb) {
-    static const std::array<float, 256> linear = [] {
-        std::array<float, 256> table{};
-        for (int v = 0; v < 256; ++v)
-            table[std::size_t(v)] = v * (1.0f / 255);
-        return table;
-    }();
-    return transfer == Transfer::linear ? linear.data() : srgb.to_linear;
 }
 
 /// An sRGB colour (an albedo) in linear light.
@@ -576,15 +581,10 @@ ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, 
             const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
             if (!raster.covers(i))
                 continue;
-            const int* t =
-                fitted.triangles.data() + 3 * static_cast<std::size_t>(raster.triangle[i]);
-            const float* b = &raster.bary[3 * i];
-            const float* p0 = &vertex(t[0], 0);
-            const float* p1 = &vertex(t[1], 0);
-            const float* p2 = &vertex(t[2], 0);
-            map.shading[i] = std::max(b[0] * p0[0] + b[1] * p1[0] + b[2] * p2[0], floor);
+            const Eigen::Vector2f blended = blend_at_texel(raster, fitted.triangles, vertex, i);
+            map.shading[i] = std::max(blended[0], floor);
             if (shadows)
-                map.visibility[i] = b[0] * p0[1] + b[1] * p1[1] + b[2] * p2[1];
+                map.visibility[i] = blended[1];
         }
     });
     return map;

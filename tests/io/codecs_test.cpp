@@ -1,6 +1,7 @@
-// The BMP decoder on files written by hand, one per kind the format allows: every bit depth,
-// both run-length codes, bit-field masks, alpha, both row orders and both header families;
-// compared with the pixels they encode and with OpenCV's own BMP decoder; and damaged headers.
+// The codecs written here rather than taken from a library's: the BMP decoder on files written
+// by hand, one per kind the format allows (every bit depth, both run-length codes, bit-field
+// masks, alpha, both row orders and both header families), compared with the pixels they encode
+// and with OpenCV's own BMP decoder, and damaged headers; the JPEG writer against OpenCV's.
 #include <array>
 #include <cmath>
 #include <cstdint>
