@@ -20,11 +20,12 @@ set_target_properties(facetween_morph_soak PROPERTIES RUNTIME_OUTPUT_DIRECTORY "
 facetween_warnings(facetween_morph_soak)
 if(FACETWEEN_BUILD_TESTS)
   # The short version: 5 small morphs; after the first, the heap in use may not grow by more than
-  # 2 MiB (a texture of 512 x 512 lost per run is 0.75 MiB) and the resident set by more than
-  # 24 MiB (it rises by about 12 MiB in run 2 as the allocator's arenas fill; the 50-run figures
-  # are in docs/HARDENING.md).
+  # 2 MiB (a texture of 512 x 512 lost per run is 0.75 MiB), and after the second (run 2 fills
+  # the allocator's arenas: 12-17 MiB) the resident set by more than 16 MiB (runs 3-5 added
+  # -6 to +10 MiB here; the 50-run figures are in docs/HARDENING.md).
   add_test(NAME morph_soak_short
-           COMMAND facetween_morph_soak --runs 5 --max-growth-mib 24 --max-heap-growth-mib 2)
+           COMMAND facetween_morph_soak --runs 5 --settle-runs 2 --max-growth-mib 16
+                   --max-heap-growth-mib 2)
 endif()
 
 # The GIF bench runs the encoder before issue 21 beside the new one: that baseline copy

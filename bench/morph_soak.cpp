@@ -4,18 +4,21 @@
 //
 //   facetween_morph_soak [--runs 50] [--frames 5] [--size 256] [--texture-size 512]
 //                        [--model DIR] [--faces DIR] [--out DIR] [--max-growth-mib M]
-//                        [--max-heap-growth-mib H]
+//                        [--max-heap-growth-mib H] [--settle-runs K]
 //
 // The runs cycle through the London pairs of FACETWEEN_SHARED/faces/pairs (or --faces) into one
 // OUT, replaced each time (--force). With --max-growth-mib the exit status is 1 when the
-// resident set after the last run exceeds the one after the first run by more than M MiB; with
-// --max-heap-growth-mib, the same for the bytes malloc has handed out and not got back (the
-// sharper leak test: the resident set also holds the allocator's free lists).
+// resident set after the last run exceeds the one after run K (--settle-runs, default 2: the
+// allocator's arenas fill over the first runs, as the worker threads of each run allocate from
+// their own) by more than M MiB; with --max-heap-growth-mib, the same for the bytes malloc has
+// handed out and not got back after run 1 (the sharper leak test: the resident set also holds
+// the allocator's free lists).
 
 #include <malloc.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
@@ -64,13 +67,14 @@ struct Args {
     fs::path model, faces, out;
     double max_growth_mib = -1;
     double max_heap_growth_mib = -1;
+    int settle_runs = 2;
 };
 
 [[noreturn]] void usage(const std::string& problem) {
     fmt::print(stderr,
                "facetween_morph_soak: {}\nusage: facetween_morph_soak [--runs N] [--frames F] "
                "[--size S] [--texture-size T] [--model DIR] [--faces DIR] [--out DIR] "
-               "[--max-growth-mib M] [--max-heap-growth-mib H]\n",
+               "[--max-growth-mib M] [--max-heap-growth-mib H] [--settle-runs K]\n",
                problem);
     std::exit(2);
 }
@@ -111,6 +115,8 @@ Args parse(int argc, char** argv) {
                 args.max_growth_mib = std::stod(value);
             else if (flag == "--max-heap-growth-mib")
                 args.max_heap_growth_mib = std::stod(value);
+            else if (flag == "--settle-runs")
+                args.settle_runs = std::stoi(value);
             else
                 usage("unknown option " + flag);
         } catch (const std::logic_error&) {
@@ -119,6 +125,9 @@ Args parse(int argc, char** argv) {
     }
     if (args.runs < 1)
         usage("--runs must be at least 1");
+    if (args.settle_runs < 1)
+        usage("--settle-runs must be at least 1");
+    args.settle_runs = std::min(args.settle_runs, args.runs);
     return args;
 }
 
@@ -146,7 +155,7 @@ int main(int argc, char** argv) {
         fmt::print("# resident set at start {:.1f} MiB, after loading the resources {:.1f} MiB\n",
                    rss_start, resident_mib());
         fmt::print("run\tpair\trss_mib\theap_in_use_mib\twall_ms\tcpu_ms\n");
-        double rss_first = 0, rss_last = 0, heap_first = 0, heap_last = 0;
+        double rss_settled = 0, rss_last = 0, heap_first = 0, heap_last = 0;
         for (int run = 1; run <= args.runs; ++run) {
             const auto& [a, b] = pairs[std::size_t(run - 1) % pairs.size()];
             const auto start = std::chrono::steady_clock::now();
@@ -157,10 +166,10 @@ int main(int argc, char** argv) {
                     .count();
             rss_last = resident_mib();
             heap_last = heap_in_use_mib();
-            if (run == 1) {
-                rss_first = rss_last;
+            if (run == 1)
                 heap_first = heap_last;
-            }
+            if (run == args.settle_runs)
+                rss_settled = rss_last;
             fmt::print("{}\t{}\t{:.1f}\t{:.1f}\t{:.0f}\t{:.0f}\n", run,
                        a.filename().string().substr(0, 10), rss_last, heap_last, wall_ms,
                        1000.0 * (cpu_seconds() - cpu_start));
@@ -168,10 +177,10 @@ int main(int argc, char** argv) {
         }
         std::error_code ec;
         fs::remove_all(args.out, ec);
-        const double growth = rss_last - rss_first;
+        const double growth = rss_last - rss_settled;
         const double heap_growth = heap_last - heap_first;
-        fmt::print("# resident set after run 1 {:.1f} MiB, after run {} {:.1f} MiB: {:+.1f} MiB\n",
-                   rss_first, args.runs, rss_last, growth);
+        fmt::print("# resident set after run {} {:.1f} MiB, after run {} {:.1f} MiB: {:+.1f} MiB\n",
+                   args.settle_runs, rss_settled, args.runs, rss_last, growth);
         fmt::print("# heap in use after run 1 {:.1f} MiB, after run {} {:.1f} MiB: {:+.2f} MiB\n",
                    heap_first, args.runs, heap_last, heap_growth);
         if (args.max_heap_growth_mib >= 0 && heap_growth > args.max_heap_growth_mib) {
@@ -183,9 +192,9 @@ int main(int argc, char** argv) {
         }
         if (args.max_growth_mib >= 0 && growth > args.max_growth_mib) {
             fmt::print(stderr,
-                       "facetween_morph_soak: the resident set grew by {:.1f} MiB after run 1 "
+                       "facetween_morph_soak: the resident set grew by {:.1f} MiB after run {} "
                        "(limit {:.1f} MiB)\n",
-                       growth, args.max_growth_mib);
+                       growth, args.settle_runs, args.max_growth_mib);
             return 1;
         }
     } catch (const Error& e) {

@@ -53,6 +53,12 @@ int main(int argc, char** argv) {
     // what they free: with the job's worker, encoder and GL threads that held 45-60 MB of
     // freed memory at the peak. Two arenas measured as fast (docs/BENCHMARKS.md).
     mallopt(M_ARENA_MAX, 2);
+    // Blocks of 16 MiB and more (the sheet and its filtered rows, 19 MB each) from mappings of
+    // their own, given back when freed: glibc's threshold otherwise rises to the largest block
+    // freed so far, and in about one job in four the sheet's buffers came from the heap and
+    // stayed resident (a peak of 406-408 MB instead of 363-377). A quarter more page faults at
+    // the same wall time (docs/BENCHMARKS.md).
+    mallopt(M_MMAP_THRESHOLD, 16 << 20);
     // Before any other thread exists, so that every thread inherits the blocked signals.
     cli::install_signal_watcher();
     CLI::App app{

@@ -310,20 +310,20 @@ void mark_unchanged(std::uint8_t* indices, std::uint8_t* shown, int n, std::uint
 }
 
 /// Maps every frame's cells to palette indices, the index `transparent` where a pixel's index
-/// is the one shown already; returns each frame's rectangle of changed indices. Rows are
-/// independent, so bands of rows run in parallel, each through every frame.
+/// is the one shown already, and lets each frame's cells go once mapped; returns each frame's
+/// rectangle of changed indices. Frame after frame, bands of rows in parallel.
 std::vector<Rect> map_to_palette(std::vector<Delta>& frames, int width, int height,
                                  const std::vector<Rgb>& palette, std::uint8_t transparent) {
     const detail::NearestColour nearest(palette);
-    for (Delta& delta : frames)
-        delta.indices.resize(delta.cells.size() / 3);
     const int bands = std::clamp(height / 16, 1, 64);
-    std::vector<std::vector<Rect>> band_rects(bands, std::vector<Rect>(frames.size()));
+    std::vector<Rect> rects(frames.size()), band_rects(bands);
     std::vector<std::uint8_t> shown(static_cast<std::size_t>(width) * height);
-    parallel_for(bands, [&](int band) {
-        const int y0 = height * band / bands, y1 = height * (band + 1) / bands;
-        for (std::size_t f = 0; f < frames.size(); ++f) {
-            Delta& delta = frames[f];
+    for (std::size_t f = 0; f < frames.size(); ++f) {
+        Delta& delta = frames[f];
+        delta.indices.resize(delta.cells.size() / 3);
+        std::fill(band_rects.begin(), band_rects.end(), Rect{});
+        parallel_for(bands, [&](int band) {
+            const int y0 = height * band / bands, y1 = height * (band + 1) / bands;
             auto span = std::lower_bound(delta.spans.begin(), delta.spans.end(), y0,
                                          [](const Span& s, int y) { return s.y < y; });
             for (; span != delta.spans.end() && span->y < y1; ++span) {
@@ -334,7 +334,7 @@ std::vector<Rect> map_to_palette(std::vector<Delta>& frames, int width, int heig
                 std::uint8_t* now = shown.data() + static_cast<std::size_t>(span->y) * width + x0;
                 if (f == 0) {
                     std::memcpy(now, out, static_cast<std::size_t>(n));
-                    band_rects[band][f].add({x0, span->y, span->x1, span->y + 1});
+                    band_rects[band].add({x0, span->y, span->x1, span->y + 1});
                     continue;
                 }
                 mark_unchanged(out, now, n, transparent);
@@ -344,14 +344,13 @@ std::vector<Rect> map_to_palette(std::vector<Delta>& frames, int width, int heig
                 while (k1 > k0 && out[k1 - 1] == transparent)
                     --k1;
                 if (k1 > k0)
-                    band_rects[band][f].add({x0 + k0, span->y, x0 + k1, span->y + 1});
+                    band_rects[band].add({x0 + k0, span->y, x0 + k1, span->y + 1});
             }
-        }
-    });
-    std::vector<Rect> rects(frames.size());
-    for (std::size_t f = 0; f < frames.size(); ++f)
-        for (int band = 0; band < bands; ++band)
-            rects[f].add(band_rects[band][f]);
+        });
+        for (const Rect& rect : band_rects)
+            rects[f].add(rect);
+        delta.cells = {};
+    }
     return rects;
 }
 
@@ -435,6 +434,10 @@ void GifWriter::finish_file() {
     // the first, which leave the pixels they do not change as they were.
     const std::vector<Rgb> palette =
         animation_palette(s.frames, s.lattice.size(), s.lattice_step, w, s.options, 255);
+    // The samples have served the palette, the last frame's cells the differencing.
+    for (Delta& delta : s.frames)
+        delta.samples = {};
+    s.previous = {};
     const auto transparent = static_cast<std::uint8_t>(palette.size());
     int table_bits = 1;
     while ((1 << table_bits) < static_cast<int>(palette.size()) + 1)
@@ -451,7 +454,6 @@ void GifWriter::finish_file() {
         data[f] = compress_frame(s.frames[f], stored[f], code_size, transparent);
     });
     s.frames = {};
-    s.previous = {};
 
     std::size_t total = 1024;
     for (const auto& d : data)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <exception>
+#include <functional>
 #include <set>
 #include <system_error>
 #include <thread>
@@ -28,8 +29,14 @@ std::string key_frame_stem(float t, const std::vector<float>& all) {
     return fmt::format("t{:.4f}", t);
 }
 
-void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f& b_vertices,
-                         const std::vector<float>& t, const std::vector<Image>& textures) {
+namespace {
+
+/// The sequence with `count` textures (0, 1 or t.size()): `texture(i, scratch)` gives the i-th,
+/// made in `scratch` or held elsewhere.
+using TextureAt = std::function<const Image&(std::size_t i, Image& scratch)>;
+
+void write_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f& b_vertices,
+                    const std::vector<float>& t, std::size_t count, const TextureAt& texture) {
     const std::string name = (folder / "meshes").string();
     detail::check_mesh(a, name + ": mesh A");
     if (b_vertices.rows() != a.vertex_count())
@@ -39,32 +46,32 @@ void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f&
     for (float u : t)
         if (!(u >= 0.0f && u <= 1.0f))
             fail(ErrorKind::internal, "{}: t = {} is outside [0, 1]", name, u);
-    if (textures.size() > 1 && textures.size() != t.size())
-        fail(ErrorKind::internal, "{}: {} textures for {} key frames", name, textures.size(),
-             t.size());
+    if (count > 1 && count != t.size())
+        fail(ErrorKind::internal, "{}: {} textures for {} key frames", name, count, t.size());
 
     const fs::path meshes = folder / "meshes", texture_folder = meshes / "textures";
     std::error_code ec;
-    fs::create_directories(textures.empty() ? meshes : texture_folder, ec);
+    fs::create_directories(count == 0 ? meshes : texture_folder, ec);
     if (ec)
         fail(ErrorKind::output, "cannot create {}: {}",
-             (textures.empty() ? meshes : texture_folder).string(), ec.message());
+             (count == 0 ? meshes : texture_folder).string(), ec.message());
 
     std::vector<std::string> stems;
     for (float u : t)
         stems.push_back(key_frame_stem(u, t));
     const auto texture_name = [&](std::size_t i) {
-        return textures.size() == 1 ? std::string("texture") : stems[i];
+        return count == 1 ? std::string("texture") : stems[i];
     };
 
     // The PNGs (the slow part) on a second thread, every other one; the OBJs here.
     std::exception_ptr worker_error;
     const auto write_textures = [&](std::size_t first, std::size_t step) {
-        for (std::size_t i = first; i < textures.size(); i += step)
-            write_png(texture_folder / (texture_name(i) + ".png"), textures[i]);
+        Image scratch;
+        for (std::size_t i = first; i < count; i += step)
+            write_png(texture_folder / (texture_name(i) + ".png"), texture(i, scratch));
     };
     std::thread worker;
-    if (textures.size() > 1) {
+    if (count > 1) {
         worker = std::thread([&] {
             try {
                 write_textures(1, 2);
@@ -74,7 +81,7 @@ void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f&
         });
     }
     try {
-        write_textures(0, textures.size() > 1 ? 2 : 1);
+        write_textures(0, count > 1 ? 2 : 1);
         Mesh frame;
         frame.triangles = a.triangles;
         frame.uvs = a.uvs;
@@ -82,9 +89,8 @@ void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f&
         for (std::size_t i = 0; i < t.size(); ++i) {
             frame.vertices = (1.0f - t[i]) * a.vertices + t[i] * b_vertices;
             compute_vertex_normals(frame.vertices, frame.triangles, frame.normals);
-            io::write_obj(
-                meshes / (stems[i] + ".obj"), frame,
-                textures.empty() ? std::string() : "textures/" + texture_name(i) + ".png");
+            io::write_obj(meshes / (stems[i] + ".obj"), frame,
+                          count == 0 ? std::string() : "textures/" + texture_name(i) + ".png");
         }
     } catch (...) {
         if (worker.joinable())
@@ -95,6 +101,23 @@ void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f&
         worker.join();
     if (worker_error)
         std::rethrow_exception(worker_error);
+}
+
+}  // namespace
+
+void write_mesh_sequence(const fs::path& folder, const Mesh& a, const MatrixX3f& b_vertices,
+                         const std::vector<float>& t, const std::vector<Image>& textures) {
+    write_sequence(folder, a, b_vertices, t, textures.size(),
+                   [&](std::size_t i, Image&) -> const Image& { return textures[i]; });
+}
+
+void write_mesh_sequence_from(const fs::path& folder, const Mesh& a, const MatrixX3f& b_vertices,
+                              const std::vector<float>& t, const KeyFrameTexture& texture) {
+    write_sequence(folder, a, b_vertices, t, t.size(),
+                   [&](std::size_t i, Image& scratch) -> const Image& {
+                       texture(i, scratch);
+                       return scratch;
+                   });
 }
 
 }  // namespace facetween::exporter

@@ -82,10 +82,19 @@ std::vector<std::uint8_t> encode_png(const Image& image, int level) {
         libdeflate_alloc_compressor(std::clamp(level, 1, 12)));
     if (!compressor)
         fail(ErrorKind::internal, "out of memory for the PNG compressor");
+    // The compressed stream into a buffer of the worst case's size that is not cleared first:
+    // only the pages it is written to are touched (a photo-sized bound is most of the peak of
+    // writing a sheet otherwise), then copied into its chunk.
     const std::size_t bound = libdeflate_zlib_compress_bound(compressor.get(), filtered.size());
+    const std::unique_ptr<std::uint8_t[]> stream(new std::uint8_t[bound]);
+    const std::size_t compressed = libdeflate_zlib_compress(compressor.get(), filtered.data(),
+                                                            filtered.size(), stream.get(), bound);
+    if (compressed == 0 || compressed > 0x7fffffffu)
+        fail(ErrorKind::internal, "deflating a {} x {} PNG failed", image.width, image.height);
+    filtered = {};
 
     std::vector<std::uint8_t> out;
-    out.reserve(bound + 64);
+    out.reserve(compressed + 64);
     const std::uint8_t signature[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
     append(out, signature, sizeof signature);
 
@@ -100,23 +109,7 @@ std::vector<std::uint8_t> encode_png(const Image& image, int level) {
     header[9] = channels == 1 ? 0 : channels == 3 ? 2 : 6;  // grey, RGB, RGBA
     header[10] = header[11] = header[12] = 0;  // deflate, adaptive filters, no interlace
     put_chunk(out, "IHDR", header.data(), header.size());
-
-    // IDAT: written in place after its length and type, then its CRC.
-    const std::size_t length_at = out.size();
-    put_be32(out, 0);
-    append(out, "IDAT", 4);
-    const std::size_t data_at = out.size();
-    out.resize(data_at + bound);
-    const std::size_t compressed = libdeflate_zlib_compress(
-        compressor.get(), filtered.data(), filtered.size(), out.data() + data_at, bound);
-    if (compressed == 0 || compressed > 0x7fffffffu)
-        fail(ErrorKind::internal, "deflating a {} x {} PNG failed", image.width, image.height);
-    out.resize(data_at + compressed);
-    const auto size32 = static_cast<std::uint32_t>(compressed);
-    for (int i = 0; i < 4; ++i)
-        out[length_at + i] = static_cast<std::uint8_t>(size32 >> (24 - 8 * i));
-    put_be32(out, static_cast<std::uint32_t>(
-                      libdeflate_crc32(0, out.data() + length_at + 4, compressed + 4)));
+    put_chunk(out, "IDAT", stream.get(), compressed);
     put_chunk(out, "IEND", nullptr, 0);
     return out;
 }

@@ -186,7 +186,8 @@ ItemRecord run_item(Resources& resources, const BatchItem& item, const fs::path&
     try {
         cancel.check();
         io::StagedDirectory staged(folder, {false, {item.a, item.b, resources.face_model().dir}});
-        const PairResult pair = prepare(resources, {item.a, item.b}, item.options, cancel);
+        PairResult pair = prepare(resources, {item.a, item.b}, item.options, cancel);
+        release_stage_buffers(pair);
         MorphResult result =
             write_outputs(pair, item.options, staged, resources.face_model(), cancel);
         cancel.check();

@@ -111,7 +111,8 @@ MorphResult run_morph(Resources& resources, const fs::path& a, const fs::path& b
     const std::array<fs::path, 2> photos{a, b};
     // Refuse an existing or unwritable OUT before any work, and hold it while the job runs.
     io::StagedDirectory staged(out, output_folder_options(resources, photos, options));
-    const PairResult pair = prepare(resources, photos, options, cancel, progress);
+    PairResult pair = prepare(resources, photos, options, cancel, progress);
+    release_stage_buffers(pair);
     MorphResult result =
         write_outputs(pair, options, staged, resources.face_model(), cancel, progress);
     cancel.check();

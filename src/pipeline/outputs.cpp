@@ -119,7 +119,6 @@ public:
     void frame_done() { progress_.update(double(++done_) / total_frames_); }
 
     const std::vector<Image>& views() const noexcept { return views_; }
-    const Image& still_texture() const noexcept { return still_frame_.texture; }
     const FrameEngine& engine() const noexcept { return engine_; }
     std::string gl_renderer() const { return still_.gl_renderer(); }
 
@@ -139,10 +138,11 @@ private:
     int done_ = 0;
 };
 
-/// The sheet's key frames: t, the morphed texture and every view of each (a row per view).
+/// The sheet's key frames: t and every view of each (a row per view). Their textures are not
+/// kept: the stills that need them (the meshes' PNGs, the GLB's) make them again from the engine
+/// one at a time, so that eleven 1024 x 1024 textures are not held beside the animation.
 struct KeyFrames {
     std::vector<float> t;
-    std::vector<Image> textures;
     std::vector<std::vector<Image>> rows;
 };
 
@@ -152,7 +152,6 @@ KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
         const float t = float(k) / float(count - 1);
         drawer.draw(t, false);
         keys.t.push_back(t);
-        keys.textures.push_back(drawer.still_texture());
         keys.rows.resize(drawer.views().size());
         for (std::size_t v = 0; v < keys.rows.size(); ++v)
             keys.rows[v].push_back(drawer.views()[v]);
@@ -161,11 +160,37 @@ KeyFrames draw_key_frames(FrameDrawer& drawer, int count) {
     return keys;
 }
 
-/// The stills: the GLB, the meshes, the sheet, the overlays and the viewer's scene, in that
-/// order, each key frame's pictures let go once the last still that needs them is written (the
-/// key frames' textures are not held while the sheet is made and encoded).
+/// The GLB's one texture: the texture morph half way, of the albedos where the job estimated the
+/// light (a viewer lights the PBR material itself; the photos' light would be applied twice),
+/// else of the photo textures. The engine morphs the albedos for every shading but photo.
+Image glb_texture(const io::Scene& scene, const FrameEngine& engine, const MorphOptions& options) {
+    Image texture;
+    if (scene.has_albedo() && options.render.shading == render::Shading::photo) {
+        texture = Image(scene.albedo_a.width, scene.albedo_a.height);
+        morph::TextureMorph(scene.albedo_a, scene.albedo_b, scene.uv_landmarks_a,
+                            scene.uv_landmarks_b, options.texture_morph,
+                            io::part_patch_corners(scene.parts))
+            .frame(0.5f, texture);
+    } else {
+        engine.texture(0.5f, texture, TextureDetail::full);
+    }
+    return texture;
+}
+
+/// The stills: the sheet, the GLB, the meshes, the overlays and the viewer's scene, in that
+/// order, the key frames' pictures let go once the sheet is made (before it is encoded). Runs
+/// beside the animation: `engine` is only read.
 void write_stills(const fs::path& dir, const PairResult& pair, const MorphOptions& options,
-                  KeyFrames keys) {
+                  const FrameEngine& engine, KeyFrames keys) {
+    // The sheet first: the key frames' pictures are let go as soon as it is made, and its
+    // encoding's buffers (the sheet and its filtered rows, 19 MB each at 11 x 2 frames of
+    // 512 x 512) are held while the animation's own (the GIF's frames) are still small.
+    if (options.sheet) {
+        Image sheet = exporter::make_sheet(keys.rows, keys.t);
+        keys.rows = {};  // before the sheet's encoding, whose buffers are as large
+        exporter::write_png(dir / "sheet.png", sheet);
+    }
+    keys.rows = {};  // without a sheet
     // What the frames draw: the skin with the mouth cap or the mouth's part, and the eyes.
     const io::Scene& scene = pair.scene;
     Mesh mesh_a;
@@ -180,27 +205,15 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         compute_vertex_normals(scene.a, scene.triangles, glb.a.normals);
         glb.b_vertices = scene.b;
         compute_vertex_normals(scene.b, scene.triangles, glb.b_normals);
-        // One texture serves the whole glTF animation: the texture morph half way, of the
-        // albedos where the job estimated the light (a viewer lights the PBR material itself;
-        // the photos' light would be applied twice), else of the photo textures.
-        if (scene.has_albedo()) {
-            glb.texture = Image(scene.albedo_a.width, scene.albedo_a.height);
-            morph::TextureMorph(scene.albedo_a, scene.albedo_b, scene.uv_landmarks_a,
-                                scene.uv_landmarks_b, options.texture_morph,
-                                io::part_patch_corners(scene.parts))
-                .frame(0.5f, glb.texture);
-        } else {
-            glb.texture = keys.textures[keys.textures.size() / 2];
-        }
+        glb.texture = glb_texture(scene, engine, options);
         glb.duration_s = 2.0 * options.frames / options.fps;
         exporter::write_glb(dir / "morph.glb", glb);
     }
     if (options.meshes)
-        exporter::write_mesh_sequence(dir, mesh_a, scene.b, keys.t, keys.textures);
-    keys.textures = {};
-    if (options.sheet)
-        exporter::write_png(dir / "sheet.png", exporter::make_sheet(keys.rows, keys.t));
-    keys.rows = {};
+        exporter::write_mesh_sequence_from(dir, mesh_a, scene.b, keys.t,
+                                           [&](std::size_t i, Image& out) {
+                                               engine.texture(keys.t[i], out, TextureDetail::full);
+                                           });
     for (int i = 0; options.overlays && i < 2; ++i) {
         const char* suffix = i == 0 ? "a" : "b";
         const PhotoResult& p = pair.photos[i];
@@ -272,7 +285,7 @@ MorphResult write_outputs(const PairResult& pair, const MorphOptions& options,
     double stills_ms = 0;
     auto stills = std::async(std::launch::async, [&] {
         StageTimer timer(stills_ms);
-        write_stills(dir, pair, options, std::move(keys));
+        write_stills(dir, pair, options, drawer.engine(), std::move(keys));
     });
     // Whatever happens below, the stills' thread is done with the locals before they go.
     struct JoinStills {

@@ -313,4 +313,9 @@ PairResult prepare(Resources& resources, std::array<Image, 2> photos,
     return pair;
 }
 
+void release_stage_buffers(PairResult& pair) {
+    for (PhotoResult& photo : pair.photos)
+        photo.extracted = {};
+}
+
 }  // namespace facetween::pipeline

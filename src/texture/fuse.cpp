@@ -507,6 +507,11 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         weight2[i] = w;
     }
 
+    // The photos' samples and what they saw have served: let them go before the fill's and
+    // the skin detail's buffers are made (16 + 4 MB at 1024 x 1024).
+    samples = {};
+    seen = {};
+
     // 3. Holes: face texels whose photo + mirror weight stays below inpaint_below, and (for
     //    texture filtering at the UV border) everything outside the face.
     std::int64_t holes = 0, valid_count = 0;
@@ -524,6 +529,8 @@ Filled fill_one(const ExtractedTexture& own, const ExtractedTexture& other, cons
         result.color = pull_push_fill(mirrored, weight2, raster, options);
     else
         result.color = telea_fill(mirrored, weight2, raster, options);
+    mirrored = {};
+    weight2 = {};
     // 4. Skin detail where no photo saw any: from the skin they did see, the same in both
     //    textures' places (one seed), so the morph does not cross-fade two patterns.
     if (options.skin_detail)

@@ -5,8 +5,11 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <mutex>
+#include <set>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <fmt/format.h>
@@ -815,16 +818,27 @@ TEST(Glb, SfmModelFaceWithItsUvsPassesTheValidator) {
 
 // ---- OBJ sequence -------------------------------------------------------------------------
 
-TEST(MeshSequence, ElevenKeyFramesReloadInterpolated) {
-    TempDir dir;
-    const Mesh a = grid_mesh(9, 10);
-    const MatrixX3f b = grid_mesh(9, -10).vertices;
+/// Eleven key frames t = 0, 0.1, ..., 1 between two bulging grids, a texture each.
+struct ElevenKeyFrames {
+    Mesh a = grid_mesh(9, 10);
+    MatrixX3f b = grid_mesh(9, -10).vertices;
     std::vector<float> t;
     std::vector<Image> textures;
-    for (int i = 0; i <= 10; ++i) {
-        t.push_back(i / 10.0f);
-        textures.push_back(pattern(32, 32, i / 10.0f));
+    ElevenKeyFrames() {
+        for (int i = 0; i <= 10; ++i) {
+            t.push_back(i / 10.0f);
+            textures.push_back(pattern(32, 32, i / 10.0f));
+        }
     }
+};
+
+TEST(MeshSequence, ElevenKeyFramesReloadInterpolated) {
+    TempDir dir;
+    const ElevenKeyFrames keys;
+    const Mesh& a = keys.a;
+    const MatrixX3f& b = keys.b;
+    const std::vector<float>& t = keys.t;
+    const std::vector<Image>& textures = keys.textures;
     write_mesh_sequence(dir.path(), a, b, t, textures);
     for (int i = 0; i <= 10; ++i) {
         const std::string stem = fmt::format("t{:.1f}", i / 10.0f);
@@ -846,6 +860,37 @@ TEST(MeshSequence, ElevenKeyFramesReloadInterpolated) {
         const Image texture = io::load_image(dir / "meshes" / "textures" / (stem + ".png"));
         EXPECT_EQ(texture.pixels, textures[i].pixels);
     }
+}
+
+// The textures made as they are written give the same files as the textures given, each made
+// once, from two threads, no more than two at a time.
+TEST(MeshSequence, TexturesMadeAsWrittenMatchTheGivenOnes) {
+    const ElevenKeyFrames keys;
+    const Mesh& a = keys.a;
+    const MatrixX3f& b = keys.b;
+    const std::vector<float>& t = keys.t;
+    TempDir given, made;
+    write_mesh_sequence(given.path(), a, b, t, keys.textures);
+    std::mutex mutex;
+    std::vector<int> calls(t.size());
+    std::set<std::thread::id> threads;
+    write_mesh_sequence_from(made.path(), a, b, t, [&](std::size_t i, Image& out) {
+        out = pattern(32, 32, t[i]);
+        const std::lock_guard lock(mutex);
+        ++calls[i];
+        threads.insert(std::this_thread::get_id());
+    });
+    EXPECT_EQ(calls, std::vector<int>(t.size(), 1));
+    EXPECT_EQ(threads.size(), 2u);
+    for (const auto& entry : fs::recursive_directory_iterator(given / "meshes")) {
+        if (!entry.is_regular_file())
+            continue;
+        const fs::path relative = fs::relative(entry.path(), given.path());
+        EXPECT_EQ(test::read_bytes(entry.path()), test::read_bytes(made / relative)) << relative;
+    }
+    EXPECT_THROW(write_mesh_sequence_from(made.path(), a, b, {0.0f, 2.0f},
+                                          [](std::size_t, Image& out) { out = pattern(8, 8, 0); }),
+                 Error);
 }
 
 TEST(MeshSequence, SfmKeyFramesReloadWithTheModelsVertexCount) {

@@ -4,6 +4,7 @@
 // models of the result figures, t = 0 to 1 by 0.1).
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -31,5 +32,15 @@ std::string key_frame_stem(float t, const std::vector<float>& all);
 void write_mesh_sequence(const std::filesystem::path& folder, const Mesh& a,
                          const MatrixX3f& b_vertices, const std::vector<float>& t,
                          const std::vector<Image>& textures);
+
+/// Key frame i's texture into `out` (resized as needed). Called from two threads at once, each
+/// with its own `out`.
+using KeyFrameTexture = std::function<void(std::size_t i, Image& out)>;
+
+/// The same with one texture per t, each made as it is written (`texture(i, out)`), so that no
+/// more than two are held at a time.
+void write_mesh_sequence_from(const std::filesystem::path& folder, const Mesh& a,
+                              const MatrixX3f& b_vertices, const std::vector<float>& t,
+                              const KeyFrameTexture& texture);
 
 }  // namespace facetween::exporter

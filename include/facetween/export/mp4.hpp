@@ -17,8 +17,11 @@ struct Mp4Options {
     std::string preset = "veryfast";
     /// x264 constant rate factor: 0 lossless, 18 visually lossless, 23 x264's default.
     int crf = 20;
-    /// Encoder threads; 0 lets x264 choose (one per core).
-    int threads = 0;
+    /// Encoder threads; 0 lets x264 choose (one and a half per core). One by default: the job's
+    /// renderer keeps the cores busy and the encoder (about 0.1 s of CPU for 60 frames at
+    /// 1024 x 512) runs beside it, while each frame thread of x264's holds frames of its own
+    /// (18 MB more at 1024 x 512 with x264's choice on two cores; docs/BENCHMARKS.md).
+    int threads = 1;
 };
 
 /// Writes an MP4 file of H.264 video, yuv420p (BT.601, limited range, as players expect), at

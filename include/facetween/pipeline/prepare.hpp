@@ -162,4 +162,9 @@ PairResult prepare(Resources& resources, std::array<Image, 2> photos,
                    const std::array<std::string, 2>& names, const PrepareOptions& options = {},
                    const CancelToken& cancel = {}, Progress& progress = null_progress());
 
+/// Lets go of what only the stages of prepare() and a caller's own inspection read: each photo's
+/// extracted texture (about 7 MB at 1024 texels). write_outputs() does not need them; run_morph
+/// and the batch runner call this between the two, so that they are not held beside the frames.
+void release_stage_buffers(PairResult& pair);
+
 }  // namespace facetween::pipeline
