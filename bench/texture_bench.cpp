@@ -19,6 +19,7 @@
 #include "facetween/io/image_io.hpp"
 #include "facetween/model/face_model.hpp"
 #include "facetween/morph/texture_morph.hpp"
+#include "facetween/pipeline/prepare.hpp"
 #include "facetween/texture/extract.hpp"
 #include "facetween/texture/fuse.hpp"
 #include "facetween/texture/light.hpp"
@@ -160,6 +161,31 @@ void BM_Light(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_Light)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// The light estimate of a fitted photo, as the pipeline makes it (prepare once, outside the
+/// timing): Arg 0 London 001 (a frontal light: the shadows it casts are a sliver), Arg 1 Yale
+/// s01 lit from the left (read as linear, as the pipeline chooses for that pair: the direction
+/// is refined with the shadows the nose casts).
+void BM_LightFitted(benchmark::State& state) {
+    static pipeline::Resources resources(fs::path(FACETWEEN_SHARED_DIR) / "models" / "sfm");
+    const fs::path faces = fs::path(FACETWEEN_SHARED_DIR) / "faces";
+    const bool side = state.range(0) == 1;
+    const pipeline::PairResult pair =
+        side ? pipeline::prepare(resources, {faces / "lighting" / "yale_s01_leftlight.gif",
+                                             faces / "lighting" / "yale_s01_rightlight.gif"})
+             : pipeline::prepare(resources, {faces / "pairs" / "london_001_neutral.jpg",
+                                             faces / "pairs" / "london_001_smile.jpg"});
+    const pipeline::PhotoResult& p = pair.photos[0];
+    const texture::UvRaster& raster = resources.uv_raster(pair.options.texture_size);
+    const MatrixX3f normals = texture::camera_normals(p.fit.mesh, p.fit.camera);
+    texture::LightOptions options = pair.options.light;
+    options.transfer = p.light.transfer;
+    for (auto _ : state)
+        benchmark::DoNotOptimize(texture::estimate_light(p.extracted, normals, p.fit.mesh,
+                                                         p.fit.camera, raster, options));
+    state.SetLabel(side ? "yale_s01_leftlight" : "london_001_neutral");
+}
+BENCHMARK(BM_LightFitted)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 /// The same work on one thread: its CPU time is the cost per core, independent of how busy the
 /// machine's other core is.

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <utility>
 
 #include <Eigen/Cholesky>
@@ -20,6 +21,16 @@ namespace facetween::texture {
 namespace {
 
 constexpr int min_samples = 500;
+/// The light's direction is refined with its cast shadows (refine_with_shadows) when at least
+/// this fraction of the samples lies in them: a light from the side. Under a frontal light the
+/// nose's shadow is a sliver, and the estimate stays as fast as it was.
+constexpr double shadow_search_min_fraction = 0.02;
+/// How far off the shading's direction refine_with_shadows looks. Measured on the Yale lighting
+/// pairs and the webcam pairs: the best of rings at 4 and 8 degrees was always at 4, and a
+/// further ring of 2 degrees around it changed the albedos' agreement by 0.002.
+constexpr float shadow_search_deg = 4;
+/// The cells across light_visibility's depth map (about a millimetre each on a face).
+constexpr int visibility_cells = 256;
 /// The estimate samples every texel_step-th texel in x and y: about 13 000 samples at 1024 x
 /// 1024, plenty for a light of three parameters, and a few milliseconds.
 int texel_step(int size) {
@@ -372,8 +383,11 @@ MatrixX3f camera_normals(const Mesh& fitted, const PhotoCamera& camera) {
     return (normals * camera.rotation.transpose()).rowwise().normalized();
 }
 
-std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camera,
-                                    const Eigen::Vector3f& direction) {
+namespace {
+
+/// light_visibility with the camera-frame vertex normals at hand.
+std::vector<float> visibility_on_grid(const Mesh& fitted, const PhotoCamera& camera,
+                                      const MatrixX3f& normals, const Eigen::Vector3f& direction) {
     const Eigen::Index n = fitted.vertices.rows();
     const Eigen::Vector3f d = direction.normalized();
     const Eigen::Vector3f u =
@@ -388,7 +402,7 @@ std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camer
     const MatrixX3f q = fitted.vertices * light_from_model.transpose();
     if (n == 0 || !q.allFinite())
         return std::vector<float>(static_cast<std::size_t>(n), 1.0f);
-    constexpr int cells = 256, margin = 2;
+    constexpr int cells = visibility_cells, margin = 2;
     const Eigen::Vector2f lo = q.leftCols<2>().colwise().minCoeff().transpose();
     const Eigen::Vector2f hi = q.leftCols<2>().colwise().maxCoeff().transpose();
     const float cell = std::max({hi.x() - lo.x(), hi.y() - lo.y(), 1e-6f}) / (cells - 2 * margin);
@@ -407,7 +421,6 @@ std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camer
                                   z = std::max(z, b0 * z0 + b1 * z1 + b2 * z2);
                               });
     }
-    const MatrixX3f normals = camera_normals(fitted, camera);
     std::vector<float> visibility(static_cast<std::size_t>(n));
     for (Eigen::Index v = 0; v < n; ++v) {
         // A surface's own depth changes by up to tan(angle to the light) per cell: the bias
@@ -429,12 +442,138 @@ std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camer
     return visibility;
 }
 
+}  // namespace
+
+std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camera,
+                                    const Eigen::Vector3f& direction) {
+    return visibility_on_grid(fitted, camera, camera_normals(fitted, camera), direction);
+}
+
 namespace {
 
-/// estimate_light's fit to gathered samples (their luminance read with `transfer`).
-LightEstimate fit_light(const Samples& s, const Mesh& fitted, const PhotoCamera& camera,
-                        const UvRaster& raster, const LightOptions& options, Transfer transfer) {
+/// The shadows the face casts under a distant light from `direction`: per vertex, per sample,
+/// and the light's unit shading at each sample with them.
+struct Shadows {
+    Eigen::Vector3f direction;
+    std::vector<float> visibility;  ///< per vertex
+    Eigen::VectorXf sample_visibility;
+    Vector9d unit_direct;
+    Eigen::VectorXf direct;  ///< sample visibility x the unit light's shading
+};
+
+Shadows cast_shadows(const Samples& s, const Mesh& fitted, const PhotoCamera& camera,
+                     const MatrixX3f& normals, const UvRaster& raster,
+                     const Eigen::Vector3f& direction) {
     const Eigen::Index n = s.basis.rows();
+    Shadows out;
+    out.direction = direction;
+    out.visibility = visibility_on_grid(fitted, camera, normals, direction);
+    out.sample_visibility.resize(n);
+    for (Eigen::Index k = 0; k < n; ++k)
+        out.sample_visibility[k] =
+            blend_at_texel(raster, fitted.triangles, out.visibility, s.texels[std::size_t(k)]);
+    out.unit_direct = directional(direction);
+    out.direct = out.sample_visibility.cwiseProduct(s.basis * out.unit_direct.cast<float>());
+    return out;
+}
+
+/// The strengths of the ambient and of the distant light refitted robustly with its shadows
+/// (stage 2 of fit_light), in `iterations` reweighting rounds.
+Fit fit_with_shadows(const Samples& s, const Shadows& shadows, int iterations) {
+    const Eigen::Index n = s.basis.rows();
+    const Eigen::VectorXf& direct = shadows.direct;
+    const Vector9d& unit_direct = shadows.unit_direct;
+    return reweighted(
+        s, iterations,
+        [&](const Eigen::VectorXf& weight) {
+            const Eigen::VectorXd wd = weight.cast<double>(), y = direct.cast<double>(),
+                                  l = s.luminance.cast<double>();
+            const auto [a, b] = nonnegative_pair(wd.sum(), wd.dot(y), wd.dot(y.cwiseProduct(y)),
+                                                 wd.dot(l), wd.dot(y.cwiseProduct(l)));
+            PhysicalLight light;
+            light.ambient = a * unit_ambient();
+            light.direct = b * unit_direct;
+            light.direction = shadows.direction;
+            return light;
+        },
+        [&](const PhysicalLight& light) -> Eigen::VectorXf {
+            return Eigen::VectorXf::Constant(n, float(light.ambient[0] * 0.282095)) +
+                   direct * float(light.direct.norm() / unit_direct.norm());
+        });
+}
+
+/// The robust cost of a fit's residual at a fixed scale (Cauchy, as the reweighting's), so
+/// that fits to different shadows compare.
+double cauchy_cost(const Samples& s, const Eigen::VectorXf& residual, double scale) {
+    const double k = 1 / (2.385 * scale);
+    double cost = 0;
+    for (Eigen::Index i = 0; i < residual.size(); ++i)
+        cost += s.confidence[i] * std::log1p(std::pow(residual[i] * k, 2));
+    return cost;
+}
+
+/// A light's fit with its shadows.
+struct ShadowFit {
+    Fit fit;
+    Shadows shadows;
+};
+
+/// The light's direction refined together with the shadows it casts: their shape depends on
+/// the direction far more than the shading does (a light a few degrees nearer the face's plane
+/// lengthens the nose's shadow across the cheek), so when the face casts shadows on itself the
+/// eight directions shadow_search_deg around the shading's best are tried and the one whose
+/// shadows explain the photo best (the smallest robust cost at the first fit's scale) is kept.
+/// The candidates are ranked by fits of two reweighting rounds (they rank as the full fits do
+/// on the shared photos; a depth map of half the cells did not), and the one kept is fitted in
+/// full.
+ShadowFit refine_with_shadows(const Samples& s, const Mesh& fitted, const PhotoCamera& camera,
+                              const MatrixX3f& normals, const UvRaster& raster,
+                              const LightOptions& options, const Eigen::Vector3f& direction,
+                              double scale) {
+    ShadowFit centre;
+    centre.shadows = cast_shadows(s, fitted, camera, normals, raster, direction);
+    centre.fit = fit_with_shadows(s, centre.shadows, options.iterations);
+    const double shadowed = (centre.shadows.sample_visibility.array() < 0.5f).cast<double>().mean();
+    if (shadowed < shadow_search_min_fraction)
+        return centre;
+    const int ranking_iterations = std::min(options.iterations, 2);
+    const auto ranking_cost = [&](const Shadows& shadows) {
+        return cauchy_cost(s, fit_with_shadows(s, shadows, ranking_iterations).residual, scale);
+    };
+    double best_cost = ranking_cost(centre.shadows);
+    std::optional<Shadows> best;  // a candidate better than the centre
+    const Eigen::Vector3f u = direction
+                                  .cross(std::abs(direction.x()) < 0.9f ? Eigen::Vector3f::UnitX()
+                                                                        : Eigen::Vector3f::UnitY())
+                                  .normalized();
+    const Eigen::Vector3f w = direction.cross(u);
+    const float off = shadow_search_deg * std::numbers::pi_v<float> / 180;
+    for (int k = 0; k < 8; ++k) {
+        const float around = k * std::numbers::pi_v<float> / 4;
+        const Eigen::Vector3f d = (std::cos(off) * direction +
+                                   std::sin(off) * (std::cos(around) * u + std::sin(around) * w))
+                                      .normalized();
+        if (d.z() <= 0)
+            continue;  // behind the face: it lights none of what the photo sees
+        Shadows candidate = cast_shadows(s, fitted, camera, normals, raster, d);
+        const double cost = ranking_cost(candidate);
+        if (cost < best_cost) {
+            best_cost = cost;
+            best = std::move(candidate);
+        }
+    }
+    if (!best)
+        return centre;
+    ShadowFit refined;
+    refined.fit = fit_with_shadows(s, *best, options.iterations);
+    refined.shadows = std::move(*best);
+    return refined;
+}
+
+/// estimate_light's fit to gathered samples (their luminance read with `transfer`).
+LightEstimate fit_light(const Samples& s, const MatrixX3f& normals, const Mesh& fitted,
+                        const PhotoCamera& camera, const UvRaster& raster,
+                        const LightOptions& options, Transfer transfer) {
     // 1. Direction and strengths with every surface facing the light lit.
     Fit fit = reweighted(
         s, options.iterations,
@@ -442,38 +581,18 @@ LightEstimate fit_light(const Samples& s, const Mesh& fitted, const PhotoCamera&
         [&](const PhysicalLight& light) -> Eigen::VectorXf {
             return s.basis * light.sum().cast<float>();
         });
-    // 2. The strengths again with the shadows the face casts under that light.
+    // 2. The strengths again with the shadows the face casts under that light, the direction
+    // refined with them.
     LightEstimate estimate;
-    Eigen::VectorXf sample_visibility;
     if (options.cast_shadows && fit.light.direct.squaredNorm() > 0) {
-        estimate.visibility = light_visibility(fitted, camera, fit.light.direction);
-        sample_visibility.resize(n);
-        for (Eigen::Index k = 0; k < n; ++k)
-            sample_visibility[k] = blend_at_texel(raster, fitted.triangles, estimate.visibility,
-                                                  s.texels[std::size_t(k)]);
-        estimate.shadowed = (sample_visibility.array() < 0.5f).cast<double>().mean();
-        const Vector9d unit_direct = directional(fit.light.direction);
-        const Eigen::VectorXf direct =
-            sample_visibility.cwiseProduct(s.basis * unit_direct.cast<float>());
-        const Eigen::Vector3f direction = fit.light.direction;
-        fit = reweighted(
-            s, options.iterations,
-            [&](const Eigen::VectorXf& weight) {
-                const Eigen::VectorXd wd = weight.cast<double>(), y = direct.cast<double>(),
-                                      l = s.luminance.cast<double>();
-                const auto [a, b] = nonnegative_pair(wd.sum(), wd.dot(y), wd.dot(y.cwiseProduct(y)),
-                                                     wd.dot(l), wd.dot(y.cwiseProduct(l)));
-                PhysicalLight light;
-                light.ambient = a * unit_ambient();
-                light.direct = b * unit_direct;
-                light.direction = direction;
-                return light;
-            },
-            [&](const PhysicalLight& light) -> Eigen::VectorXf {
-                return Eigen::VectorXf::Constant(n, float(light.ambient[0] * 0.282095)) +
-                       direct * float(light.direct.norm() / unit_direct.norm());
-            });
+        ShadowFit refined = refine_with_shadows(s, fitted, camera, normals, raster, options,
+                                                fit.light.direction, fit.scale);
+        estimate.visibility = std::move(refined.shadows.visibility);
+        estimate.shadowed =
+            (refined.shadows.sample_visibility.array() < 0.5f).cast<double>().mean();
+        fit = std::move(refined.fit);
     }
+    const Eigen::Index n = s.basis.rows();
     estimate.transfer = transfer;
     estimate.samples = static_cast<int>(n);
     estimate.residual = fit.scale;
@@ -528,11 +647,11 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
     const Transfer transfer =
         options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
     Samples s = gather_enough(texture, normals, fitted, raster, options, transfer);
-    LightEstimate estimate = fit_light(s, fitted, camera, raster, options, transfer);
+    LightEstimate estimate = fit_light(s, normals, fitted, camera, raster, options, transfer);
     if (options.transfer == Transfer::automatic && light_from_side(estimate)) {
         read_luminance(s, texture, Transfer::linear);
         estimate.explained_linear =
-            fit_light(s, fitted, camera, raster, options, Transfer::linear).explained;
+            fit_light(s, normals, fitted, camera, raster, options, Transfer::linear).explained;
     }
     return estimate;
 }
@@ -541,7 +660,7 @@ double explained_as_linear(const ExtractedTexture& texture, const MatrixX3f& nor
                            const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
                            const LightOptions& options) {
     const Samples s = gather_enough(texture, normals, fitted, raster, options, Transfer::linear);
-    return fit_light(s, fitted, camera, raster, options, Transfer::linear).explained;
+    return fit_light(s, normals, fitted, camera, raster, options, Transfer::linear).explained;
 }
 
 ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, const Mesh& fitted,

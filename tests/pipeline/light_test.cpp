@@ -99,9 +99,10 @@ TEST_P(YaleLight, AlbedosOfOneFaceUnderTwoLightsAgree) {
                  pair.photos[1].light.light.direction().x(), pair.photos[0].light.explained,
                  pair.photos[1].light.explained);
     ASSERT_GT(texels, 50000);
-    // Measured 0.393 (s01) and 0.560 (s14; glasses: their frames' shadows and the lenses'
-    // reflections are not modelled); 0.530 / 0.546 read as sRGB, 0.550 / 0.557 without the cast
-    // shadows. The light issue's target is 0.35.
+    // Measured 0.376 (s01) and 0.562 (s14; glasses: their frames' shadows and the lenses'
+    // reflections are not modelled); 0.394 / 0.560 with the shading's own direction for the
+    // shadows (no refinement with them), 0.530 / 0.546 read as sRGB, 0.550 / 0.557 without the
+    // cast shadows. The light issue's target is 0.35.
     EXPECT_LE(delit, 0.62 * raw);
 
     if (const char* out = std::getenv("FACETWEEN_LIGHT_MONTAGE_DIR")) {

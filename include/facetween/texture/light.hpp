@@ -96,12 +96,15 @@ std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camer
 /// strengths >= 0), in second-order spherical harmonics, fitted to the linear luminance of the
 /// well-seen texels under a constant albedo, robustly (see LightOptions); then, with
 /// cast_shadows, the two strengths fitted again with the shadows the face casts under that
-/// light. The light is grey (one shape for the three channels); the albedo keeps the photo's
-/// colour. Under Transfer::automatic the photo is read as sRGB, and when its light comes from
-/// the side (light_from_side) the same fit read as linear gives explained_linear (else it stays
-/// -1: choose_transfer needs it only then, or for the other photo of a pair whose light does;
-/// explained_as_linear gives it). Throws Error(usage) for bad options or sizes that disagree with
-/// `raster`; Error(input) when fewer than 500 texels are seen well enough.
+/// light, and where those shadows cover 2 % of the samples or more (a light from the side) the
+/// direction refined with them: the eight directions 4 degrees around it are fitted the same way
+/// and the one whose shadows explain the photo best is kept. The light is grey (one shape for the
+/// three channels); the albedo keeps the photo's colour. Under Transfer::automatic the photo is
+/// read as sRGB, and when its light comes from the side (light_from_side) the same fit read as
+/// linear gives explained_linear (else it stays -1: choose_transfer needs it only then, or for the
+/// other photo of a pair whose light does; explained_as_linear gives it). Throws Error(usage) for
+/// bad options or sizes that disagree with `raster`; Error(input) when fewer than 500 texels are
+/// seen well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
                              const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
                              const LightOptions& options = {});
