@@ -139,33 +139,35 @@ texture::FusedTextures fuse_albedos(PairResult& pair, const texture::UvRaster& r
     std::array<MatrixX3f, 2> normals;
     std::array<texture::ShadingMap, 2> shading;
     std::array<texture::ExtractedTexture, 2> albedo;
-    // The transfer: as given, or chosen for the pair from both photos' fits read both ways.
-    const auto estimate = [&](int i) {
-        PhotoResult& p = pair.photos[i];
-        p.light = texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera, raster,
-                                          options);
-        return 0;
-    };
     for_both([&](int i) {
         normals[i] = texture::camera_normals(pair.photos[i].fit.mesh, pair.photos[i].fit.camera);
-        return estimate(i);
+        return 0;
     });
+    const auto estimate_both = [&](const texture::LightOptions& with) {
+        return for_both([&](int i) {
+            const PhotoResult& p = pair.photos[i];
+            return texture::estimate_light(p.extracted, normals[i], p.fit.mesh, p.fit.camera,
+                                           raster, with);
+        });
+    };
+    // The transfer: as given, or chosen for the pair from both photos' fits read as sRGB and,
+    // when a light comes from the side, as linear too (each photo fitted at most twice).
+    std::array<texture::LightEstimate, 2> lights = estimate_both(options);
     if (options.transfer == texture::Transfer::automatic) {
-        // Read as linear too only when a light comes from the side (the estimate did so for
-        // its own photo), for the other photo as well.
-        if (texture::light_from_side(pair.photos[0].light) ||
-            texture::light_from_side(pair.photos[1].light))
-            for_both([&](int i) {
-                PhotoResult& p = pair.photos[i];
-                if (p.light.explained_linear < 0)
-                    p.light.explained_linear = texture::explained_as_linear(
-                        p.extracted, normals[i], p.fit.mesh, p.fit.camera, raster, options);
-                return 0;
-            });
-        options.transfer = texture::choose_transfer(pair.photos[0].light, pair.photos[1].light);
-        if (options.transfer == texture::Transfer::linear)
-            for_both(estimate);
+        options.transfer = texture::Transfer::srgb;
+        if (texture::linear_reading_needed(lights[0], lights[1])) {
+            texture::LightOptions linear = options;
+            linear.transfer = texture::Transfer::linear;
+            std::array<texture::LightEstimate, 2> read_linear = estimate_both(linear);
+            if (texture::choose_transfer(lights[0], lights[1], read_linear[0], read_linear[1]) ==
+                texture::Transfer::linear) {
+                options = linear;
+                lights = std::move(read_linear);
+            }
+        }
     }
+    for (int i = 0; i < 2; ++i)
+        pair.photos[i].light = std::move(lights[i]);
     for_both([&](int i) {
         PhotoResult& p = pair.photos[i];
         shading[i] = texture::shading_map(p.light, normals[i], p.fit.mesh, raster, options);

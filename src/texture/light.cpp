@@ -358,13 +358,17 @@ Transfer parse_transfer(const std::string& name) {
     fail(ErrorKind::usage, "transfer {}: expected auto, srgb or linear", name);
 }
 
-Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept {
-    if (a.explained_linear < 0 || b.explained_linear < 0)
-        return Transfer::srgb;
+bool linear_reading_needed(const LightEstimate& srgb_a, const LightEstimate& srgb_b) noexcept {
+    return light_from_side(srgb_a) || light_from_side(srgb_b);
+}
+
+Transfer choose_transfer(const LightEstimate& srgb_a, const LightEstimate& srgb_b,
+                         const LightEstimate& linear_a, const LightEstimate& linear_b) noexcept {
     // Only a light well to the side spans the shading range that tells the curves apart.
-    if (!light_from_side(a) && !light_from_side(b))
+    if (!linear_reading_needed(srgb_a, srgb_b))
         return Transfer::srgb;
-    const double gain = a.explained_linear + b.explained_linear - a.explained - b.explained;
+    const double gain =
+        linear_a.explained + linear_b.explained - srgb_a.explained - srgb_b.explained;
     return gain > linear_transfer_margin ? Transfer::linear : Transfer::srgb;
 }
 
@@ -646,21 +650,8 @@ LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& n
                              const LightOptions& options) {
     const Transfer transfer =
         options.transfer == Transfer::linear ? Transfer::linear : Transfer::srgb;
-    Samples s = gather_enough(texture, normals, fitted, raster, options, transfer);
-    LightEstimate estimate = fit_light(s, normals, fitted, camera, raster, options, transfer);
-    if (options.transfer == Transfer::automatic && light_from_side(estimate)) {
-        read_luminance(s, texture, Transfer::linear);
-        estimate.explained_linear =
-            fit_light(s, normals, fitted, camera, raster, options, Transfer::linear).explained;
-    }
-    return estimate;
-}
-
-double explained_as_linear(const ExtractedTexture& texture, const MatrixX3f& normals,
-                           const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
-                           const LightOptions& options) {
-    const Samples s = gather_enough(texture, normals, fitted, raster, options, Transfer::linear);
-    return fit_light(s, normals, fitted, camera, raster, options, Transfer::linear).explained;
+    const Samples s = gather_enough(texture, normals, fitted, raster, options, transfer);
+    return fit_light(s, normals, fitted, camera, raster, options, transfer);
 }
 
 ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, const Mesh& fitted,

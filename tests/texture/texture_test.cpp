@@ -319,17 +319,19 @@ TEST(Light, VisibilityFindsTheShadowAShapeCasts) {
     }
 }
 
-/// The automatic transfer: linear only for a clear gain under a light well to the side.
-// Under Transfer::automatic a photo is read as linear too only when its light comes from the
-// side (choose_transfer looks at the reading only then); explained_as_linear gives the same
-// figure for the other photo of a pair.
-TEST(Light, TheLinearReadingIsTakenForALightFromTheSide) {
+/// The automatic transfer: a photo is estimated read as sRGB; the linear reading is asked for
+/// only when a light comes from the side (choose_transfer looks at it only then).
+TEST(Light, TheLinearReadingIsAskedForALightFromTheSide) {
     const Mesh mesh = hemisphere(48, 96);
     const UvRaster raster = build_uv_raster(mesh, texture_size);
     const PhotoCamera camera = camera_with_yaw(0);
     ExtractOptions extract;
     extract.size = texture_size;
     const MatrixX3f normals = camera_normals(mesh, camera);
+    LightOptions srgb, linear;
+    srgb.transfer = Transfer::srgb;
+    linear.transfer = Transfer::linear;
+    std::vector<LightEstimate> estimates;
     for (const Eigen::Vector3f& d : {Eigen::Vector3f(-0.3f, 0.2f, 0.93f).normalized(),
                                      Eigen::Vector3f(-0.85f, 0.1f, 0.5f).normalized()}) {
         const ShLight truth = directional_light(d, {0.75f, 0.7f, 0.65f}, 0.25f);
@@ -339,36 +341,38 @@ TEST(Light, TheLinearReadingIsTakenForALightFromTheSide) {
         const bool side = d.z() < 0.7f;
         SCOPED_TRACE(testing::Message() << "light z " << d.z());
         EXPECT_EQ(light_from_side(e), side);
-        const double linear = explained_as_linear(t, normals, mesh, camera, raster);
-        EXPECT_GE(linear, 0.0);
-        EXPECT_LE(linear, 1.0);
-        if (side)
-            EXPECT_EQ(e.explained_linear, linear);
-        else
-            EXPECT_EQ(e.explained_linear, -1.0);
-        LightOptions srgb;
-        srgb.transfer = Transfer::srgb;
-        EXPECT_EQ(estimate_light(t, normals, mesh, camera, raster, srgb).explained_linear, -1.0);
+        EXPECT_EQ(e.transfer, Transfer::srgb);
+        EXPECT_EQ(e.explained, estimate_light(t, normals, mesh, camera, raster, srgb).explained);
+        const LightEstimate as_linear = estimate_light(t, normals, mesh, camera, raster, linear);
+        EXPECT_EQ(as_linear.transfer, Transfer::linear);
+        EXPECT_GE(as_linear.explained, 0.0);
+        EXPECT_LE(as_linear.explained, 1.0);
+        estimates.push_back(e);
     }
+    EXPECT_FALSE(linear_reading_needed(estimates[0], estimates[0]));
+    EXPECT_TRUE(linear_reading_needed(estimates[0], estimates[1]));
+    EXPECT_TRUE(linear_reading_needed(estimates[1], estimates[0]));
 }
 
 TEST(Light, ChooseTransferNeedsASideLightAndAClearGain) {
-    const auto estimate = [](const Eigen::Vector3f& d, double srgb, double linear) {
+    const auto estimate = [](const Eigen::Vector3f& d, double explained) {
         LightEstimate e;
         e.light = directional_light(d.normalized(), Eigen::Vector3f::Constant(1.0f), 0.1f);
-        e.explained = srgb;
-        e.explained_linear = linear;
+        e.explained = explained;
         return e;
     };
+    const auto choose = [&](const Eigen::Vector3f& da, double srgb_a, double linear_a,
+                            const Eigen::Vector3f& db, double srgb_b, double linear_b) {
+        return choose_transfer(estimate(da, srgb_a), estimate(db, srgb_b), estimate(da, linear_a),
+                               estimate(db, linear_b));
+    };
     const Eigen::Vector3f side(-0.9f, 0, 0.45f), front(0.1f, 0.3f, 0.95f);
-    EXPECT_EQ(choose_transfer(estimate(side, 0.7, 0.8), estimate(front, 0.6, 0.7)),
-              Transfer::linear);
-    EXPECT_EQ(choose_transfer(estimate(side, 0.7, 0.72), estimate(side, 0.6, 0.62)), Transfer::srgb)
+    EXPECT_EQ(choose(side, 0.7, 0.8, front, 0.6, 0.7), Transfer::linear);
+    EXPECT_EQ(choose(front, 0.6, 0.7, side, 0.7, 0.8), Transfer::linear);
+    EXPECT_EQ(choose(side, 0.7, 0.72, side, 0.6, 0.62), Transfer::srgb)
         << "a gain within the margin";
-    EXPECT_EQ(choose_transfer(estimate(front, 0.1, 0.3), estimate(front, 0.1, 0.3)), Transfer::srgb)
-        << "frontal lights";
-    EXPECT_EQ(choose_transfer(estimate(side, 0.7, -1), estimate(side, 0.6, 0.9)), Transfer::srgb)
-        << "no linear reading";
+    EXPECT_EQ(choose(front, 0.1, 0.3, front, 0.1, 0.3), Transfer::srgb) << "frontal lights";
+    EXPECT_EQ(choose(side, 0.7, 0.6, side, 0.6, 0.65), Transfer::srgb) << "a loss as linear";
     EXPECT_EQ(parse_transfer("linear"), Transfer::linear);
     EXPECT_STREQ(transfer_name(Transfer::automatic), "auto");
     EXPECT_THROW(parse_transfer("gamma"), Error);

@@ -75,9 +75,6 @@ struct LightEstimate {
     int samples = 0;                     ///< texels that took part
     double residual = 0;   ///< robust RMS of the fit's luminance residual, linear units
     double explained = 0;  ///< 1 - residual variance / luminance variance over the samples
-    /// Under Transfer::automatic with a light from the side, `explained` of the same fit with
-    /// the photo read as linear (choose_transfer compares them); -1 otherwise.
-    double explained_linear = -1;
 };
 
 /// Unit vertex normals of `fitted` (#V x 3, model space) turned into the camera frame of
@@ -100,38 +97,35 @@ std::vector<float> light_visibility(const Mesh& fitted, const PhotoCamera& camer
 /// direction refined with them: the eight directions 4 degrees around it are fitted the same way
 /// and the one whose shadows explain the photo best is kept. The light is grey (one shape for the
 /// three channels); the albedo keeps the photo's colour. Under Transfer::automatic the photo is
-/// read as sRGB, and when its light comes from the side (light_from_side) the same fit read as
-/// linear gives explained_linear (else it stays -1: choose_transfer needs it only then, or for the
-/// other photo of a pair whose light does; explained_as_linear gives it). Throws Error(usage) for
-/// bad options or sizes that disagree with `raster`; Error(input) when fewer than 500 texels are
-/// seen well enough.
+/// read as sRGB (a pair's transfer is chosen with choose_transfer). Throws Error(usage) for bad
+/// options or sizes that disagree with `raster`; Error(input) when fewer than 500 texels are seen
+/// well enough.
 LightEstimate estimate_light(const ExtractedTexture& texture, const MatrixX3f& normals,
                              const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
                              const LightOptions& options = {});
-
-/// `explained` of estimate_light's fit with the photo read as linear: what estimate_light puts in
-/// explained_linear under Transfer::automatic, for a photo whose light is not from the side
-/// when the other photo's is. The same errors as estimate_light.
-double explained_as_linear(const ExtractedTexture& texture, const MatrixX3f& normals,
-                           const Mesh& fitted, const PhotoCamera& camera, const UvRaster& raster,
-                           const LightOptions& options = {});
 
 /// Whether the estimated light comes from linear_transfer_min_angle_deg or more off the
 /// camera's axis.
 bool light_from_side(const LightEstimate& estimate) noexcept;
 
-/// The transfer of a pair of photos estimated under Transfer::automatic: linear when the light
-/// of at least one photo comes from linear_transfer_min_angle_deg or more off the camera's axis
-/// (only a light well to the side spans the range of shading that tells the curves apart; under
-/// a frontal light the comparison is noise) and the light model explains the two photos'
-/// luminance better read as linear than as sRGB by more than linear_transfer_margin (the sum of
-/// explained_linear less the sum of explained); sRGB otherwise. Measured on the shared photos:
+/// Whether a pair with these lights (estimated read as sRGB) may be read as linear: whether either
+/// comes from the side. Only then does choose_transfer need the linear readings.
+bool linear_reading_needed(const LightEstimate& srgb_a, const LightEstimate& srgb_b) noexcept;
+
+/// The transfer of a pair of photos, from each photo's light estimated read as sRGB and read as
+/// linear: linear when the light of at least one photo comes from linear_transfer_min_angle_deg
+/// or more off the camera's axis (only a light well to the side spans the range of shading that
+/// tells the curves apart; under a frontal light the comparison is noise) and the light model
+/// explains the two photos' luminance better read as linear than as sRGB by more than
+/// linear_transfer_margin (the sum of the linear readings' `explained` less the sum of the sRGB
+/// readings'); sRGB otherwise. Measured on the shared photos:
 /// the Yale lighting pairs (lights 60-80 degrees off the axis) gain 0.12-0.17 as linear; the
 /// phone, webcam and web photos lose 0.01-0.30, or gain up to 0.21 under frontal lights (London
 /// 025 and 042, 15-25 degrees).
 inline constexpr double linear_transfer_margin = 0.06;
 inline constexpr double linear_transfer_min_angle_deg = 45;
-Transfer choose_transfer(const LightEstimate& a, const LightEstimate& b) noexcept;
+Transfer choose_transfer(const LightEstimate& srgb_a, const LightEstimate& srgb_b,
+                         const LightEstimate& linear_a, const LightEstimate& linear_b) noexcept;
 
 /// One photo's shading at every texel of the UV raster.
 struct ShadingMap {
