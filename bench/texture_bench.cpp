@@ -162,6 +162,16 @@ void BM_Light(benchmark::State& state) {
 }
 BENCHMARK(BM_Light)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// One shadow map: the mean face's visibility under a distant light 45 degrees to its left (the
+// light search makes nine of these per photo lit from the side).
+void BM_LightVisibility(benchmark::State& state) {
+    const Scene& s = scene();
+    const Eigen::Vector3f direction = Eigen::Vector3f(-1, 0.1f, 1).normalized();
+    for (auto _ : state)
+        benchmark::DoNotOptimize(texture::light_visibility(s.mean, s.camera, direction));
+}
+BENCHMARK(BM_LightVisibility)->Unit(benchmark::kMicrosecond)->UseRealTime();
+
 /// The light estimate of a fitted photo, as the pipeline makes it (prepare once, outside the
 /// timing): Arg 0 London 001 (a frontal light: the shadows it casts are a sliver), Arg 1 Yale
 /// s01 lit from the left (read as linear, as the pipeline chooses for that pair: the direction

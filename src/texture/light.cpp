@@ -544,28 +544,39 @@ ShadowFit refine_with_shadows(const Samples& s, const Mesh& fitted, const PhotoC
     const auto ranking_cost = [&](const Shadows& shadows) {
         return cauchy_cost(s, fit_with_shadows(s, shadows, ranking_iterations).residual, scale);
     };
-    double best_cost = ranking_cost(centre.shadows);
-    std::optional<Shadows> best;  // a candidate better than the centre
+    const double centre_cost = ranking_cost(centre.shadows);
     const Eigen::Vector3f u = direction
                                   .cross(std::abs(direction.x()) < 0.9f ? Eigen::Vector3f::UnitX()
                                                                         : Eigen::Vector3f::UnitY())
                                   .normalized();
     const Eigen::Vector3f w = direction.cross(u);
     const float off = shadow_search_deg * std::numbers::pi_v<float> / 180;
-    for (int k = 0; k < 8; ++k) {
-        const float around = k * std::numbers::pi_v<float> / 4;
-        const Eigen::Vector3f d = (std::cos(off) * direction +
-                                   std::sin(off) * (std::cos(around) * u + std::sin(around) * w))
-                                      .normalized();
-        if (d.z() <= 0)
-            continue;  // behind the face: it lights none of what the photo sees
-        Shadows candidate = cast_shadows(s, fitted, camera, normals, raster, d);
-        const double cost = ranking_cost(candidate);
-        if (cost < best_cost) {
-            best_cost = cost;
-            best = std::move(candidate);
+    // The candidates side by side, each its own depth map and fit (on the pool's threads when
+    // they are free: the pipeline estimates both photos at once, and OpenCV runs a loop called
+    // while another runs on its caller's thread), the winner chosen in their order.
+    std::array<std::optional<Shadows>, 8> candidates;
+    std::array<double, 8> costs;
+    costs.fill(std::numeric_limits<double>::infinity());
+    cv::parallel_for_(cv::Range(0, 8), [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) {
+            const float around = k * std::numbers::pi_v<float> / 4;
+            const Eigen::Vector3f d =
+                (std::cos(off) * direction +
+                 std::sin(off) * (std::cos(around) * u + std::sin(around) * w))
+                    .normalized();
+            if (d.z() <= 0)
+                continue;  // behind the face: it lights none of what the photo sees
+            candidates[k] = cast_shadows(s, fitted, camera, normals, raster, d);
+            costs[k] = ranking_cost(*candidates[k]);
         }
-    }
+    });
+    std::optional<Shadows> best;  // a candidate better than the centre
+    double best_cost = centre_cost;
+    for (int k = 0; k < 8; ++k)
+        if (costs[k] < best_cost) {
+            best_cost = costs[k];
+            best = std::move(candidates[k]);
+        }
     if (!best)
         return centre;
     ShadowFit refined;
