@@ -408,14 +408,10 @@ DepthBox rasterise_depth(const Image& photo, const Mesh& fitted, const Projected
         for (Eigen::Index f = 0; f < fitted.triangles.rows(); ++f) {
             const int i0 = fitted.triangles(f, 0), i1 = fitted.triangles(f, 1),
                       i2 = fitted.triangles(f, 2);
-            const float z0 = p.z[i0], z1 = p.z[i1], z2 = p.z[i2];
-            detail::scan_triangle({p.x[i0] - bx0, p.y[i0] - by0}, {p.x[i1] - bx0, p.y[i1] - by0},
-                                  {p.x[i2] - bx0, p.y[i2] - by0}, 1, y_lo, bw - 2, y_hi,
-                                  [&](int x, int y, float b0, float b1, float b2) {
-                                      const float z = b0 * z0 + b1 * z1 + b2 * z2;
-                                      float& d = depth_rows[static_cast<std::size_t>(y) * bw + x];
-                                      d = std::max(d, z);
-                                  });
+            detail::max_depth_triangle({p.x[i0] - bx0, p.y[i0] - by0},
+                                       {p.x[i1] - bx0, p.y[i1] - by0},
+                                       {p.x[i2] - bx0, p.y[i2] - by0}, p.z[i0], p.z[i1], p.z[i2], 1,
+                                       y_lo, bw - 2, y_hi, depth_rows, bw);
         }
         for (int y = row_begin; y < row_end; ++y) {
             const std::uint8_t* src = photo.at(0, std::clamp(by0 + y, 0, photo.height - 1));

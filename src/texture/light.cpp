@@ -418,12 +418,8 @@ std::vector<float> visibility_on_grid(const Mesh& fitted, const PhotoCamera& cam
     for (Eigen::Index f = 0; f < fitted.triangles.rows(); ++f) {
         const int i0 = fitted.triangles(f, 0), i1 = fitted.triangles(f, 1),
                   i2 = fitted.triangles(f, 2);
-        const float z0 = q(i0, 2), z1 = q(i1, 2), z2 = q(i2, 2);
-        detail::scan_triangle(grid(i0), grid(i1), grid(i2), 0, 0, cells - 1, cells - 1,
-                              [&](int x, int y, float b0, float b1, float b2) {
-                                  float& z = depth[std::size_t(y) * cells + x];
-                                  z = std::max(z, b0 * z0 + b1 * z1 + b2 * z2);
-                              });
+        detail::max_depth_triangle(grid(i0), grid(i1), grid(i2), q(i0, 2), q(i1, 2), q(i2, 2), 0, 0,
+                                   cells - 1, cells - 1, depth.data(), cells);
     }
     std::vector<float> visibility(static_cast<std::size_t>(n));
     for (Eigen::Index v = 0; v < n; ++v) {
