@@ -172,14 +172,17 @@ void BM_LightVisibility(benchmark::State& state) {
 }
 BENCHMARK(BM_LightVisibility)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
-/// The light estimate of a fitted photo, as the pipeline makes it (prepare once, outside the
-/// timing): Arg 0 London 001 (a frontal light: the shadows it casts are a sliver), Arg 1 Yale
-/// s01 lit from the left (read as linear, as the pipeline chooses for that pair: the direction
-/// is refined with the shadows the nose casts).
+/// The light of a fitted photo, as the pipeline makes it (prepare once, outside the timing):
+/// Arg 0 London 001 (a frontal light: the shadows it casts are a sliver), Arg 1 Yale s01 lit
+/// from the left (read as linear, as the pipeline chooses for that pair: the direction is
+/// refined with the shadows the nose casts). Second arg 0: one estimate, with the transfer the
+/// pipeline chose; 1: the photo's whole light stage under --transfer auto (the estimate read as
+/// sRGB, and as linear too where a light of the pair comes from the side, then the shading map
+/// and the albedo of the chosen reading).
 void BM_LightFitted(benchmark::State& state) {
     static pipeline::Resources resources(fs::path(FACETWEEN_SHARED_DIR) / "models" / "sfm");
     const fs::path faces = fs::path(FACETWEEN_SHARED_DIR) / "faces";
-    const bool side = state.range(0) == 1;
+    const bool side = state.range(0) == 1, whole_stage = state.range(1) == 1;
     const pipeline::PairResult pair =
         side ? pipeline::prepare(resources, {faces / "lighting" / "yale_s01_leftlight.gif",
                                              faces / "lighting" / "yale_s01_rightlight.gif"})
@@ -188,14 +191,36 @@ void BM_LightFitted(benchmark::State& state) {
     const pipeline::PhotoResult& p = pair.photos[0];
     const texture::UvRaster& raster = resources.uv_raster(pair.options.texture_size);
     const MatrixX3f normals = texture::camera_normals(p.fit.mesh, p.fit.camera);
-    texture::LightOptions options = pair.options.light;
-    options.transfer = p.light.transfer;
-    for (auto _ : state)
-        benchmark::DoNotOptimize(texture::estimate_light(p.extracted, normals, p.fit.mesh,
-                                                         p.fit.camera, raster, options));
+    texture::LightOptions chosen = pair.options.light;
+    chosen.transfer = p.light.transfer;
+    const auto estimate = [&](texture::Transfer transfer) {
+        texture::LightOptions read = chosen;
+        read.transfer = transfer;
+        return texture::estimate_light(p.extracted, normals, p.fit.mesh, p.fit.camera, raster,
+                                       read);
+    };
+    const bool both = texture::linear_reading_needed(pair.photos[0].light, pair.photos[1].light);
+    for (auto _ : state) {
+        if (!whole_stage) {
+            benchmark::DoNotOptimize(estimate(chosen.transfer));
+            continue;
+        }
+        texture::LightEstimate light = estimate(texture::Transfer::srgb);
+        if (both) {
+            texture::LightEstimate linear = estimate(texture::Transfer::linear);
+            if (chosen.transfer == texture::Transfer::linear)
+                light = std::move(linear);
+        }
+        const texture::ShadingMap map =
+            texture::shading_map(light, normals, p.fit.mesh, raster, chosen);
+        benchmark::DoNotOptimize(texture::remove_light(p.extracted, map, raster, chosen));
+    }
     state.SetLabel(side ? "yale_s01_leftlight" : "london_001_neutral");
 }
-BENCHMARK(BM_LightFitted)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_LightFitted)
+    ->ArgsProduct({{0, 1}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 /// The same work on one thread: its CPU time is the cost per core, independent of how busy the
 /// machine's other core is.
