@@ -389,15 +389,20 @@ MatrixX3f camera_normals(const Mesh& fitted, const PhotoCamera& camera) {
 
 namespace {
 
+/// Two unit vectors across `d` (unit): with it the frame (u, w, d) of a light from d.
+std::pair<Eigen::Vector3f, Eigen::Vector3f> across(const Eigen::Vector3f& d) {
+    const Eigen::Vector3f u =
+        d.cross(std::abs(d.x()) < 0.9f ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitY())
+            .normalized();
+    return {u, d.cross(u)};
+}
+
 /// light_visibility with the camera-frame vertex normals at hand.
 std::vector<float> visibility_on_grid(const Mesh& fitted, const PhotoCamera& camera,
                                       const MatrixX3f& normals, const Eigen::Vector3f& direction) {
     const Eigen::Index n = fitted.vertices.rows();
     const Eigen::Vector3f d = direction.normalized();
-    const Eigen::Vector3f u =
-        d.cross(std::abs(d.x()) < 0.9f ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitY())
-            .normalized();
-    const Eigen::Vector3f w = d.cross(u);
+    const auto [u, w] = across(d);
     // The light's frame: (u, w) across the beam, depth along it (larger = nearer the light).
     Eigen::Matrix3f light_from_model;
     light_from_model.row(0) = u.transpose() * camera.rotation;
@@ -460,6 +465,11 @@ struct Shadows {
     Vector9d unit_direct;
     Eigen::VectorXf direct;  ///< sample visibility x the unit light's shading
 };
+
+/// The fraction of the samples in the shadows (visibility below a half).
+double shadowed_fraction(const Shadows& shadows) {
+    return (shadows.sample_visibility.array() < 0.5f).cast<double>().mean();
+}
 
 Shadows cast_shadows(const Samples& s, const Mesh& fitted, const PhotoCamera& camera,
                      const MatrixX3f& normals, const UvRaster& raster,
@@ -533,19 +543,14 @@ ShadowFit refine_with_shadows(const Samples& s, const Mesh& fitted, const PhotoC
     ShadowFit centre;
     centre.shadows = cast_shadows(s, fitted, camera, normals, raster, direction);
     centre.fit = fit_with_shadows(s, centre.shadows, options.iterations);
-    const double shadowed = (centre.shadows.sample_visibility.array() < 0.5f).cast<double>().mean();
-    if (shadowed < shadow_search_min_fraction)
+    if (shadowed_fraction(centre.shadows) < shadow_search_min_fraction)
         return centre;
     const int ranking_iterations = std::min(options.iterations, 2);
     const auto ranking_cost = [&](const Shadows& shadows) {
         return cauchy_cost(s, fit_with_shadows(s, shadows, ranking_iterations).residual, scale);
     };
     const double centre_cost = ranking_cost(centre.shadows);
-    const Eigen::Vector3f u = direction
-                                  .cross(std::abs(direction.x()) < 0.9f ? Eigen::Vector3f::UnitX()
-                                                                        : Eigen::Vector3f::UnitY())
-                                  .normalized();
-    const Eigen::Vector3f w = direction.cross(u);
+    const auto [u, w] = across(direction);
     const float off = shadow_search_deg * std::numbers::pi_v<float> / 180;
     // The candidates side by side, each its own depth map and fit (on the pool's threads when
     // they are free: the pipeline estimates both photos at once, and OpenCV runs a loop called
@@ -599,8 +604,7 @@ LightEstimate fit_light(const Samples& s, const MatrixX3f& normals, const Mesh& 
         ShadowFit refined = refine_with_shadows(s, fitted, camera, normals, raster, options,
                                                 fit.light.direction, fit.scale);
         estimate.visibility = std::move(refined.shadows.visibility);
-        estimate.shadowed =
-            (refined.shadows.sample_visibility.array() < 0.5f).cast<double>().mean();
+        estimate.shadowed = shadowed_fraction(refined.shadows);
         fit = std::move(refined.fit);
     }
     const Eigen::Index n = s.basis.rows();
