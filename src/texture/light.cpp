@@ -299,7 +299,7 @@ double robust_scale(const Eigen::VectorXf& residual) {
     magnitude.reserve(static_cast<std::size_t>(residual.size() / stride + 1));
     for (Eigen::Index k = 0; k < residual.size(); k += stride)
         magnitude.push_back(std::abs(residual[k]));
-    return 1.4826 * detail::median(std::move(magnitude));
+    return 1.4826 * detail::nonnegative_median(magnitude);
 }
 
 /// Runs `body(y)` for every texel row, in parallel bands.
