@@ -8,6 +8,8 @@
 #include <optional>
 #include <utility>
 
+#include <emmintrin.h>
+
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -115,6 +117,22 @@ inline std::uint8_t photo_encode(float v, Transfer transfer, const SrgbTables& s
                ? static_cast<std::uint8_t>(std::clamp(v * 255 + 0.5f, 0.0f, 255.0f))
                : srgb.encode(v);
 }
+/// SrgbTables::encode of lanes 0-2 of `v` (lane 3 unused) into out[0..2]: the same codes, with
+/// one square root for the three.
+void encode_rgb(__m128 v, const SrgbTables& srgb, std::uint8_t* out) {
+    // encode's "nothing above 0 -> code 0": maxps gives its second operand for a NaN, and the
+    // table's first entry is code 0.
+    v = _mm_min_ps(_mm_max_ps(v, _mm_setzero_ps()), _mm_set1_ps(1.0f));
+    const __m128 index =
+        _mm_add_ps(_mm_mul_ps(_mm_sqrt_ps(v), _mm_set1_ps(float(SrgbTables::encode_steps))),
+                   _mm_set1_ps(0.5f));
+    alignas(16) std::int32_t i[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(i), _mm_cvttps_epi32(index));
+    out[0] = srgb.to_srgb[i[0]];
+    out[1] = srgb.to_srgb[i[1]];
+    out[2] = srgb.to_srgb[i[2]];
+}
+
 Eigen::Vector3f photo_linear(const std::uint8_t* c, Transfer transfer,
                              const SrgbTables& srgb = srgb_tables()) {
     return {photo_decode(c[0], transfer, srgb), photo_decode(c[1], transfer, srgb),
@@ -697,15 +715,17 @@ ShadingMap shading_map(const LightEstimate& estimate, const MatrixX3f& normals, 
         vertex(v, 0) = shadows ? ambient + visible * direct.dot(basis) : all.dot(basis);
         vertex(v, 1) = visible;
     }
+    float* shading = map.shading.data();
+    float* visibility = shadows ? map.visibility.data() : nullptr;
     for_rows(raster.size, [&](int y) {
-        for (int x = 0; x < raster.size; ++x) {
-            const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
+        const std::size_t row = static_cast<std::size_t>(y) * raster.size;
+        for (std::size_t i = row; i < row + raster.size; ++i) {
             if (!raster.covers(i))
                 continue;
             const Eigen::Vector2f blended = blend_at_texel(raster, fitted.triangles, vertex, i);
-            map.shading[i] = std::max(blended[0], floor);
-            if (shadows)
-                map.visibility[i] = blended[1];
+            shading[i] = std::max(blended[0], floor);
+            if (visibility)
+                visibility[i] = blended[1];
         }
     });
     return map;
@@ -729,32 +749,40 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const ShadingMap&
     const bool shadows = map.visibility.size() == texels;
     const SrgbTables& srgb = srgb_tables();
     const float* decode = decode_table(options.transfer, srgb);
+    const __m128 gains = _mm_setr_ps(gain[0], gain[1], gain[2], 0);
+    // Raw pointers: the byte stores below may alias anything, which would make the compiler
+    // reload every vector's data pointer per texel.
+    const int* triangle = raster.triangle.data();
+    const float* confidence = texture.confidence.data();
+    const float* shading_of = map.shading.data();
+    const float* visibility = shadows ? map.visibility.data() : nullptr;
+    const std::uint8_t* photo = texture.color.pixels.data();
+    std::uint8_t* colour = albedo.color.pixels.data();
+    float* trusted = albedo.confidence.data();
     for_rows(raster.size, [&](int y) {
-        for (int x = 0; x < raster.size; ++x) {
-            const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
-            if (!raster.covers(i) || texture.confidence[i] <= 0)
+        const std::size_t row = static_cast<std::size_t>(y) * raster.size;
+        for (std::size_t i = row; i < row + raster.size; ++i) {
+            if (triangle[i] < 0 || confidence[i] <= 0)
                 continue;
-            const float shading = map.shading[i];
-            const std::uint8_t* c = texture.color.at(x, y);
-            const float inverse = 1 / shading;
-            const float r = decode[c[0]] * gain[0] * inverse, g = decode[c[1]] * gain[1] * inverse,
-                        b = decode[c[2]] * gain[2] * inverse;
+            const float shading = shading_of[i];
+            const std::uint8_t* c = photo + 3 * i;
+            const __m128 rgb = _mm_mul_ps(
+                _mm_mul_ps(_mm_setr_ps(decode[c[0]], decode[c[1]], decode[c[2]], 0), gains),
+                _mm_set1_ps(1 / shading));
             // Past white, all three channels scaled alike: a lifted bright skin keeps its hue
             // (clipping each channel would turn it grey-green).
-            const float peak = std::max({r, g, b});
+            const float peak = _mm_cvtss_f32(_mm_max_ss(
+                _mm_max_ss(rgb, _mm_shuffle_ps(rgb, rgb, 1)), _mm_shuffle_ps(rgb, rgb, 2)));
             const float scale = peak > 1.0f ? 1 / peak : 1.0f;
-            std::uint8_t* out = albedo.color.at(x, y);
-            out[0] = srgb.encode(r * scale);
-            out[1] = srgb.encode(g * scale);
-            out[2] = srgb.encode(b * scale);
+            encode_rgb(_mm_mul_ps(rgb, _mm_set1_ps(scale)), srgb, colour + 3 * i);
             // Deep shadow: the albedo is the noise of a dark pixel divided by little.
             const float lit = std::clamp(shading / (2 * floor), 0.0f, 1.0f);
             float trust = lit * lit * (3 - 2 * lit);
             // A cast shadow's edge on the model is not exactly the photo's: inside and along
             // it the other photo or the mirror know the albedo better.
-            if (shadows)
-                trust *= 0.2f + 0.8f * map.visibility[i];
-            albedo.confidence[i] = texture.confidence[i] * trust;
+            if (visibility)
+                trust *= 0.2f + 0.8f * visibility[i];
+            trusted[i] = confidence[i] * trust;
         }
     });
     return albedo;
@@ -803,15 +831,30 @@ Image apply_light(const Image& albedo, const ShadingMap& map, const UvRaster& ra
              raster.size);
     Image lit = albedo;
     const SrgbTables& srgb = srgb_tables();
+    const float* decode = srgb.to_linear;
+    const __m128 scales = _mm_setr_ps(scale[0], scale[1], scale[2], 0);
+    // Raw pointers, as in remove_light: the byte stores may alias anything.
+    const int* triangle = raster.triangle.data();
+    const float* shading = map.shading.data();
+    std::uint8_t* colour = lit.pixels.data();
+    const bool linear = options.transfer == Transfer::linear;
     for_rows(raster.size, [&](int y) {
-        for (int x = 0; x < raster.size; ++x) {
-            const std::size_t i = static_cast<std::size_t>(y) * raster.size + x;
-            if (!raster.covers(i))
+        const std::size_t row = static_cast<std::size_t>(y) * raster.size;
+        for (std::size_t i = row; i < row + raster.size; ++i) {
+            if (triangle[i] < 0)
                 continue;
-            std::uint8_t* c = lit.at(x, y);
-            const Eigen::Vector3f v = linear_colour(c, srgb).cwiseProduct(scale) * map.shading[i];
+            std::uint8_t* c = colour + 3 * i;
+            const __m128 v = _mm_mul_ps(
+                _mm_mul_ps(_mm_setr_ps(decode[c[0]], decode[c[1]], decode[c[2]], 0), scales),
+                _mm_set1_ps(shading[i]));
+            if (!linear) {
+                encode_rgb(v, srgb, c);
+                continue;
+            }
+            alignas(16) float out[4];
+            _mm_store_ps(out, v);
             for (int ch = 0; ch < 3; ++ch)
-                c[ch] = photo_encode(v[ch], options.transfer, srgb);
+                c[ch] = photo_encode(out[ch], Transfer::linear, srgb);
         }
     });
     return lit;
