@@ -4,6 +4,10 @@
 #include <algorithm>
 #include <future>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include "facetween/core/error.hpp"
 #include "facetween/core/normals.hpp"
 #include "facetween/export/gif.hpp"
@@ -138,6 +142,17 @@ private:
     int done_ = 0;
 };
 
+/// Gives the pages of freed blocks back to the system. glibc returns a heap's memory only from
+/// its top: the stills' thread shares an arena with the encoder's, whose GIF deltas and frames
+/// grow above what the stills free, so in about one job in five 40-48 MB of freed sheet and
+/// texture buffers stayed resident to the end (a peak of 401-411 MB instead of 361-377; see
+/// docs/BENCHMARKS.md).
+void release_freed_memory() {
+#if defined(__GLIBC__)
+    malloc_trim(0);
+#endif
+}
+
 /// The sheet's key frames: t and every view of each (a row per view). Their textures are not
 /// kept: the stills that need them (the meshes' PNGs, the GLB's) make them again from the engine
 /// one at a time, so that eleven 1024 x 1024 textures are not held beside the animation.
@@ -189,6 +204,8 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         Image sheet = exporter::make_sheet(keys.rows, keys.t);
         keys.rows = {};  // before the sheet's encoding, whose buffers are as large
         exporter::write_png(dir / "sheet.png", sheet);
+        sheet = {};
+        release_freed_memory();  // its 40 MB, now rather than at the end of the stills
     }
     keys.rows = {};  // without a sheet
     // What the frames draw: the skin with the mouth cap or the mouth's part, and the eyes.
@@ -225,6 +242,7 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
     // What `facetween view OUT` needs to morph live (docs/VIEWER.md).
     if (options.scene)
         io::write_scene(dir / "viewer", pair.scene);
+    release_freed_memory();
 }
 
 /// The animation into morph.mp4 / morph.gif, encoded on a thread of its own as the frames come.
