@@ -145,8 +145,9 @@ private:
 /// Gives the pages of freed blocks back to the system. glibc returns a heap's memory only from
 /// its top: the stills' thread shares an arena with the encoder's, whose GIF deltas and frames
 /// grow above what the stills free, so in about one job in five 40-48 MB of freed sheet and
-/// texture buffers stayed resident to the end (a peak of 401-411 MB instead of 361-377; see
-/// docs/BENCHMARKS.md).
+/// texture buffers stayed resident to the end (a peak of 401-411 MB instead of 361-377). Once,
+/// when the stills are done: trimming after the sheet as well held the peak to 367 MB but cost
+/// 2-3 % of the wall time in page faults on the pages given back (docs/BENCHMARKS.md).
 void release_freed_memory() {
 #if defined(__GLIBC__)
     malloc_trim(0);
@@ -204,8 +205,6 @@ void write_stills(const fs::path& dir, const PairResult& pair, const MorphOption
         Image sheet = exporter::make_sheet(keys.rows, keys.t);
         keys.rows = {};  // before the sheet's encoding, whose buffers are as large
         exporter::write_png(dir / "sheet.png", sheet);
-        sheet = {};
-        release_freed_memory();  // its 40 MB, now rather than at the end of the stills
     }
     keys.rows = {};  // without a sheet
     // What the frames draw: the skin with the mouth cap or the mouth's part, and the eyes.
