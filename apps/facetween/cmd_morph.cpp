@@ -10,6 +10,7 @@
 #include "facetween/model/checksums.hpp"
 #include "facetween/model/face_model.hpp"
 #include "facetween/pipeline/morph_job.hpp"
+#include "memory.hpp"
 #include "signals.hpp"
 
 namespace facetween::cli {
@@ -106,6 +107,7 @@ int run_morph(MorphArgs& args, const GlobalOptions& global) {
                                     std::chrono::steady_clock::now() - resources_start)
                                     .count();
     detail(global, "{}", model::describe(resources.face_model().integrity));
+    detail(global, "{}", describe_memory());
     const pipeline::MorphResult result = pipeline::run_morph(
         resources, args.a, args.b, args.out, options, progress, interruption_token());
     for (const std::string& warning : result.warnings)

@@ -1,8 +1,6 @@
 // facetween: two photos of one person -> a textured 3D face morph.
 // One binary; each subcommand is a thin function over the library (see commands.hpp).
 
-#include <malloc.h>
-
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -13,6 +11,7 @@
 #include "facetween/core/error.hpp"
 #include "facetween/core/version.hpp"
 #include "facetween/io/files.hpp"
+#include "memory.hpp"
 #include "signals.hpp"
 
 namespace {
@@ -49,16 +48,7 @@ int failed(const std::string& message, int code) {
 
 int main(int argc, char** argv) {
     using namespace facetween;
-    // glibc gives each thread that allocates an arena of its own (up to 8 per core) and keeps
-    // what they free: with the job's worker, encoder and GL threads that held 45-60 MB of
-    // freed memory at the peak. Two arenas measured as fast (docs/BENCHMARKS.md).
-    mallopt(M_ARENA_MAX, 2);
-    // Blocks of 16 MiB and more (the sheet and its filtered rows, 19 MB each) from mappings of
-    // their own, given back when freed: glibc's threshold otherwise rises to the largest block
-    // freed so far, and in about one job in four the sheet's buffers came from the heap and
-    // stayed resident (a peak of 406-408 MB instead of 363-377). A quarter more page faults at
-    // the same wall time (docs/BENCHMARKS.md).
-    mallopt(M_MMAP_THRESHOLD, 16 << 20);
+    cli::configure_memory(argc, argv);
     // Before any other thread exists, so that every thread inherits the blocked signals.
     cli::install_signal_watcher();
     CLI::App app{

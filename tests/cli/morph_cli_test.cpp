@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -160,6 +161,53 @@ TEST(MorphCli, BadOptionValuesAreExit2) {
         test::expect_one_error_line(
             r, extra[0] == "--easing" ? "'" + extra[1] + "'" : extra[0] + " " + extra[1]);
     }
+}
+
+/// The command executes itself again with glibc's huge-page tunable where the system has
+/// transparent huge pages (apps/facetween/memory.hpp): -v says so, the user's own tunables are
+/// kept, FACETWEEN_HUGE_PAGES=0 turns it off, and the output is the same byte for byte.
+TEST(MorphCli, HeapsOnHugePagesWhereTheSystemHasThem) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg"), b = photo("pairs/webcam_C_smile.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    test::TempDir dir;
+    const auto morph = [&](const std::string& out) {
+        return run_cli({"morph", a.string(), b.string(), "-o", (dir / out).string(), "--frames",
+                        "2", "--size", "128", "--texture-size", "256", "--no-gif", "--no-video",
+                        "--no-glb", "--no-meshes", "-v"});
+    };
+    std::string modes;
+    std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), modes);
+    const bool system_has_them =
+        modes.find("[always]") != std::string::npos || modes.find("[madvise]") != std::string::npos;
+#if defined(__SANITIZE_ADDRESS__)
+    const bool expected = false;
+#else
+    const bool expected = system_has_them;
+#endif
+    const auto plain = morph("plain");
+    ASSERT_EQ(plain.exit_code, 0) << plain.err;
+    const std::string on = "memory: glibc's heaps on huge pages (GLIBC_TUNABLES=";
+    EXPECT_EQ(plain.err.find(on + "glibc.malloc.hugetlb=1)") != std::string::npos, expected)
+        << plain.err;
+    {
+        test::ScopedEnv tunables("GLIBC_TUNABLES", "glibc.malloc.trim_threshold=131072");
+        const auto kept = morph("kept");
+        ASSERT_EQ(kept.exit_code, 0) << kept.err;
+        EXPECT_EQ(
+            kept.err.find(on + "glibc.malloc.trim_threshold=131072:glibc.malloc.hugetlb=1)") !=
+                std::string::npos,
+            expected)
+            << kept.err;
+    }
+    test::ScopedEnv off("FACETWEEN_HUGE_PAGES", "0");
+    const auto small = morph("small");
+    ASSERT_EQ(small.exit_code, 0) << small.err;
+    EXPECT_EQ(small.err.find(on), std::string::npos) << small.err;
+#if !defined(__SANITIZE_ADDRESS__)
+    EXPECT_NE(small.err.find("(FACETWEEN_HUGE_PAGES=0)"), std::string::npos) << small.err;
+#endif
+    EXPECT_EQ(test::read_bytes(dir / "plain" / "sheet.png"),
+              test::read_bytes(dir / "small" / "sheet.png"));
 }
 
 }  // namespace
