@@ -1,5 +1,6 @@
 #include "memory.hpp"
 
+#include <sys/auxv.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -52,6 +53,10 @@ void execute_with_huge_pages(int argc, char** argv) {
     if (const char* preload = std::getenv("LD_PRELOAD");
         preload && std::strstr(preload, "vgpreload"))
         return;
+    // Started as `ld.so facetween ...`, /proc/self/exe is the loader (the kernel then loaded no
+    // interpreter, so AT_BASE is 0), which would take the subcommand for the program.
+    if (::getauxval(AT_BASE) == 0)
+        return;
     if (!transparent_huge_pages())
         return;
     const std::string before = tunables ? tunables : "";
@@ -99,6 +104,8 @@ std::string describe_memory() {
         return std::string("memory: glibc's heaps on huge pages (GLIBC_TUNABLES=") + tunables + ")";
     if (!huge_pages_chosen())
         return "memory: glibc's heaps on 4 KiB pages (FACETWEEN_HUGE_PAGES=0)";
+    if (::getauxval(AT_BASE) == 0)
+        return "memory: glibc's heaps on 4 KiB pages (started through the dynamic loader)";
     if (!transparent_huge_pages())
         return "memory: glibc's heaps on 4 KiB pages (the system has no transparent huge pages)";
     return "memory: glibc's heaps on 4 KiB pages";

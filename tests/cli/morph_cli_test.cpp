@@ -1,7 +1,11 @@
 // `facetween morph` as a user meets it: the exit codes of ARCHITECTURE.md, one error line, and
 // no OUT left behind by a failed run.
 
+#include <link.h>
+#include <sys/auxv.h>
+
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -208,6 +212,38 @@ TEST(MorphCli, HeapsOnHugePagesWhereTheSystemHasThem) {
 #endif
     EXPECT_EQ(test::read_bytes(dir / "plain" / "sheet.png"),
               test::read_bytes(dir / "small" / "sheet.png"));
+}
+
+/// Started through the dynamic loader (`ld.so facetween morph ...`), /proc/self/exe is the loader:
+/// the command must not execute that again, and runs on as it was started.
+TEST(MorphCli, RunsThroughTheDynamicLoader) {
+    const fs::path a = photo("pairs/webcam_C_neutral.jpg"), b = photo("pairs/webcam_C_smile.jpg");
+    FACETWEEN_REQUIRE_DATA(a);
+    // This test's own loader: the object mapped at AT_BASE.
+    struct Search {
+        ElfW(Addr) base;
+        std::string path;
+    } search{static_cast<ElfW(Addr)>(::getauxval(AT_BASE)), {}};
+    ::dl_iterate_phdr(
+        [](dl_phdr_info* info, std::size_t, void* data) {
+            auto* s = static_cast<Search*>(data);
+            if (info->dlpi_addr == s->base && info->dlpi_name)
+                s->path = info->dlpi_name;
+            return 0;
+        },
+        &search);
+    ASSERT_FALSE(search.path.empty()) << "no dynamic loader found";
+    const char* cli = std::getenv("FACETWEEN_CLI");  // set by CTest (cmake/FacetweenModule.cmake)
+    ASSERT_TRUE(cli && *cli) << "FACETWEEN_CLI is not set";
+    const std::string program = cli;
+    test::TempDir dir;
+    test::ScopedEnv loader("FACETWEEN_CLI", search.path);
+    const auto r =
+        run_cli({program, "morph", a.string(), b.string(), "-o", (dir / "out").string(), "--frames",
+                 "2", "--size", "128", "--texture-size", "256", "--no-gif", "--no-video", "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(dir / "out" / "sheet.png"));
+    EXPECT_EQ(r.err.find("heaps on huge pages"), std::string::npos) << r.err;
 }
 
 }  // namespace
