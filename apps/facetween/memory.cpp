@@ -32,11 +32,20 @@ bool huge_pages_chosen() {
     return !(choice && std::string_view(choice) == "0");
 }
 
+/// Whether the subcommand (the first word after the global flags -q, -v and --threads N) runs
+/// jobs.
 bool runs_jobs(int argc, char** argv) {
-    if (argc < 2)
-        return false;
-    const std::string_view command = argv[1];
-    return command == "morph" || command == "batch" || command == "bench";
+    for (int i = 1; i < argc; ++i) {
+        const std::string_view word = argv[i];
+        if (word == "--threads") {
+            ++i;
+            continue;
+        }
+        if (word.empty() || word[0] == '-')
+            continue;
+        return word == "morph" || word == "batch" || word == "bench";
+    }
+    return false;
 }
 
 /// Executes this program again with the huge-page tunable; returns only where it does not.

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -174,10 +175,14 @@ TEST(MorphCli, HeapsOnHugePagesWhereTheSystemHasThem) {
     const fs::path a = photo("pairs/webcam_C_neutral.jpg"), b = photo("pairs/webcam_C_smile.jpg");
     FACETWEEN_REQUIRE_DATA(a);
     test::TempDir dir;
-    const auto morph = [&](const std::string& out) {
-        return run_cli({"morph", a.string(), b.string(), "-o", (dir / out).string(), "--frames",
-                        "2", "--size", "128", "--texture-size", "256", "--no-gif", "--no-video",
-                        "--no-glb", "--no-meshes", "-v"});
+    const auto morph = [&](const std::string& out, std::vector<std::string> global = {}) {
+        for (const std::string& word :
+             {std::string("morph"), a.string(), b.string(), std::string("-o"), (dir / out).string(),
+              std::string("--frames=2"), std::string("--size=128"),
+              std::string("--texture-size=256"), std::string("--no-gif"), std::string("--no-video"),
+              std::string("--no-glb"), std::string("--no-meshes"), std::string("-v")})
+            global.push_back(word);
+        return run_cli(global);
     };
     std::string modes;
     std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), modes);
@@ -193,6 +198,11 @@ TEST(MorphCli, HeapsOnHugePagesWhereTheSystemHasThem) {
     const std::string on = "memory: glibc's heaps on huge pages (GLIBC_TUNABLES=";
     EXPECT_EQ(plain.err.find(on + "glibc.malloc.hugetlb=1)") != std::string::npos, expected)
         << plain.err;
+    // The subcommand found after the global flags.
+    const auto after_flags = morph("after_flags", {"--threads", "2", "-v"});
+    ASSERT_EQ(after_flags.exit_code, 0) << after_flags.err;
+    EXPECT_EQ(after_flags.err.find(on + "glibc.malloc.hugetlb=1)") != std::string::npos, expected)
+        << after_flags.err;
     {
         test::ScopedEnv tunables("GLIBC_TUNABLES", "glibc.malloc.trim_threshold=131072");
         const auto kept = morph("kept");
