@@ -16,6 +16,8 @@
 namespace facetween::cli {
 namespace {
 
+// The second execution and what -v says of it: glibc's, and not under AddressSanitizer.
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
 constexpr const char* tunable = "glibc.malloc.hugetlb=1";
 
 /// Whether the kernel gives huge pages to a mapping that asks for them.
@@ -48,25 +50,32 @@ bool runs_jobs(int argc, char** argv) {
     return false;
 }
 
+/// Why the second execution does not apply to this process (a subcommand that runs jobs
+/// aside), or nullptr where it does.
+const char* reason_against() {
+    if (!huge_pages_chosen())
+        return "FACETWEEN_HUGE_PAGES=0";
+    // Valgrind runs a program's exec'd image natively unless told to follow children.
+    if (const char* preload = std::getenv("LD_PRELOAD");
+        preload && std::strstr(preload, "vgpreload"))
+        return "under Valgrind";
+    // Started as `ld.so facetween ...`, /proc/self/exe is the loader (the kernel then loaded no
+    // interpreter, so AT_BASE is 0), which would take the subcommand for the program.
+    if (::getauxval(AT_BASE) == 0)
+        return "started through the dynamic loader";
+    if (!transparent_huge_pages())
+        return "the system has no transparent huge pages";
+    return nullptr;
+}
+
 /// Executes this program again with the huge-page tunable; returns only where it does not.
 void execute_with_huge_pages(int argc, char** argv) {
-#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
     if (!runs_jobs(argc, argv))
-        return;
-    if (!huge_pages_chosen())
         return;
     const char* tunables = std::getenv("GLIBC_TUNABLES");
     if (tunables && std::strstr(tunables, "glibc.malloc.hugetlb"))
         return;  // this process is the second execution, or the user chose
-    // Valgrind runs a program's exec'd image natively unless told to follow children.
-    if (const char* preload = std::getenv("LD_PRELOAD");
-        preload && std::strstr(preload, "vgpreload"))
-        return;
-    // Started as `ld.so facetween ...`, /proc/self/exe is the loader (the kernel then loaded no
-    // interpreter, so AT_BASE is 0), which would take the subcommand for the program.
-    if (::getauxval(AT_BASE) == 0)
-        return;
-    if (!transparent_huge_pages())
+    if (reason_against())
         return;
     const std::string before = tunables ? tunables : "";
     const std::string value = before.empty() ? tunable : before + ":" + tunable;
@@ -78,11 +87,10 @@ void execute_with_huge_pages(int argc, char** argv) {
         ::setenv("GLIBC_TUNABLES", before.c_str(), 1);
     else
         ::unsetenv("GLIBC_TUNABLES");
-#else
-    (void)argc;
-    (void)argv;
-#endif
 }
+#else
+void execute_with_huge_pages(int, char**) {}
+#endif
 
 }  // namespace
 
@@ -111,12 +119,8 @@ std::string describe_memory() {
     const char* tunables = std::getenv("GLIBC_TUNABLES");
     if (tunables && std::strstr(tunables, tunable))
         return std::string("memory: glibc's heaps on huge pages (GLIBC_TUNABLES=") + tunables + ")";
-    if (!huge_pages_chosen())
-        return "memory: glibc's heaps on 4 KiB pages (FACETWEEN_HUGE_PAGES=0)";
-    if (::getauxval(AT_BASE) == 0)
-        return "memory: glibc's heaps on 4 KiB pages (started through the dynamic loader)";
-    if (!transparent_huge_pages())
-        return "memory: glibc's heaps on 4 KiB pages (the system has no transparent huge pages)";
+    if (const char* reason = reason_against())
+        return std::string("memory: glibc's heaps on 4 KiB pages (") + reason + ")";
     return "memory: glibc's heaps on 4 KiB pages";
 #endif
 }

@@ -117,6 +117,12 @@ inline std::uint8_t photo_encode(float v, Transfer transfer, const SrgbTables& s
                ? static_cast<std::uint8_t>(std::clamp(v * 255 + 0.5f, 0.0f, 255.0f))
                : srgb.encode(v);
 }
+/// The colour at c through a decode table (SrgbTables::to_linear or decode_table's) in lanes 0-2,
+/// times `scale` per lane and `factor`, in that order.
+__m128 decode_rgb(const float* decode, const std::uint8_t* c, __m128 scale, float factor) {
+    return _mm_mul_ps(_mm_mul_ps(_mm_setr_ps(decode[c[0]], decode[c[1]], decode[c[2]], 0), scale),
+                      _mm_set1_ps(factor));
+}
 /// SrgbTables::encode of lanes 0-2 of `v` (lane 3 unused) into out[0..2]: the same codes, with
 /// one square root for the three.
 void encode_rgb(__m128 v, const SrgbTables& srgb, std::uint8_t* out) {
@@ -766,9 +772,7 @@ ExtractedTexture remove_light(const ExtractedTexture& texture, const ShadingMap&
                 continue;
             const float shading = shading_of[i];
             const std::uint8_t* c = photo + 3 * i;
-            const __m128 rgb = _mm_mul_ps(
-                _mm_mul_ps(_mm_setr_ps(decode[c[0]], decode[c[1]], decode[c[2]], 0), gains),
-                _mm_set1_ps(1 / shading));
+            const __m128 rgb = decode_rgb(decode, c, gains, 1 / shading);
             // Past white, all three channels scaled alike: a lifted bright skin keeps its hue
             // (clipping each channel would turn it grey-green).
             const float peak = _mm_cvtss_f32(_mm_max_ss(
@@ -844,9 +848,7 @@ Image apply_light(const Image& albedo, const ShadingMap& map, const UvRaster& ra
             if (triangle[i] < 0)
                 continue;
             std::uint8_t* c = colour + 3 * i;
-            const __m128 v = _mm_mul_ps(
-                _mm_mul_ps(_mm_setr_ps(decode[c[0]], decode[c[1]], decode[c[2]], 0), scales),
-                _mm_set1_ps(shading[i]));
+            const __m128 v = decode_rgb(decode, c, scales, shading[i]);
             if (!linear) {
                 encode_rgb(v, srgb, c);
                 continue;
