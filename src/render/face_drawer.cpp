@@ -80,12 +80,21 @@ in vec3 front_light;
 in vec3 back_light;
 #endif
 out vec4 colour;
+// sRGB's curves as polynomials (decode in c, encode in the fourth root of the linear value),
+// fitted for relative error: within 0.05 % and 0.005 % of the exact curves, and a frame's codes
+// within 1 of theirs. llvmpipe evaluates each pow as a log2 and an exp2 per component, which
+// made the two conversions a quarter of a relit frame's time (docs/BENCHMARKS.md).
 vec3 decode(vec3 c) {
-    return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c));
+    vec3 p = ((((((-0.106449639 * c + 0.370045466) * c - 0.58319318) * c + 0.788734401) * c +
+                0.495143955) * c + 0.0347072153) * c + 0.000867439248);
+    return mix(c / 12.92, p, step(0.04045, c));
 }
 vec3 encode(vec3 c) {
     c = clamp(c, 0.0, 1.0);
-    return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
+    vec3 r = sqrt(sqrt(c));
+    vec3 p = ((((-0.0863810722 * r + 0.341924841) * r - 0.634584376) * r + 1.28472829) * r +
+              0.154965283) * r - 0.0607035094;
+    return mix(12.92 * c, p, step(0.0031308, c));
 }
 void main() {
     vec3 base = texture(diffuse_texture, texture_uv).rgb;
