@@ -73,7 +73,7 @@ constexpr const char* fragment_shader_body = R"(
 in vec3 view_normal;
 in vec2 texture_uv;
 uniform sampler2D diffuse_texture;
-uniform vec3 light_direction;
+uniform vec3 light_direction;  // unit length (draw normalises it)
 uniform vec4 material;  // ambient, diffuse, specular, shininess
 #if MODE == 1
 in vec3 front_light;
@@ -105,7 +105,7 @@ void main() {
     vec3 n = normalize(view_normal);
     if (!gl_FrontFacing)
         n = -n;
-    vec3 l = normalize(light_direction);
+    vec3 l = light_direction;
 #if MODE == 2
     vec3 albedo = decode(base);
     float wrap = 0.35;
@@ -118,8 +118,11 @@ void main() {
     vec3 diffuse = albedo * (0.72 * key * mix(scatter, vec3(1.0), 0.6) + 0.16 * fill +
                              vec3(0.08 + 0.06 * sky));
     vec3 h = normalize(l + vec3(0.0, 0.0, 1.0));
-    float fresnel = 0.028 + 0.972 * pow(1.0 - max(n.z, 0.0), 5.0);
-    float specular = fresnel * pow(max(dot(n, h), 0.0), 28.0) * max(dot(n, l), 0.0) * 1.2;
+    // The fixed powers (5 and 28) as products: a pow is a log2 and an exp2 on llvmpipe.
+    float f = 1.0 - max(n.z, 0.0), f2 = f * f;
+    float fresnel = 0.028 + 0.972 * (f2 * f2 * f);
+    float c1 = max(dot(n, h), 0.0), c4 = (c1 * c1) * (c1 * c1), c8 = c4 * c4;
+    float specular = fresnel * (c8 * c8 * c8 * c4) * max(dot(n, l), 0.0) * 1.2;
     // A soft shoulder instead of clipping: highlights roll off.
     vec3 c = diffuse + vec3(specular);
     colour = vec4(encode(c / (1.0 + 0.25 * c)), 1.0);
