@@ -110,13 +110,24 @@ void FrameEngine::set_topology(render::Renderer& renderer) const {
     renderer.set_topology(impl_->drawn, impl_->scene.uvs);
 }
 
-// The photos' lights go with every frame; the renderer reads them for relit shading only.
 void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const render::View& view,
                          Image& out) const {
+    Image* const outs[] = {&out};
+    render(renderer, frame, std::span<const render::View>(&view, 1), outs);
+}
+
+// The photos' lights go with every frame; the renderer reads them for relit shading only.
+void FrameEngine::render(render::Renderer& renderer, const Frame& frame,
+                         std::span<const render::View> views, std::span<Image* const> out) const {
+    if (views.size() != out.size())
+        fail(ErrorKind::internal, "render: {} views for {} images", views.size(), out.size());
+    if (views.empty())
+        return;
     const io::Scene& scene = impl_->scene;
     const render::PhotoLights lights{scene.lights, scene.light_frames, frame.t};
     renderer.set_texture(frame.texture);
-    renderer.render(frame.vertices, frame.normals, view, scene.framing, out, &lights);
+    for (std::size_t v = 0; v < views.size(); ++v)
+        renderer.render(frame.vertices, frame.normals, views[v], scene.framing, *out[v], &lights);
 }
 
 void FrameEngine::render(render::Renderer& renderer, const Frame& frame, const PhotoCamera& camera,

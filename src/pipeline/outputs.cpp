@@ -69,6 +69,13 @@ public:
           total_frames_(std::max(1, (options.needs_key_frames() ? options.sheet_frames : 0) +
                                         (animated_ ? options.frames : 0))) {
         engine_.set_topology(still_);
+        // The views through the model's cameras, drawn together (one texture upload a frame).
+        for (std::size_t v = 0; v < options.views.size(); ++v) {
+            if (options.views[v].photo)
+                continue;
+            model_views_.push_back(options.views[v]);
+            model_outputs_.push_back(&views_[v]);
+        }
         const render::RenderOptions still = options.still_render_options(),
                                     animation = options.animation_render_options();
         const bool photo_view = std::any_of(options.views.begin(), options.views.end(),
@@ -107,12 +114,10 @@ public:
         render::Renderer& renderer = animation && animation_ ? *animation_ : still_;
         InPhotoView* in_photo =
             animation && animation_in_photo_ ? animation_in_photo_.get() : in_photo_.get();
-        for (std::size_t v = 0; v < options_.views.size(); ++v) {
+        for (std::size_t v = 0; v < options_.views.size(); ++v)
             if (options_.views[v].photo)
                 in_photo->render(frame, views_[v]);
-            else
-                engine_.render(renderer, frame, options_.views[v], views_[v]);
-        }
+        engine_.render(renderer, frame, model_views_, model_outputs_);
     }
     /// The width of view v's frames: the size, or the photo view's at the photo's aspect.
     int view_width(std::size_t v) const {
@@ -137,7 +142,9 @@ private:
     std::unique_ptr<render::Renderer> animation_;
     std::unique_ptr<InPhotoView> in_photo_, animation_in_photo_;
     Frame still_frame_, animation_frame_;
-    std::vector<Image> views_;
+    std::vector<Image> views_;  // sized once: model_outputs_ points into it
+    std::vector<render::View> model_views_;
+    std::vector<Image*> model_outputs_;
     const int total_frames_;
     int done_ = 0;
 };

@@ -148,6 +148,36 @@ TEST(FrameEngine, GivesTheFramesOfTheDirectPath) {
     EXPECT_TRUE(frame.vertices.isApprox(scene.b));
 }
 
+TEST(FrameEngine, DrawsSeveralViewsOfAFrameWithOneUpload) {
+    FACETWEEN_REQUIRE_DATA(london("001")[1]);
+    const io::Scene& scene = small_pair().scene;
+    const pipeline::FrameEngine engine(scene);
+    render::RenderOptions options;
+    options.width = options.height = 96;
+    render::Renderer one_by_one(options), together(options);
+    engine.set_topology(one_by_one);
+    engine.set_topology(together);
+    const render::View views[] = {render::front_view, render::side_view};
+    for (const float t : {0.0f, 0.6f}) {
+        SCOPED_TRACE(t);
+        pipeline::Frame frame;
+        engine.frame(t, frame);
+        Image front, side, expected_front, expected_side;
+        Image* const out[] = {&front, &side};
+        engine.render(together, frame, views, out);
+        engine.render(one_by_one, frame, views[0], expected_front);
+        engine.render(one_by_one, frame, views[1], expected_side);
+        EXPECT_EQ(front.pixels, expected_front.pixels);
+        EXPECT_EQ(side.pixels, expected_side.pixels);
+        EXPECT_NE(front.pixels, side.pixels);
+    }
+    pipeline::Frame frame;
+    engine.frame(0.5f, frame);
+    Image image;
+    Image* const one[] = {&image};
+    EXPECT_THROW(engine.render(together, frame, views, one), Error);
+}
+
 TEST(FrameEngine, RefusesAnInconsistentScene) {
     FACETWEEN_REQUIRE_DATA(london("001")[1]);
     io::Scene scene = small_pair().scene;

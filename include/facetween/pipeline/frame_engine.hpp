@@ -6,6 +6,7 @@
 // [paper: Interpolation of Mesh Coordinates, Morphed Texture Images.]
 
 #include <memory>
+#include <span>
 
 #include "facetween/animate/mesh_morph.hpp"
 #include "facetween/core/geometry.hpp"
@@ -60,6 +61,10 @@ public:
     /// Uploads frame.texture and renders frame's mesh in `view` into `out`.
     void render(render::Renderer& renderer, const Frame& frame, const render::View& view,
                 Image& out) const;
+    /// Uploads frame.texture once and renders frame's mesh in views[i] into *out[i] (the two
+    /// spans of one size).
+    void render(render::Renderer& renderer, const Frame& frame, std::span<const render::View> views,
+                std::span<Image* const> out) const;
 
     /// Uploads frame.texture and renders frame's mesh through a photo's camera into `out` (see
     /// render::Renderer), relit shading under the photos' lights mixed by `light_mix` (0: photo
