@@ -20,6 +20,11 @@
 namespace facetween::texture {
 namespace {
 
+/// 3t^2 - 2t^3: 0 at 0, 1 at 1, flat at both (t in [0, 1]).
+inline float smoothstep01(float t) {
+    return t * t * (3 - 2 * t);
+}
+
 /// Projected vertices: pixel x, pixel y, depth (larger = closer), as three flat arrays.
 struct Projected {
     std::vector<float> x, y, z;
@@ -163,6 +168,18 @@ void check_mesh(const Mesh& mesh, const char* what) {
         fail(ErrorKind::model, "{}: a triangle refers to a vertex outside 0..{}", what, n - 1);
 }
 
+/// Where a cell next to the face's outline may show the photo's backdrop: its sample `c` is
+/// judged by how far it lies from the local skin colour towards the local backdrop colour,
+/// along = (c - skin) . toward (grey levels); it loses strength x smoothstep((along - start) x
+/// inv_width) of its confidence. strength 0: no test (away from the outline, or backdrop and
+/// skin alike).
+struct BackdropCell {
+    float skin[3] = {0, 0, 0};
+    float toward[3] = {0, 0, 0};  // features^T x the unit vector from skin to backdrop in features
+    float start = 0, inv_width = 0;
+    float strength = 0;
+};
+
 /// Everything the per-texel pass reads, as plain values and pointers: sample_rows takes it by
 /// value, so the compiler keeps it in registers instead of reloading it after every byte store.
 struct TexelPass {
@@ -182,6 +199,7 @@ struct TexelPass {
     // The fade, in cells: 0 up to fade_start, 1 from fade_start + 1 / inv_fade; read bilinearly
     // below bilinear_below (a cell more, for the nearest cell's error).
     float inv_fade = 0, fade_start = 0, bilinear_below = 0;
+    const BackdropCell* backdrop = nullptr;   // per distance cell, or nullptr: no test
     const std::uint32_t* box_rgbx = nullptr;  // the photo over the box, bw x bh, RGBX
     float max_x = 0, max_y = 0;               // photo width - 1, height - 1
     std::uint8_t* color = nullptr;            // size x size RGB
@@ -284,8 +302,7 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             // The fade starts 1.5 pixels in: a bilinear photo sample closer to an uncovered
             // pixel may reach into the background.
             const float fade = std::clamp((distance - c.fade_start) * c.inv_fade, 0.0f, 1.0f);
-            const float confidence =
-                facing * fade * fade * (3.0f - 2.0f * fade);  // smoothstep fade
+            float confidence = facing * smoothstep01(fade);
             if (!(inside & front & (facing > 0) & (confidence > 0)))
                 continue;  // outside the photo, hidden behind other surface, or turned away
             // Bilinear sample of the photo (its RGBX copy over the box), 8-bit weights.
@@ -299,6 +316,19 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             const std::uint32_t rgb =
                 bilinear_rgbx(c.box_rgbx + static_cast<std::size_t>(y0) * c.box_stride + x0,
                               c.box_stride, fx, fy);
+            if (c.backdrop != nullptr) {
+                const BackdropCell& b = c.backdrop[cy * c.distance_stride + cx];
+                if (b.strength > 0) {
+                    const float along =
+                        (static_cast<float>(rgb & 0xff) - b.skin[0]) * b.toward[0] +
+                        (static_cast<float>((rgb >> 8) & 0xff) - b.skin[1]) * b.toward[1] +
+                        (static_cast<float>((rgb >> 16) & 0xff) - b.skin[2]) * b.toward[2];
+                    const float t = std::clamp((along - b.start) * b.inv_width, 0.0f, 1.0f);
+                    confidence *= 1.0f - b.strength * smoothstep01(t);
+                    if (!(confidence > 0))
+                        continue;
+                }
+            }
             std::uint8_t* out = c.color + 3 * i;
             out[0] = static_cast<std::uint8_t>(rgb);
             out[1] = static_cast<std::uint8_t>(rgb >> 8);
@@ -382,17 +412,18 @@ struct DepthBox {
     std::vector<std::uint32_t> rgbx;  // height x width, edge pixels repeated outside the photo
 };
 
-/// Rasterises the projected mesh `p` (triangles of `fitted`) over the face box: the front-most
-/// depth per pixel; and copies the photo over the box as RGBX (texels sample it bilinearly with
+/// Rasterises the projected mesh `p` (triangles of `fitted`) over the face box and `margin`
+/// (>= 1) pixels around it, clamped to one pixel outside the photo: the front-most depth per
+/// pixel; and copies the photo over the box as RGBX (texels sample it bilinearly with
 /// aligned 32-bit loads and no clamping). In bands of rows in parallel: each band scans every
 /// triangle clipped to its rows.
 DepthBox rasterise_depth(const Image& photo, const Mesh& fitted, const Projected& p,
-                         const FaceBox& face) {
+                         const FaceBox& face, int margin) {
     DepthBox box;
-    box.x0 = std::max(0, static_cast<int>(std::floor(face.x_min))) - 1;
-    box.y0 = std::max(0, static_cast<int>(std::floor(face.y_min))) - 1;
-    const int bx1 = std::min(photo.width - 1, static_cast<int>(std::ceil(face.x_max))) + 1;
-    const int by1 = std::min(photo.height - 1, static_cast<int>(std::ceil(face.y_max))) + 1;
+    box.x0 = std::max(-1, static_cast<int>(std::floor(face.x_min)) - margin);
+    box.y0 = std::max(-1, static_cast<int>(std::floor(face.y_min)) - margin);
+    const int bx1 = std::min(photo.width, static_cast<int>(std::ceil(face.x_max)) + margin);
+    const int by1 = std::min(photo.height, static_cast<int>(std::ceil(face.y_max)) + margin);
     const int bx0 = box.x0, by0 = box.y0;
     const int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
     box.width = bw;
@@ -470,6 +501,125 @@ SilhouetteDistance silhouette_distance(const DepthBox& box, const FaceBox& face,
     return out;
 }
 
+/// The mean colour of each cell of `s` (its step x step pixels of the box's photo copy).
+cv::Mat cell_colours(const DepthBox& box, const SilhouetteDistance& s) {
+    const int step = 1 << s.shift;
+    cv::Mat colours(s.rows, s.columns, CV_32FC3);
+    for (int cy = 0; cy < s.rows; ++cy) {
+        cv::Vec3f* row = colours.ptr<cv::Vec3f>(cy);
+        for (int cx = 0; cx < s.columns; ++cx) {
+            cv::Vec3f sum(0, 0, 0);
+            int n = 0;
+            for (int y = cy * step; y < std::min(box.height, (cy + 1) * step); ++y)
+                for (int x = cx * step; x < std::min(box.width, (cx + 1) * step); ++x, ++n) {
+                    const std::uint32_t q = box.rgbx[static_cast<std::size_t>(y) * box.width + x];
+                    sum +=
+                        cv::Vec3f(static_cast<float>(q & 0xff), static_cast<float>((q >> 8) & 0xff),
+                                  static_cast<float>((q >> 16) & 0xff));
+                }
+            row[cx] = sum / static_cast<float>(std::max(n, 1));
+        }
+    }
+    return colours;
+}
+
+/// The local mean colour over the cells where `mask` is set, in a (2 radius + 1)-cell square
+/// around each cell: colour sums in the first three channels, the count in the fourth.
+cv::Mat local_sums(const cv::Mat& colours, const cv::Mat& mask, int radius) {
+    cv::Mat sums(colours.rows, colours.cols, CV_32FC4, cv::Scalar(0, 0, 0, 0));
+    for (int y = 0; y < colours.rows; ++y)
+        for (int x = 0; x < colours.cols; ++x)
+            if (mask.at<std::uint8_t>(y, x) != 0) {
+                const cv::Vec3f c = colours.at<cv::Vec3f>(y, x);
+                sums.at<cv::Vec4f>(y, x) = cv::Vec4f(c[0], c[1], c[2], 1.0f);
+            }
+    cv::boxFilter(sums, sums, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1),
+                  false, cv::BORDER_CONSTANT);
+    return sums;
+}
+
+/// The space in which the backdrop test compares colours: luminance at a quarter of its weight
+/// (the face's shading changes it at the outline as much as a backdrop does), and two opponent
+/// chroma axes, red-green and yellow-blue, in full (a backdrop bleeding into the face's edge
+/// pixels, through the photo's chroma subsampling and resampling, shows in its chroma first).
+Eigen::Matrix3f backdrop_features() {
+    return (Eigen::Matrix3f() << 0.25f / 3, 0.25f / 3, 0.25f / 3,  // luminance
+            1.0f, -1.0f, 0.0f,                                     // red - green
+            0.5f, 0.5f, -1.0f)                                     // yellow - blue
+        .finished();
+}
+
+/// How far outside the outline the backdrop test looks, in pixels, for a fade of `fade_px`.
+float backdrop_reach(float fade_px) {
+    return 2.0f + std::max(3.0f, fade_px);
+}
+
+/// The depth box's margin around the face box for the backdrop test: its reach and a pixel.
+int backdrop_margin(float fade_px) {
+    return static_cast<int>(std::ceil(backdrop_reach(fade_px))) + 1;
+}
+
+/// The backdrop test of the cells within the fade of the outline (and 2 pixels beyond): the
+/// skin is the mean colour of the covered cells just inside that band, the backdrop that of the
+/// uncovered cells 2 to 2 + max(3, fade) pixels outside the outline (the first 2 pixels mix both
+/// in a photo's resampling and compression), both within 1.5 fades + 6 pixels of the cell. A
+/// cell gets no test where either is missing or they are less than 12 grey levels apart (full
+/// strength from 24), and the test tapers off over the band's last 2 pixels.
+std::vector<BackdropCell> backdrop_cells(const DepthBox& box, const SilhouetteDistance& s,
+                                         float fade_px) {
+    const float step = static_cast<float>(1 << s.shift);
+    const float band = (1.5f + fade_px + 2.0f) / step, taper = 2.0f / step;
+    const float depth_cells = std::max(3.0f, fade_px) / step;
+    const int radius = std::max(2, static_cast<int>(std::ceil((1.5f * fade_px + 6.0f) / step)));
+    const cv::Mat colours = cell_colours(box, s);
+    cv::Mat uncovered = s.cells == 0;
+    cv::Mat outside;
+    cv::distanceTransform(uncovered, outside, cv::DIST_L2, cv::DIST_MASK_3);
+    const cv::Mat ring = (outside >= 2.0f / step) & (outside <= backdrop_reach(fade_px) / step);
+    const cv::Mat deep = (s.cells >= band) & (s.cells <= band + depth_cells);
+    const cv::Mat backdrop = local_sums(colours, ring, radius);
+    const cv::Mat skin = local_sums(colours, deep, radius);
+    const Eigen::Matrix3f features = backdrop_features();
+    std::vector<BackdropCell> cells(static_cast<std::size_t>(s.rows) * s.columns);
+    for (int y = 0; y < s.rows; ++y)
+        for (int x = 0; x < s.columns; ++x) {
+            const float d = s.cells.at<float>(y, x);
+            const cv::Vec4f b = backdrop.at<cv::Vec4f>(y, x), k = skin.at<cv::Vec4f>(y, x);
+            if (!(d > 0 && d < band) || b[3] < 2 || k[3] < 2)
+                continue;
+            BackdropCell& cell = cells[static_cast<std::size_t>(y) * s.columns + x];
+            Eigen::Vector3f skin_rgb, backdrop_rgb;
+            for (int c = 0; c < 3; ++c) {
+                skin_rgb[c] = k[c] / k[3];
+                backdrop_rgb[c] = b[c] / b[3];
+            }
+            const Eigen::Vector3f toward = features * (backdrop_rgb - skin_rgb);
+            const float distance = toward.norm();
+            const float contrast = std::clamp((distance - 40.0f) / 24.0f, 0.0f, 1.0f);
+            // Only a backdrop no darker than the skin: a darker one (hair, the shadow under the
+            // jaw, a dark room) is what the face's own shading at the outline looks like too, and
+            // mixed into the edge it only darkens it a little, as that shading would.
+            const float lift =
+                std::clamp(((backdrop_rgb - skin_rgb).mean() + 10.0f) / 20.0f, 0.0f, 1.0f);
+            const float end = std::clamp((band - d) / taper, 0.0f, 1.0f);
+            cell.strength = smoothstep01(contrast) * smoothstep01(lift) * smoothstep01(end);
+            if (cell.strength <= 0)
+                continue;
+            // along = (features (c - skin)) . unit = (c - skin) . (features^T unit)
+            const Eigen::Vector3f along = features.transpose() * (toward / distance);
+            for (int c = 0; c < 3; ++c) {
+                cell.skin[c] = skin_rgb[c];
+                cell.toward[c] = along[c];
+            }
+            // 8 % of the way to the backdrop (at least 6 levels, above the skin's own variation)
+            // loses nothing, 23 % (at least 8 levels more) all: a pixel that mixes in even a
+            // little backdrop, as the photo's edge pixels do, is not skin.
+            cell.start = std::max(0.08f * distance, 6.0f);
+            cell.inv_width = 1.0f / std::max(0.15f * distance, 8.0f);
+        }
+    return cells;
+}
+
 }  // namespace
 
 void ExtractOptions::validate() const {
@@ -486,8 +636,14 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const P
     check_inputs(photo, fitted, raster, options);
     const Projected p = project(fitted, camera);
     const FaceBox face = face_box(p, photo);
-    const DepthBox box = rasterise_depth(photo, fitted, p, face);
+    const float fade_px = options.silhouette_fade * face.width;
+    const DepthBox box =
+        rasterise_depth(photo, fitted, p, face,
+                        fade_px > 0 && options.backdrop_test ? backdrop_margin(fade_px) : 1);
     const SilhouetteDistance silhouette = silhouette_distance(box, face, options);
+    const std::vector<BackdropCell> backdrop = options.silhouette_fade > 0 && options.backdrop_test
+                                                   ? backdrop_cells(box, silhouette, fade_px)
+                                                   : std::vector<BackdropCell>{};
     const std::vector<float> cosines = facing_cosines(fitted, camera);
     const std::vector<float> planes = texel_planes(fitted, raster, p, cosines);
 
@@ -525,6 +681,7 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const P
             : 1e30f;
     pass.fade_start = options.silhouette_fade > 0 ? 1.5f / static_cast<float>(step) : 0.0f;
     pass.bilinear_below = pass.fade_start + 1.0f / pass.inv_fade + 1.0f;
+    pass.backdrop = backdrop.empty() ? nullptr : backdrop.data();
     pass.box_rgbx = box.rgbx.data();
     pass.max_x = photo.width - 1.0f;
     pass.max_y = photo.height - 1.0f;

@@ -7,6 +7,7 @@
 #include <limits>
 #include <numbers>
 #include <random>
+#include <utility>
 
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
@@ -91,13 +92,14 @@ Eigen::Vector3f skin_albedo(Eigen::Vector2f uv) {
 /// Ray-casts the exact hemisphere (front side only) into a width x height photo. With `light`,
 /// the surface is skin_albedo lit by it (linear albedo x shading at the camera-frame normal).
 Image photograph(const PhotoCamera& camera, bool symmetric = false, int width = 400,
-                 int height = 400, const ShLight* light = nullptr) {
+                 int height = 400, const ShLight* light = nullptr,
+                 const Eigen::Vector3f& backdrop = background) {
     Image photo(width, height);
     for (int py = 0; py < height; ++py)
         for (int px = 0; px < width; ++px) {
             const float xc = (px - camera.translation.x()) / camera.scale;
             const float yc = -(py - camera.translation.y()) / camera.scale;
-            Eigen::Vector3f colour = background;
+            Eigen::Vector3f colour = backdrop;
             const float r2 = 1 - xc * xc - yc * yc;
             if (r2 >= 0) {
                 const Eigen::Vector3f m =
@@ -642,6 +644,65 @@ TEST(ExtractTexture, AHoleInsideTheOutlineIsNoSilhouette) {
     EXPECT_EQ(faded, 0);
     ASSERT_GT(rim, 100);
     EXPECT_GT(rim_faded, rim / 2);
+}
+
+/// Texels of `t` that some confidence lets in and that show a quarter or more of a green
+/// backdrop (green above red by more than 20 levels; skin_albedo's green is at most 5 above its
+/// red; a mix with a quarter of (140, 255, 170) is about 25 above), and their summed confidence.
+std::pair<int, double> backdrop_texels(const ExtractedTexture& t) {
+    int count = 0;
+    double weight = 0;
+    for (int y = 0; y < t.color.height; ++y)
+        for (int x = 0; x < t.color.width; ++x) {
+            const float c = t.confidence[static_cast<std::size_t>(y) * t.color.width + x];
+            const std::uint8_t* p = t.color.at(x, y);
+            if (c > 0 && p[1] - p[0] > 20) {
+                ++count;
+                weight += c;
+            }
+        }
+    return {count, weight};
+}
+
+double total_confidence(const ExtractedTexture& t) {
+    double sum = 0;
+    for (float c : t.confidence)
+        sum += c;
+    return sum;
+}
+
+TEST(ExtractTexture, AFitWiderThanTheFaceTakesNoBackdrop) {
+    // A skin-coloured hemisphere before a bright green backdrop, and a "fit" 5 % wider than it
+    // (7.5 pixels at the outline, as a jaw fitted past the real one): its outline texels sample
+    // the backdrop, which the backdrop test must keep out; on the exact fit it must keep the
+    // skin.
+    const Mesh exact = hemisphere();
+    Mesh wide = exact;
+    wide.vertices.leftCols(2) *= 1.05f;
+    const UvRaster raster = build_uv_raster(exact, texture_size);
+    const PhotoCamera camera = camera_with_yaw(0);
+    const ShLight light = ShLight::ambient(0.8f);
+    const Image photo = photograph(camera, false, 400, 400, &light, {140, 255, 170});
+    ExtractOptions options, untested;
+    options.size = untested.size = texture_size;
+    untested.backdrop_test = false;
+
+    const auto [seen_without, weight_without] =
+        backdrop_texels(extract_texture(photo, wide, camera, raster, untested));
+    ASSERT_GT(seen_without, 200) << "the wide fit should let the backdrop in without the test";
+    const ExtractedTexture tested = extract_texture(photo, wide, camera, raster, options);
+    const auto [seen, weight] = backdrop_texels(tested);
+    EXPECT_LT(seen, seen_without / 50) << seen << " texels look like the backdrop";
+    EXPECT_LT(weight, 0.01 * weight_without);
+    // What is left of the wide fit is the skin inside the outline, nearly all of it.
+    const Comparison kept = compare(tested.color, &tested.confidence, 0.5f, raster);
+    EXPECT_EQ(kept.green, 0);
+
+    const ExtractedTexture plain = extract_texture(photo, exact, camera, raster, untested);
+    const ExtractedTexture checked = extract_texture(photo, exact, camera, raster, options);
+    EXPECT_GT(total_confidence(checked), 0.98 * total_confidence(plain))
+        << "the test took skin away from an exact fit";
+    EXPECT_EQ(backdrop_texels(checked).first, 0);
 }
 
 TEST(ExtractTexture, RefusesBadRequests) {

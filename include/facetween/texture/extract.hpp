@@ -27,6 +27,13 @@ struct ExtractOptions {
     /// that background next to the outline never gets into the texture with weight. Holes inside
     /// the outline (an open mouth) are no silhouette. 0 turns the fade and the margin off.
     float silhouette_fade = 0.03f;
+    /// Within the fade (and 2 pixels beyond), a sample whose colour lies from the local skin
+    /// colour towards the colour of the photo just outside the outline loses its confidence
+    /// (all of it from about a quarter of the way, judged mostly by chroma): a fit a few pixels
+    /// wider than the face, or a photo's chroma subsampling, lets the backdrop into the edge
+    /// pixels, and the fusion's hole filling would spread it over what no photo saw. Off
+    /// without a fade.
+    bool backdrop_test = true;
 
     /// Throws Error(usage) for a value out of range.
     void validate() const;
