@@ -10,4 +10,5 @@ montage docs/images/light_montage.jpg 256 "${1:-../shared}" \
   "pairs/london_005_neutral.jpg pairs/london_005_smile.jpg relit" \
   "pairs/sadtalker_B_happy.png pairs/sadtalker_B_sad.png relit" \
   "pairs/webcam_B_neutral.jpg pairs/webcam_B_smile.jpg relit" \
-  "pairs/webcam_B_neutral.jpg pairs/webcam_B_smile.jpg studio"
+  "pairs/webcam_B_neutral.jpg pairs/webcam_B_smile.jpg studio" \
+  "pairs/webcam_C_neutral.jpg pairs/webcam_C_smile.jpg relit"

@@ -200,6 +200,7 @@ struct TexelPass {
     // below bilinear_below (a cell more, for the nearest cell's error).
     float inv_fade = 0, fade_start = 0, bilinear_below = 0;
     const BackdropCell* backdrop = nullptr;   // per distance cell, or nullptr: no test
+    float backdrop_below = 0;                 // cells at this distance and beyond have no test
     const std::uint32_t* box_rgbx = nullptr;  // the photo over the box, bw x bh, RGBX
     float max_x = 0, max_y = 0;               // photo width - 1, height - 1
     std::uint8_t* color = nullptr;            // size x size RGB
@@ -316,7 +317,7 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
             const std::uint32_t rgb =
                 bilinear_rgbx(c.box_rgbx + static_cast<std::size_t>(y0) * c.box_stride + x0,
                               c.box_stride, fx, fy);
-            if (c.backdrop != nullptr) {
+            if (distance < c.backdrop_below) {
                 const BackdropCell& b = c.backdrop[cy * c.distance_stride + cx];
                 if (b.strength > 0) {
                     const float along =
@@ -523,20 +524,36 @@ cv::Mat cell_colours(const DepthBox& box, const SilhouetteDistance& s) {
     return colours;
 }
 
-/// The local mean colour over the cells where `mask` is set, in a (2 radius + 1)-cell square
-/// around each cell: colour sums in the first three channels, the count in the fourth.
-cv::Mat local_sums(const cv::Mat& colours, const cv::Mat& mask, int radius) {
-    cv::Mat sums(colours.rows, colours.cols, CV_32FC4, cv::Scalar(0, 0, 0, 0));
-    for (int y = 0; y < colours.rows; ++y)
-        for (int x = 0; x < colours.cols; ++x)
-            if (mask.at<std::uint8_t>(y, x) != 0) {
-                const cv::Vec3f c = colours.at<cv::Vec3f>(y, x);
-                sums.at<cv::Vec4f>(y, x) = cv::Vec4f(c[0], c[1], c[2], 1.0f);
-            }
-    cv::boxFilter(sums, sums, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1),
-                  false, cv::BORDER_CONSTANT);
-    return sums;
-}
+/// Sums over a cell grid kept in blocks of `block` x `block` cells: colour sums in the first
+/// three channels, the count in the fourth; after local_block_sums() each block holds the sums
+/// over the (2 radius + 1)-block square around it.
+struct BlockSums {
+    cv::Mat sums;  // CV_32FC4
+    int block = 1;
+
+    BlockSums(int rows, int columns, int block_cells)
+        : sums((rows + block_cells - 1) / block_cells, (columns + block_cells - 1) / block_cells,
+               CV_32FC4, cv::Scalar::all(0)),
+          block(block_cells) {}
+    void add(int x, int y, const cv::Vec3f& c) {
+        sums.at<cv::Vec4f>(y / block, x / block) += cv::Vec4f(c[0], c[1], c[2], 1.0f);
+    }
+    void spread(int radius) {
+        cv::boxFilter(sums, sums, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1),
+                      false, cv::BORDER_CONSTANT);
+    }
+    /// The sums at cell (x, y), bilinearly between the blocks' centres.
+    cv::Vec4f at(int x, int y) const {
+        const float bx = std::clamp((x + 0.5f) / block - 0.5f, 0.0f, sums.cols - 1.0f);
+        const float by = std::clamp((y + 0.5f) / block - 0.5f, 0.0f, sums.rows - 1.0f);
+        const int x0 = static_cast<int>(bx), y0 = static_cast<int>(by);
+        const int x1 = std::min(x0 + 1, sums.cols - 1), y1 = std::min(y0 + 1, sums.rows - 1);
+        const float fx = bx - x0, fy = by - y0;
+        return (1 - fy) *
+                   ((1 - fx) * sums.at<cv::Vec4f>(y0, x0) + fx * sums.at<cv::Vec4f>(y0, x1)) +
+               fy * ((1 - fx) * sums.at<cv::Vec4f>(y1, x0) + fx * sums.at<cv::Vec4f>(y1, x1));
+    }
+};
 
 /// The space in which the backdrop test compares colours: luminance at a quarter of its weight
 /// (the face's shading changes it at the outline as much as a backdrop does), and two opponent
@@ -554,6 +571,12 @@ float backdrop_reach(float fade_px) {
     return 2.0f + std::max(3.0f, fade_px);
 }
 
+/// The width of the band inside the outline that the backdrop test covers, in pixels: the fade,
+/// its 1.5-pixel margin and 2 pixels more.
+float backdrop_band(float fade_px) {
+    return 1.5f + fade_px + 2.0f;
+}
+
 /// The depth box's margin around the face box for the backdrop test: its reach and a pixel.
 int backdrop_margin(float fade_px) {
     return static_cast<int>(std::ceil(backdrop_reach(fade_px))) + 1;
@@ -563,29 +586,46 @@ int backdrop_margin(float fade_px) {
 /// skin is the mean colour of the covered cells just inside that band, the backdrop that of the
 /// uncovered cells 2 to 2 + max(3, fade) pixels outside the outline (the first 2 pixels mix both
 /// in a photo's resampling and compression), both within 1.5 fades + 6 pixels of the cell. A
-/// cell gets no test where either is missing or they are less than 12 grey levels apart (full
-/// strength from 24), and the test tapers off over the band's last 2 pixels.
+/// cell gets no test where either is missing, where they are less than 40 apart in
+/// backdrop_features() (full strength from 64: a backdrop that clearly is not skin), or where
+/// the backdrop is darker than the skin (full strength from 10 levels brighter); the test tapers
+/// off over the band's last 2 pixels.
 std::vector<BackdropCell> backdrop_cells(const DepthBox& box, const SilhouetteDistance& s,
                                          float fade_px) {
     const float step = static_cast<float>(1 << s.shift);
-    const float band = (1.5f + fade_px + 2.0f) / step, taper = 2.0f / step;
+    const float band = backdrop_band(fade_px) / step, taper = 2.0f / step;
     const float depth_cells = std::max(3.0f, fade_px) / step;
-    const int radius = std::max(2, static_cast<int>(std::ceil((1.5f * fade_px + 6.0f) / step)));
+    const float ring_near = 2.0f / step, ring_far = backdrop_reach(fade_px) / step;
+    // The local means are smooth: summed in blocks of about a quarter of their reach.
+    const float reach = (1.5f * fade_px + 6.0f) / step;
+    const int block = std::max(1, static_cast<int>(reach / 4));
+    const int radius = std::max(1, static_cast<int>(std::ceil(reach / block)));
     const cv::Mat colours = cell_colours(box, s);
-    cv::Mat uncovered = s.cells == 0;
     cv::Mat outside;
-    cv::distanceTransform(uncovered, outside, cv::DIST_L2, cv::DIST_MASK_3);
-    const cv::Mat ring = (outside >= 2.0f / step) & (outside <= backdrop_reach(fade_px) / step);
-    const cv::Mat deep = (s.cells >= band) & (s.cells <= band + depth_cells);
-    const cv::Mat backdrop = local_sums(colours, ring, radius);
-    const cv::Mat skin = local_sums(colours, deep, radius);
+    cv::distanceTransform(s.cells == 0, outside, cv::DIST_L2, cv::DIST_MASK_3);
+    BlockSums backdrop(s.rows, s.columns, block), skin(s.rows, s.columns, block);
+    for (int y = 0; y < s.rows; ++y) {
+        const float* d = s.cells.ptr<float>(y);
+        const float* o = outside.ptr<float>(y);
+        const cv::Vec3f* c = colours.ptr<cv::Vec3f>(y);
+        for (int x = 0; x < s.columns; ++x) {
+            if (d[x] == 0 && o[x] >= ring_near && o[x] <= ring_far)
+                backdrop.add(x, y, c[x]);
+            else if (d[x] >= band && d[x] <= band + depth_cells)
+                skin.add(x, y, c[x]);
+        }
+    }
+    backdrop.spread(radius);
+    skin.spread(radius);
     const Eigen::Matrix3f features = backdrop_features();
     std::vector<BackdropCell> cells(static_cast<std::size_t>(s.rows) * s.columns);
     for (int y = 0; y < s.rows; ++y)
         for (int x = 0; x < s.columns; ++x) {
             const float d = s.cells.at<float>(y, x);
-            const cv::Vec4f b = backdrop.at<cv::Vec4f>(y, x), k = skin.at<cv::Vec4f>(y, x);
-            if (!(d > 0 && d < band) || b[3] < 2 || k[3] < 2)
+            if (!(d > 0 && d < band))
+                continue;
+            const cv::Vec4f b = backdrop.at(x, y), k = skin.at(x, y);
+            if (b[3] < 2 || k[3] < 2)
                 continue;
             BackdropCell& cell = cells[static_cast<std::size_t>(y) * s.columns + x];
             Eigen::Vector3f skin_rgb, backdrop_rgb;
@@ -682,6 +722,8 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const P
     pass.fade_start = options.silhouette_fade > 0 ? 1.5f / static_cast<float>(step) : 0.0f;
     pass.bilinear_below = pass.fade_start + 1.0f / pass.inv_fade + 1.0f;
     pass.backdrop = backdrop.empty() ? nullptr : backdrop.data();
+    // The nearest cell's distance may be a cell more than the bilinear one (and 0 without a test).
+    pass.backdrop_below = backdrop.empty() ? 0.0f : backdrop_band(fade_px) / step + 1.0f;
     pass.box_rgbx = box.rgbx.data();
     pass.max_x = photo.width - 1.0f;
     pass.max_y = photo.height - 1.0f;

@@ -2,6 +2,7 @@
 // With FACETWEEN_TEXTURE_MONTAGE_DIR set, a montage per pair (texture A, t = 0.5, texture B) is
 // written there for looking at.
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <numbers>
@@ -241,6 +242,83 @@ TEST(TexturePhotos, London021) {
 }
 TEST(TexturePhotos, WebcamEyesClosed) {
     run_pair("webcam_A_eyes_open.jpg", "webcam_A_eyes_closed.jpg", false);
+}
+
+/// The share of the face texels of `texture` that lie more than 40 % of the way from the face's
+/// median colour towards `backdrop` (RGB).
+double share_towards(const Image& texture, const UvRaster& raster,
+                     const Eigen::Vector3d& backdrop) {
+    std::vector<std::uint8_t> channel[3];
+    for (std::size_t i = 0; i < raster.triangle.size(); ++i)
+        if (raster.triangle[i] >= 0)
+            for (int c = 0; c < 3; ++c)
+                channel[c].push_back(texture.pixels[3 * i + c]);
+    Eigen::Vector3d median;
+    for (int c = 0; c < 3; ++c) {
+        std::nth_element(channel[c].begin(), channel[c].begin() + channel[c].size() / 2,
+                         channel[c].end());
+        median[c] = channel[c][channel[c].size() / 2];
+    }
+    const Eigen::Vector3d toward = backdrop - median;
+    std::int64_t count = 0, face = 0;
+    for (std::size_t i = 0; i < raster.triangle.size(); ++i) {
+        if (raster.triangle[i] < 0)
+            continue;
+        ++face;
+        const Eigen::Vector3d c(texture.pixels[3 * i], texture.pixels[3 * i + 1],
+                                texture.pixels[3 * i + 2]);
+        count += (c - median).dot(toward) > 0.4 * toward.squaredNorm();
+    }
+    return static_cast<double>(count) / static_cast<double>(std::max<std::int64_t>(face, 1));
+}
+
+TEST(TexturePhotos, WebcamCsCurtainStaysOffTheFace) {
+    // 200 x 250 webcam photos with a red curtain right behind the head; the fit reaches a few
+    // pixels past the jaw, and the photos' chroma is subsampled: without the backdrop test the
+    // curtain's red shows at the jaw and spreads over the far cheek.
+    const fs::path dir = test::faces_dir() / "pairs";
+    FACETWEEN_REQUIRE_DATA(dir / "webcam_C_neutral.jpg");
+    FACETWEEN_REQUIRE_DATA(test::model_dir());
+    Shared& s = shared();
+    const Image photo_a = io::load_image(dir / "webcam_C_neutral.jpg");
+    const Image photo_b = io::load_image(dir / "webcam_C_smile.jpg");
+    const auto faces_a = s.detector.detect(photo_a), faces_b = s.detector.detect(photo_b);
+    ASSERT_FALSE(faces_a.empty());
+    ASSERT_FALSE(faces_b.empty());
+    const FaceLandmarks& la = faces_a[0].landmarks;
+    const fit::JointFit joint =
+        fit::fit_photos(s.face, {{la, photo_a.width, photo_a.height},
+                                 {faces_b[0].landmarks, photo_b.width, photo_b.height}});
+    const fit::PhotoFit& fa = joint.photos[0];
+    const fit::PhotoFit& fb = joint.photos[1];
+    // The curtain: the photo left of the jaw (ibug 4 to 6), 10 to 25 pixels out.
+    Eigen::Vector3d curtain = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (int y = static_cast<int>(la.points[ibug(4)].y()); y <= la.points[ibug(6)].y(); ++y)
+        for (int x = static_cast<int>(la.points[ibug(4)].x()) - 25;
+             x <= la.points[ibug(4)].x() - 10; ++x, ++n)
+            for (int c = 0; c < 3; ++c)
+                curtain[c] += photo_a.at(std::max(0, x), y)[c];
+    ASSERT_GT(n, 50);
+    curtain /= n;
+    ASSERT_GT(curtain[0] - curtain[1], 30) << "the backdrop should be the red curtain";
+
+    double share[2];
+    for (int tested = 0; tested < 2; ++tested) {
+        ExtractOptions options;
+        options.backdrop_test = tested == 1;
+        const ExtractedTexture ta = extract_texture(photo_a, fa.mesh, fa.camera, s.raster, options);
+        const ExtractedTexture tb = extract_texture(photo_b, fb.mesh, fb.camera, s.raster, options);
+        const FusedTextures fused = fuse_textures(ta, tb, s.raster, s.symmetry, fa.mesh);
+        share[tested] = share_towards(fused.a, s.raster, curtain);
+    }
+    std::printf(
+        "webcam C: %.4f of the face texels towards the curtain without the backdrop test, "
+        "%.4f with it\n",
+        share[0], share[1]);
+    // Measured 0.050 without, 0.017 with (the lips, which are red too, are most of what is left).
+    EXPECT_LT(share[1], 0.5 * share[0]);
+    EXPECT_LT(share[1], 0.03);
 }
 
 }  // namespace

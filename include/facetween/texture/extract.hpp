@@ -31,8 +31,10 @@ struct ExtractOptions {
     /// colour towards the colour of the photo just outside the outline loses its confidence
     /// (all of it from about a quarter of the way, judged mostly by chroma): a fit a few pixels
     /// wider than the face, or a photo's chroma subsampling, lets the backdrop into the edge
-    /// pixels, and the fusion's hole filling would spread it over what no photo saw. Off
-    /// without a fade.
+    /// pixels, and the fusion's hole filling would spread it over what no photo saw. Only a
+    /// backdrop that clearly is not skin and is no darker than it is tested for (a red curtain,
+    /// a white wall; not hair, the neck's shadow or a dark room, which at the edge look like the
+    /// face's own shading). Off without a fade.
     bool backdrop_test = true;
 
     /// Throws Error(usage) for a value out of range.
