@@ -171,13 +171,18 @@ void check_mesh(const Mesh& mesh, const char* what) {
 /// Where a cell next to the face's outline may show the photo's backdrop: its sample `c` is
 /// judged by how far it lies from the local skin colour towards the local backdrop colour,
 /// along = (c - skin) . toward (grey levels); it loses strength x smoothstep((along - start) x
-/// inv_width) of its confidence. strength 0: no test (away from the outline, or backdrop and
-/// skin alike).
+/// inv_width) of its confidence (0 < strength <= 1).
 struct BackdropCell {
     float skin[3] = {0, 0, 0};
     float toward[3] = {0, 0, 0};  // features^T x the unit vector from skin to backdrop in features
     float start = 0, inv_width = 0;
     float strength = 0;
+};
+
+/// The tested cells of a distance grid: index[cell] into cells, -1 for a cell with no test.
+struct BackdropTest {
+    std::vector<std::int32_t> index;
+    std::vector<BackdropCell> cells;
 };
 
 /// Everything the per-texel pass reads, as plain values and pointers: sample_rows takes it by
@@ -199,12 +204,13 @@ struct TexelPass {
     // The fade, in cells: 0 up to fade_start, 1 from fade_start + 1 / inv_fade; read bilinearly
     // below bilinear_below (a cell more, for the nearest cell's error).
     float inv_fade = 0, fade_start = 0, bilinear_below = 0;
-    const BackdropCell* backdrop = nullptr;   // per distance cell, or nullptr: no test
-    float backdrop_below = 0;                 // cells at this distance and beyond have no test
-    const std::uint32_t* box_rgbx = nullptr;  // the photo over the box, bw x bh, RGBX
-    float max_x = 0, max_y = 0;               // photo width - 1, height - 1
-    std::uint8_t* color = nullptr;            // size x size RGB
-    float* confidence = nullptr;              // size x size
+    const std::int32_t* backdrop_index = nullptr;  // BackdropTest::index, or nullptr: no test
+    const BackdropCell* backdrop = nullptr;        // BackdropTest::cells
+    float backdrop_below = 0;                      // cells at this distance and beyond: no test
+    const std::uint32_t* box_rgbx = nullptr;       // the photo over the box, bw x bh, RGBX
+    float max_x = 0, max_y = 0;                    // photo width - 1, height - 1
+    std::uint8_t* color = nullptr;                 // size x size RGB
+    float* confidence = nullptr;                   // size x size
 };
 
 /// The distance to the silhouette (in cells) at box pixel coordinates (x, y), bilinearly
@@ -318,8 +324,9 @@ void sample_rows(const TexelPass c, int row_begin, int row_end) {
                 bilinear_rgbx(c.box_rgbx + static_cast<std::size_t>(y0) * c.box_stride + x0,
                               c.box_stride, fx, fy);
             if (distance < c.backdrop_below) {
-                const BackdropCell& b = c.backdrop[cy * c.distance_stride + cx];
-                if (b.strength > 0) {
+                const std::int32_t k = c.backdrop_index[cy * c.distance_stride + cx];
+                if (k >= 0) {
+                    const BackdropCell& b = c.backdrop[k];
                     const float along =
                         (static_cast<float>(rgb & 0xff) - b.skin[0]) * b.toward[0] +
                         (static_cast<float>((rgb >> 8) & 0xff) - b.skin[1]) * b.toward[1] +
@@ -502,31 +509,23 @@ SilhouetteDistance silhouette_distance(const DepthBox& box, const FaceBox& face,
     return out;
 }
 
-/// The mean colour of each cell of `s` (its step x step pixels of the box's photo copy).
-cv::Mat cell_colours(const DepthBox& box, const SilhouetteDistance& s) {
-    const int step = 1 << s.shift;
-    cv::Mat colours(s.rows, s.columns, CV_32FC3);
-    for (int cy = 0; cy < s.rows; ++cy) {
-        cv::Vec3f* row = colours.ptr<cv::Vec3f>(cy);
-        for (int cx = 0; cx < s.columns; ++cx) {
-            cv::Vec3f sum(0, 0, 0);
-            int n = 0;
-            for (int y = cy * step; y < std::min(box.height, (cy + 1) * step); ++y)
-                for (int x = cx * step; x < std::min(box.width, (cx + 1) * step); ++x, ++n) {
-                    const std::uint32_t q = box.rgbx[static_cast<std::size_t>(y) * box.width + x];
-                    sum +=
-                        cv::Vec3f(static_cast<float>(q & 0xff), static_cast<float>((q >> 8) & 0xff),
-                                  static_cast<float>((q >> 16) & 0xff));
-                }
-            row[cx] = sum / static_cast<float>(std::max(n, 1));
+/// The mean colour of cell (cx, cy) of a grid of 2^shift-pixel cells over the box's photo copy.
+cv::Vec3f cell_colour(const DepthBox& box, int shift, int cx, int cy) {
+    const int step = 1 << shift;
+    cv::Vec3f sum(0, 0, 0);
+    int n = 0;
+    for (int y = cy * step; y < std::min(box.height, (cy + 1) * step); ++y)
+        for (int x = cx * step; x < std::min(box.width, (cx + 1) * step); ++x, ++n) {
+            const std::uint32_t q = box.rgbx[static_cast<std::size_t>(y) * box.width + x];
+            sum += cv::Vec3f(static_cast<float>(q & 0xff), static_cast<float>((q >> 8) & 0xff),
+                             static_cast<float>((q >> 16) & 0xff));
         }
-    }
-    return colours;
+    return sum / static_cast<float>(std::max(n, 1));
 }
 
 /// Sums over a cell grid kept in blocks of `block` x `block` cells: colour sums in the first
-/// three channels, the count in the fourth; after local_block_sums() each block holds the sums
-/// over the (2 radius + 1)-block square around it.
+/// three channels, the count in the fourth; after spread() each block holds the sums over the
+/// (2 radius + 1)-block square around it.
 struct BlockSums {
     cv::Mat sums;  // CV_32FC4
     int block = 1;
@@ -590,8 +589,7 @@ int backdrop_margin(float fade_px) {
 /// backdrop_features() (full strength from 64: a backdrop that clearly is not skin), or where
 /// the backdrop is darker than the skin (full strength from 10 levels brighter); the test tapers
 /// off over the band's last 2 pixels.
-std::vector<BackdropCell> backdrop_cells(const DepthBox& box, const SilhouetteDistance& s,
-                                         float fade_px) {
+BackdropTest backdrop_test(const DepthBox& box, const SilhouetteDistance& s, float fade_px) {
     const float step = static_cast<float>(1 << s.shift);
     const float band = backdrop_band(fade_px) / step, taper = 2.0f / step;
     const float depth_cells = std::max(3.0f, fade_px) / step;
@@ -600,25 +598,24 @@ std::vector<BackdropCell> backdrop_cells(const DepthBox& box, const SilhouetteDi
     const float reach = (1.5f * fade_px + 6.0f) / step;
     const int block = std::max(1, static_cast<int>(reach / 4));
     const int radius = std::max(1, static_cast<int>(std::ceil(reach / block)));
-    const cv::Mat colours = cell_colours(box, s);
     cv::Mat outside;
     cv::distanceTransform(s.cells == 0, outside, cv::DIST_L2, cv::DIST_MASK_3);
     BlockSums backdrop(s.rows, s.columns, block), skin(s.rows, s.columns, block);
     for (int y = 0; y < s.rows; ++y) {
         const float* d = s.cells.ptr<float>(y);
         const float* o = outside.ptr<float>(y);
-        const cv::Vec3f* c = colours.ptr<cv::Vec3f>(y);
         for (int x = 0; x < s.columns; ++x) {
             if (d[x] == 0 && o[x] >= ring_near && o[x] <= ring_far)
-                backdrop.add(x, y, c[x]);
+                backdrop.add(x, y, cell_colour(box, s.shift, x, y));
             else if (d[x] >= band && d[x] <= band + depth_cells)
-                skin.add(x, y, c[x]);
+                skin.add(x, y, cell_colour(box, s.shift, x, y));
         }
     }
     backdrop.spread(radius);
     skin.spread(radius);
     const Eigen::Matrix3f features = backdrop_features();
-    std::vector<BackdropCell> cells(static_cast<std::size_t>(s.rows) * s.columns);
+    BackdropTest test;
+    test.index.assign(static_cast<std::size_t>(s.rows) * s.columns, -1);
     for (int y = 0; y < s.rows; ++y)
         for (int x = 0; x < s.columns; ++x) {
             const float d = s.cells.at<float>(y, x);
@@ -627,7 +624,7 @@ std::vector<BackdropCell> backdrop_cells(const DepthBox& box, const SilhouetteDi
             const cv::Vec4f b = backdrop.at(x, y), k = skin.at(x, y);
             if (b[3] < 2 || k[3] < 2)
                 continue;
-            BackdropCell& cell = cells[static_cast<std::size_t>(y) * s.columns + x];
+            BackdropCell cell;
             Eigen::Vector3f skin_rgb, backdrop_rgb;
             for (int c = 0; c < 3; ++c) {
                 skin_rgb[c] = k[c] / k[3];
@@ -656,8 +653,11 @@ std::vector<BackdropCell> backdrop_cells(const DepthBox& box, const SilhouetteDi
             // little backdrop, as the photo's edge pixels do, is not skin.
             cell.start = std::max(0.08f * distance, 6.0f);
             cell.inv_width = 1.0f / std::max(0.15f * distance, 8.0f);
+            test.index[static_cast<std::size_t>(y) * s.columns + x] =
+                static_cast<std::int32_t>(test.cells.size());
+            test.cells.push_back(cell);
         }
-    return cells;
+    return test;
 }
 
 }  // namespace
@@ -681,9 +681,9 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const P
         rasterise_depth(photo, fitted, p, face,
                         fade_px > 0 && options.backdrop_test ? backdrop_margin(fade_px) : 1);
     const SilhouetteDistance silhouette = silhouette_distance(box, face, options);
-    const std::vector<BackdropCell> backdrop = options.silhouette_fade > 0 && options.backdrop_test
-                                                   ? backdrop_cells(box, silhouette, fade_px)
-                                                   : std::vector<BackdropCell>{};
+    const BackdropTest backdrop = options.silhouette_fade > 0 && options.backdrop_test
+                                      ? backdrop_test(box, silhouette, fade_px)
+                                      : BackdropTest{};
     const std::vector<float> cosines = facing_cosines(fitted, camera);
     const std::vector<float> planes = texel_planes(fitted, raster, p, cosines);
 
@@ -721,9 +721,10 @@ ExtractedTexture extract_texture(const Image& photo, const Mesh& fitted, const P
             : 1e30f;
     pass.fade_start = options.silhouette_fade > 0 ? 1.5f / static_cast<float>(step) : 0.0f;
     pass.bilinear_below = pass.fade_start + 1.0f / pass.inv_fade + 1.0f;
-    pass.backdrop = backdrop.empty() ? nullptr : backdrop.data();
+    pass.backdrop_index = backdrop.index.data();
+    pass.backdrop = backdrop.cells.data();
     // The nearest cell's distance may be a cell more than the bilinear one (and 0 without a test).
-    pass.backdrop_below = backdrop.empty() ? 0.0f : backdrop_band(fade_px) / step + 1.0f;
+    pass.backdrop_below = backdrop.cells.empty() ? 0.0f : backdrop_band(fade_px) / step + 1.0f;
     pass.box_rgbx = box.rgbx.data();
     pass.max_x = photo.width - 1.0f;
     pass.max_y = photo.height - 1.0f;
