@@ -646,9 +646,10 @@ TEST(ExtractTexture, AHoleInsideTheOutlineIsNoSilhouette) {
     EXPECT_GT(rim_faded, rim / 2);
 }
 
-/// Texels of `t` that some confidence lets in and that show a quarter or more of a green
-/// backdrop (green above red by more than 20 levels; skin_albedo's green is at most 5 above its
-/// red; a mix with a quarter of (140, 255, 170) is about 25 above), and their summed confidence.
+/// Texels of `t` that some confidence lets in and that show much of a green backdrop (green above
+/// red by more than 20 levels: skin_albedo's green is at most 5 above its red, 45 below on
+/// average; a mix with (140, 255, 170) passes 20 from about 40 % of it at the skin's mean
+/// colour), and their summed confidence.
 std::pair<int, double> backdrop_texels(const ExtractedTexture& t) {
     int count = 0;
     double weight = 0;
